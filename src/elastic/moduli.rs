@@ -1,0 +1,1 @@
+//! The moduli measurement of section 5.

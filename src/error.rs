@@ -1,0 +1,79 @@
+//! Typed errors of the library. Every error that comes from the user's input (a parameter, a
+//! study file, a stored checkpoint) says what was wrong and what would be valid; the binary maps
+//! such errors to exit code 2 ([`Error::exit_code`]).
+
+use thiserror::Error;
+
+/// A parameter outside its allowed range.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("parameter `{name}` = {value} is not allowed: {allowed}")]
+pub struct ParamError {
+    /// The parameter's name as the user writes it (with its unit suffix).
+    pub name: String,
+    /// The offending value, as written.
+    pub value: String,
+    /// What would be valid, e.g. "must be > 0 and < outer_radius_nm = 11.5".
+    pub allowed: String,
+}
+
+impl ParamError {
+    /// A parameter error for `name` with value `value` and the valid range `allowed`.
+    pub fn new(
+        name: impl Into<String>,
+        value: impl std::fmt::Display,
+        allowed: impl Into<String>,
+    ) -> Self {
+        ParamError {
+            name: name.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+}
+
+/// Checks that `value` is finite and strictly positive.
+pub fn require_positive(name: &str, value: f64) -> Result<f64, ParamError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ParamError::new(name, value, "must be a finite number > 0"))
+    }
+}
+
+/// Checks that `value` is finite and not negative.
+pub fn require_non_negative(name: &str, value: f64) -> Result<f64, ParamError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(ParamError::new(name, value, "must be a finite number >= 0"))
+    }
+}
+
+/// The library's error type.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A parameter outside its allowed range (bad input, exit code 2).
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// A spring law evaluated outside its domain, e.g. the tan law (6.5) at |L - L0| >= lambda/2.
+    #[error(transparent)]
+    Spring(#[from] crate::elastic::SpringError),
+    /// Reading or writing a file.
+    #[error("{context}: {source}")]
+    Io {
+        /// What was being done, with the path.
+        context: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+}
+
+impl Error {
+    /// The process exit code for this error: 2 for bad input, 1 for a failed computation.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Param(_) => 2,
+            Error::Spring(_) | Error::Io { .. } => 1,
+        }
+    }
+}

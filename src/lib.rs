@@ -1,0 +1,32 @@
+//! # whirl
+//!
+//! Reproduces Lim & Peskin, "Simulations of the whirling instability by the immersed boundary
+//! method" (SIAM J. Sci. Comput., 2004): a two-layer spring lattice modelled on the bacterial
+//! flagellar filament, driven at its base by a motor, immersed in a viscous fluid and integrated
+//! by the immersed boundary (IB) method of the paper's section 4.
+//!
+//! Two flows, one direction each:
+//! - physics, one time step: lattice -> forces (springs + motor) -> spread -> fluid solve ->
+//!   interpolate -> move;
+//! - workflow: study file -> validated study -> DAG with keys -> runner -> stage -> store.
+//!
+//! The physics never touches the disk or the terminal.
+//!
+//! | where is ...                                   | module          |
+//! |------------------------------------------------|-----------------|
+//! | units and conversions                          | [`units`]       |
+//! | errors and parameter checks                    | [`error`]       |
+//! | the filament lattice, link table, motor, axis  | [`lattice`]     |
+//! | spring laws (4.6), (6.5), (6.6); elastic force | [`elastic`]     |
+//! | the moduli measurement of section 5            | [`elastic::moduli`] |
+//! | the periodic grid, 4-point kernel, spread, interpolate | [`ib`]  |
+//! | the FFT fluid solve (4.11)-(4.12)              | [`fluid`]       |
+
+pub mod elastic;
+pub mod error;
+pub mod fluid;
+pub mod ib;
+pub mod lattice;
+pub mod units;
+
+pub use error::{Error, ParamError};
