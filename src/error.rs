@@ -58,6 +58,9 @@ pub enum Error {
     /// A spring law evaluated outside its domain, e.g. the tan law (6.5) at |L - L0| >= lambda/2.
     #[error(transparent)]
     Spring(#[from] crate::elastic::SpringError),
+    /// Writing an output (a plot, a table).
+    #[error("{0}")]
+    Output(String),
     /// Reading or writing a file.
     #[error("{context}: {source}")]
     Io {
@@ -73,7 +76,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Param(_) => 2,
-            Error::Spring(_) | Error::Io { .. } => 1,
+            Error::Spring(_) | Error::Output(_) | Error::Io { .. } => 1,
         }
     }
 }

@@ -21,12 +21,16 @@
 //! | the moduli measurement of section 5            | [`elastic::moduli`] |
 //! | the periodic grid, 4-point kernel, spread, interpolate | [`ib`]  |
 //! | the FFT fluid solve (4.11)-(4.12)              | [`fluid`]       |
+//! | PNG plots                                      | [`plot`]        |
+//! | the command line                               | [`cli`]         |
 
+pub mod cli;
 pub mod elastic;
 pub mod error;
 pub mod fluid;
 pub mod ib;
 pub mod lattice;
+pub mod plot;
 pub mod units;
 
 pub use error::{Error, ParamError};
