@@ -58,6 +58,12 @@ pub enum Error {
     /// A spring law evaluated outside its domain, e.g. the tan law (6.5) at |L - L0| >= lambda/2.
     #[error(transparent)]
     Spring(#[from] crate::elastic::SpringError),
+    /// An input file that does not parse or validate (bad input, exit code 2).
+    #[error("{0}")]
+    Input(String),
+    /// A run stopped by the guard.
+    #[error(transparent)]
+    Step(#[from] crate::model::StepError),
     /// Writing an output (a plot, a table).
     #[error("{0}")]
     Output(String),
@@ -75,8 +81,8 @@ impl Error {
     /// The process exit code for this error: 2 for bad input, 1 for a failed computation.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Param(_) => 2,
-            Error::Spring(_) | Error::Output(_) | Error::Io { .. } => 1,
+            Error::Param(_) | Error::Input(_) => 2,
+            Error::Spring(_) | Error::Step(_) | Error::Output(_) | Error::Io { .. } => 1,
         }
     }
 }

@@ -21,16 +21,24 @@
 //! | the moduli measurement of section 5            | [`elastic::moduli`] |
 //! | the periodic grid, 4-point kernel, spread, interpolate | [`ib`]  |
 //! | the FFT fluid solve (4.11)-(4.12)              | [`fluid`]       |
+//! | a scene: box, grid, fluid, motor, initial bend  | [`scene`]       |
+//! | the state and the one step function            | [`model`]       |
+//! | the stability estimate (largest stable dt)     | [`stability`]   |
+//! | time-series diagnostics                        | [`diagnostics`] |
 //! | PNG plots                                      | [`plot`]        |
 //! | the command line                               | [`cli`]         |
 
 pub mod cli;
+pub mod diagnostics;
 pub mod elastic;
 pub mod error;
 pub mod fluid;
 pub mod ib;
 pub mod lattice;
+pub mod model;
 pub mod plot;
+pub mod scene;
+pub mod stability;
 pub mod units;
 
 pub use error::{Error, ParamError};

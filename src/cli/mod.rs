@@ -2,6 +2,8 @@
 //! the library, and prints; errors carry their exit code ([`crate::Error::exit_code`]).
 
 mod moduli;
+mod progress;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 
@@ -22,11 +24,18 @@ pub enum Command {
     ///
     /// Examples: `whirl moduli`, `whirl moduli --json`, `whirl moduli --csv out --png out`.
     Moduli(moduli::ModuliArgs),
+    /// Run one scene for a number of steps or simulated seconds, from a straight or bent
+    /// filament, printing progress and a summary, and writing the diagnostics as CSV.
+    ///
+    /// Examples: `whirl simulate --steps 2000 --initial-bend-per-nm 8.6e-4 --csv run.csv`,
+    /// `whirl simulate --stokes --duration-s 0.05 --motor-force-dyne 2.3e-12`.
+    Simulate(simulate::SimulateArgs),
 }
 
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> Result<(), crate::Error> {
     match cli.command {
         Command::Moduli(args) => moduli::run(args),
+        Command::Simulate(args) => simulate::run(args),
     }
 }

@@ -193,6 +193,46 @@ pub fn add_elastic_forces(
     Ok(energy)
 }
 
+/// The Hessian K = d^2 E / dX^2 of the springs at `positions`, applied to the displacement `v`
+/// (cm), added into `out` (dyne): for each link with unit vector e, length L, stretch x and
+/// tension T, K_l = T'(x) e e^T + (T / L) (I - e e^T) acts on v_k1 - v_k2. The linearised elastic
+/// force is -K v; the stability estimate uses it ([`crate::stability`]).
+pub fn add_hessian_product(
+    law: &SpringLaw,
+    links: &[Link],
+    axis_springs: &[AxisSpring],
+    positions: &[[f64; 3]],
+    v: &[[f64; 3]],
+    out: &mut [[f64; 3]],
+) {
+    let product = |law: &SpringLaw, s0: f64, rest: f64, a: [f64; 3], b: [f64; 3], dv: [f64; 3]| {
+        let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let e = d.map(|c| c / len);
+        let x = len - rest;
+        let tension = law.tension_energy(s0, x).map_or(f64::INFINITY, |(t, _)| t);
+        let (k_axial, k_lateral) = (law.tangent_stiffness(s0, x), tension / len);
+        let ev = e[0] * dv[0] + e[1] * dv[1] + e[2] * dv[2];
+        std::array::from_fn::<f64, 3, _>(|c| k_axial * ev * e[c] + k_lateral * (dv[c] - ev * e[c]))
+    };
+    for l in links {
+        let (k1, k2) = (l.k1 as usize, l.k2 as usize);
+        let dv = [v[k1][0] - v[k2][0], v[k1][1] - v[k2][1], v[k1][2] - v[k2][2]];
+        let kv = product(law, l.stiffness, l.rest_length, positions[k1], positions[k2], dv);
+        for c in 0..3 {
+            out[k1][c] += kv[c];
+            out[k2][c] -= kv[c];
+        }
+    }
+    for a in axis_springs {
+        let k = a.point as usize;
+        let kv = product(&SpringLaw::Linear, a.stiffness, a.rest_length, positions[k], a.anchor, v[k]);
+        for c in 0..3 {
+            out[k][c] += kv[c];
+        }
+    }
+}
+
 /// The elastic energy (4.6) alone (erg), without forces.
 pub fn elastic_energy(
     law: &SpringLaw,
@@ -263,6 +303,32 @@ mod tests {
                         "{law:?} k={k} c={c}: {fd} vs {}",
                         f[k][c]
                     );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn hessian_product_is_the_derivative_of_the_force() {
+        for law in laws() {
+            let (lat, x) = deformed(11, 1e-8);
+            let (_, dir) = deformed(12, 1.0);
+            let v: Vec<[f64; 3]> = dir.iter().zip(&lat.positions).map(|(d, p)| [d[0] - p[0], d[1] - p[1], d[2] - p[2]]).collect();
+            let mut kv = vec![[0.0; 3]; x.len()];
+            add_hessian_product(&law, &lat.links, &lat.axis_springs, &x, &v, &mut kv);
+            let eps = 1e-13;
+            let force_at = |s: f64| {
+                let y: Vec<[f64; 3]> = x.iter().zip(&v).map(|(p, d)| [p[0] + s * d[0], p[1] + s * d[1], p[2] + s * d[2]]).collect();
+                let mut f = vec![[0.0; 3]; y.len()];
+                add_elastic_forces(&law, &lat.links, &lat.axis_springs, &y, &mut f).unwrap();
+                f
+            };
+            let (fp, fm) = (force_at(eps), force_at(-eps));
+            let scale = kv.iter().flatten().fold(0.0f64, |a, c| a.max(c.abs()));
+            for k in 0..x.len() {
+                for c in 0..3 {
+                    let fd = -(fp[k][c] - fm[k][c]) / (2.0 * eps);
+                    assert!((fd - kv[k][c]).abs() < 1e-4 * scale, "{law:?} k={k}: {fd} vs {}", kv[k][c]);
                 }
             }
         }

@@ -1,0 +1,163 @@
+//! `whirl simulate`: one run of a scene, from a straight or bent filament, for a number of steps
+//! or simulated seconds, with progress, a summary, and the diagnostics as CSV.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use crate::cli::progress::Progress;
+use crate::diagnostics::{self, Sample};
+use crate::model::Model;
+use crate::scene::Scene;
+use crate::stability;
+use crate::Error;
+
+/// Arguments of `whirl simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// A scene file (TOML, the fields of a study's `[scene]`); the paper's scene if absent.
+    #[arg(long, value_name = "FILE")]
+    scene: Option<PathBuf>,
+    /// Number of steps to take.
+    #[arg(long, conflicts_with = "duration_s")]
+    steps: Option<u64>,
+    /// Simulated time to run (s).
+    #[arg(long)]
+    duration_s: Option<f64>,
+    /// Motor force c per outer motor point (dyne).
+    #[arg(long)]
+    motor_force_dyne: Option<f64>,
+    /// Curvature of the initial bend of the free part (1/nm); 0 for straight.
+    #[arg(long)]
+    initial_bend_per_nm: Option<f64>,
+    /// Grid cells per side.
+    #[arg(long)]
+    grid: Option<usize>,
+    /// Time step (s).
+    #[arg(long)]
+    dt_s: Option<f64>,
+    /// Steady Stokes each step (no inertia, no advection).
+    #[arg(long)]
+    stokes: bool,
+    /// Steps between diagnostic samples.
+    #[arg(long)]
+    every: Option<usize>,
+    /// Write the diagnostics to this CSV file.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Run even if dt exceeds the stability estimate.
+    #[arg(long)]
+    force: bool,
+}
+
+fn scene(args: &SimulateArgs) -> Result<Scene, Error> {
+    let mut scene = match &args.scene {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|source| Error::Io { context: format!("reading scene {}", path.display()), source })?;
+            toml::from_str(&text).map_err(|e| Error::Input(format!("scene {}: {e}", path.display())))?
+        }
+        None => Scene::default(),
+    };
+    if args.stokes {
+        (scene.inertia, scene.advection) = (false, false);
+    }
+    scene.motor_force_dyne = args.motor_force_dyne.unwrap_or(scene.motor_force_dyne);
+    scene.initial_bend_per_nm = args.initial_bend_per_nm.unwrap_or(scene.initial_bend_per_nm);
+    scene.grid = args.grid.unwrap_or(scene.grid);
+    scene.dt_s = args.dt_s.unwrap_or(scene.dt_s);
+    scene.diagnostics_every = args.every.unwrap_or(scene.diagnostics_every);
+    Ok(scene)
+}
+
+/// Writes samples as CSV with the column names of [`diagnostics::NAMES`].
+fn write_csv(path: &PathBuf, samples: &[Sample]) -> Result<(), Error> {
+    let mut text = diagnostics::NAMES.join(",");
+    text.push('\n');
+    for s in samples {
+        let row: Vec<String> = s.values().iter().map(|v| format!("{v:e}")).collect();
+        text.push_str(&row.join(","));
+        text.push('\n');
+    }
+    std::fs::write(path, text).map_err(|source| Error::Io { context: format!("writing {}", path.display()), source })
+}
+
+/// Runs `whirl simulate`.
+pub fn run(args: SimulateArgs) -> Result<(), Error> {
+    let scene = scene(&args)?;
+    let mut model = Model::new(&scene)?;
+    let steps = match (args.steps, args.duration_s) {
+        (Some(n), _) => n,
+        (None, Some(t)) if t.is_finite() && t > 0.0 => (t / scene.dt_s).round() as u64,
+        (None, Some(t)) => return Err(crate::ParamError::new("duration_s", t, "must be a finite number > 0").into()),
+        (None, None) => 1000,
+    };
+    let mut state = model.initial_state();
+    let est = stability::estimate(&model, &state, 60)?;
+    println!(
+        "scene: {}^3 grid, box {} nm, dt {:e} s, {}, c = {:e} dyne, initial bend {:e} /nm, {} steps ({:e} s)",
+        scene.grid,
+        scene.box_nm,
+        scene.dt_s,
+        if scene.inertia { "Navier-Stokes (the paper's scheme)" } else { "steady Stokes" },
+        scene.motor_force_dyne,
+        scene.initial_bend_per_nm,
+        steps,
+        steps as f64 * scene.dt_s
+    );
+    println!(
+        "stability: largest stable dt {:.3e} s (lambda_max {:.3e} /s); dt is {:.0} % of it; stiffest: {}",
+        est.max_stable_dt_s,
+        est.lambda_max_per_s,
+        100.0 * est.dt_ratio,
+        est.stiffest.first().map_or("-", |s| s.description.as_str())
+    );
+    if est.dt_ratio > 1.0 && !args.force {
+        let names: Vec<&str> = est.stiffest.iter().map(|s| s.description.as_str()).collect();
+        return Err(crate::ParamError::new(
+            "dt_s",
+            scene.dt_s,
+            format!(
+                "must be below the estimated stability limit {:.3e} s (stiffest: {}); lower dt_s or the axis stiffness, or pass --force",
+                est.max_stable_dt_s,
+                names.join("; ")
+            ),
+        )
+        .into());
+    }
+    let mut samples = vec![diagnostics::sample(&model, &mut state)];
+    let mut progress = Progress::new("simulate", 0, steps);
+    let started = std::time::Instant::now();
+    let outcome = (|| {
+        while state.step < steps {
+            model.step(&mut state)?;
+            if state.step % scene.diagnostics_every as u64 == 0 || state.step == steps {
+                samples.push(diagnostics::sample(&model, &mut state));
+                progress.update(state.step, state.time);
+            }
+        }
+        Ok::<(), crate::model::StepError>(())
+    })();
+    progress.finish();
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(path) = &args.csv {
+        write_csv(path, &samples)?;
+    }
+    outcome?;
+    let last = samples.last().expect("at least the initial sample");
+    let t: Vec<f64> = samples.iter().map(|s| s.time_s).collect();
+    let angle: Vec<f64> = samples.iter().map(|s| s.motor_angle_rad).collect();
+    let end = last.time_s;
+    let freq = diagnostics::slope(&t, &angle, [0.5 * end, end]).map(|w| w / std::f64::consts::TAU);
+    println!(
+        "done: {} steps in {:.2} s ({:.2} ms/step); motor frequency over the second half {}; tip height {:.2} nm above the motor; bend angle {:.2} deg; elastic energy {:.3e} erg",
+        steps,
+        wall,
+        1e3 * wall / steps.max(1) as f64,
+        freq.map_or("-".to_string(), |f| format!("{f:.4} Hz")),
+        last.tip_height_nm,
+        last.bend_angle_deg,
+        last.elastic_energy_erg
+    );
+    Ok(())
+}

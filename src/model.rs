@@ -1,0 +1,353 @@
+//! The model of one scene: the lattice placed in the box, the fluid solver and scratch, and the
+//! one step function of the paper's section 4. The model owns everything a step needs, so a step
+//! allocates nothing; what a later step depends on lives in [`State`], which is what a checkpoint
+//! saves.
+
+use thiserror::Error;
+
+use crate::elastic::{add_elastic_forces, SpringError, SpringLaw};
+use crate::error::ParamError;
+use crate::fluid::{FluidParams, FluidSolver};
+use crate::ib::{Grid, Stencils};
+use crate::lattice::{AxisSpring, Lattice, Link};
+use crate::scene::Scene;
+use crate::units::nm;
+
+/// Everything a later step depends on: exactly what a checkpoint must hold to continue bit for
+/// bit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Steps taken.
+    pub step: u64,
+    /// Simulated time (s), step * dt.
+    pub time: f64,
+    /// IB point positions X (cm).
+    pub positions: Vec<[f64; 3]>,
+    /// The fluid velocity u^n (cm/s), one Vec of m^3 per component; only with inertia.
+    pub velocity: Option<[Vec<f64>; 3]>,
+    /// Fluid marker positions (cm); only if the scene has markers.
+    pub markers: Option<Vec<[f64; 3]>>,
+    /// The unwrapped motor angle (rad) at the last step, for unwrapping the next.
+    pub motor_angle: f64,
+    /// The unwrapped azimuth of the tip about the motor axis (rad), for unwrapping the next.
+    pub tip_azimuth: f64,
+}
+
+/// What stopped a run: the guard's checks, with the worst point.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum Tripped {
+    /// A position or velocity became NaN or infinite.
+    #[error("point {point} has a non-finite position or velocity")]
+    NonFinite {
+        /// The first such point.
+        point: usize,
+    },
+    /// A point moved too far in one step for the kernel to resolve.
+    #[error("point {point} moved {moved_h:.3} h in one step, more than the guard's {limit_h} h")]
+    FastPoint {
+        /// The point.
+        point: usize,
+        /// How far it moved, in mesh widths.
+        moved_h: f64,
+        /// The guard's limit, in mesh widths.
+        limit_h: f64,
+    },
+    /// The elastic energy ran away.
+    #[error("elastic energy {energy:.3e} erg exceeds {limit:.3e} erg, the energy of every link strained by 50 %")]
+    RunawayEnergy {
+        /// The energy (erg).
+        energy: f64,
+        /// The limit (erg).
+        limit: f64,
+    },
+    /// A spring left the domain of its law.
+    #[error(transparent)]
+    Spring(#[from] SpringError),
+}
+
+/// A run stopped by the guard, at a step and time, with the check that tripped. The state is
+/// left at the last good step.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("step {step} (t = {time:.6e} s): {tripped}; the state is kept at step {step}; reduce dt_s or the stiffness (see `whirl plan` for the stability estimate)")]
+pub struct StepError {
+    /// The last good step.
+    pub step: u64,
+    /// Its time (s).
+    pub time: f64,
+    /// What tripped.
+    pub tripped: Tripped,
+}
+
+/// The scene assembled for time stepping.
+pub struct Model {
+    /// The scene.
+    pub scene: Scene,
+    /// The grid.
+    pub grid: Grid,
+    /// The lattice in its own frame (straight, axis = z axis).
+    pub lattice: Lattice,
+    /// Links with rest lengths (as built).
+    links: Vec<Link>,
+    /// Axis springs with their anchors placed in the box.
+    axis_springs: Vec<AxisSpring>,
+    /// The motor axis (x, y) in the box (cm).
+    axis: [f64; 2],
+    /// Height of the filament's base in the box (cm).
+    base_z: f64,
+    /// The outer motor points' positions relative to the axis at t = 0, for the motor angle.
+    motor_reference: Vec<[f64; 2]>,
+    /// The guard's energy limit (erg): sum over links of S0/2 (L0/2)^2.
+    energy_limit: f64,
+    fluid: FluidSolver,
+    stencils: Stencils,
+    marker_stencils: Stencils,
+    forces: Vec<[f64; 3]>,
+    point_velocity: Vec<[f64; 3]>,
+    marker_velocity: Vec<[f64; 3]>,
+    new_positions: Vec<[f64; 3]>,
+    force_field: [Vec<f64>; 3],
+    /// u^{n+1} when the state carries no velocity (Stokes scenes).
+    velocity_scratch: [Vec<f64>; 3],
+    /// Energy and largest point speed of the last step.
+    last: StepSummary,
+}
+
+/// By-products of the last step, for diagnostics.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepSummary {
+    /// Elastic energy (4.6) at X^n, including the axis springs (erg).
+    pub elastic_energy: f64,
+    /// Largest point speed |U_k| (cm/s).
+    pub max_speed: f64,
+}
+
+impl Model {
+    /// Assembles the scene: validates it, builds the lattice, places it in the box with its axis
+    /// through the box's centre in x and y and its centre at the box's centre in z, and makes the
+    /// FFT plans and all scratch.
+    pub fn new(scene: &Scene) -> Result<Model, ParamError> {
+        scene.validate()?;
+        let grid = Grid::new(scene.grid, nm(scene.box_nm))?;
+        let lattice = Lattice::build(&scene.lattice)?;
+        let half = 0.5 * grid.box_length();
+        let axis = [half, half];
+        let base_z = half - 0.5 * lattice.length();
+        let axis_springs = lattice
+            .axis_springs
+            .iter()
+            .map(|a| AxisSpring { anchor: [axis[0] + a.anchor[0], axis[1] + a.anchor[1], base_z + a.anchor[2]], ..*a })
+            .collect();
+        let fluid = FluidSolver::new(
+            grid,
+            FluidParams {
+                mu: scene.viscosity_poise,
+                rho: scene.density_g_per_cm3,
+                dt: scene.dt_s,
+                inertia: scene.inertia,
+                advection: scene.advection,
+            },
+        )?;
+        let motor_reference = lattice.motor_points.iter().map(|&k| [lattice.positions[k as usize][0], lattice.positions[k as usize][1]]).collect();
+        let energy_limit = lattice.links.iter().map(|l| 0.5 * l.stiffness * (0.5 * l.rest_length).powi(2)).sum();
+        let n = lattice.point_count();
+        let markers = scene.markers.as_ref().map_or(0, |m| m.around * m.along);
+        let field = || [vec![0.0; grid.len()], vec![0.0; grid.len()], vec![0.0; grid.len()]];
+        Ok(Model {
+            scene: scene.clone(),
+            grid,
+            links: lattice.links.clone(),
+            axis_springs,
+            axis,
+            base_z,
+            motor_reference,
+            energy_limit,
+            fluid,
+            stencils: Stencils::new(grid),
+            marker_stencils: Stencils::new(grid),
+            forces: vec![[0.0; 3]; n],
+            point_velocity: vec![[0.0; 3]; n],
+            marker_velocity: vec![[0.0; 3]; markers],
+            new_positions: vec![[0.0; 3]; n],
+            force_field: field(),
+            velocity_scratch: if scene.inertia { [Vec::new(), Vec::new(), Vec::new()] } else { field() },
+            lattice,
+            last: StepSummary::default(),
+        })
+    }
+
+    /// The initial state: the lattice placed in the box, its free part bent by the scene's
+    /// initial curvature (the bend map of section 5 above the motor, which stays straight), the
+    /// fluid at rest, markers on their cylinder.
+    pub fn initial_state(&self) -> State {
+        let kappa = self.scene.initial_bend_per_nm / nm(1.0);
+        let z_m = self.lattice.motor_top();
+        let positions = self
+            .lattice
+            .positions
+            .iter()
+            .map(|&p| {
+                let q = if p[2] > z_m {
+                    let b = crate::elastic::moduli::bend_point([p[0], p[1], p[2] - z_m], kappa);
+                    [b[0], b[1], b[2] + z_m]
+                } else {
+                    p
+                };
+                self.to_box(q)
+            })
+            .collect();
+        let markers = self.scene.markers.as_ref().map(|m| {
+            let length = self.lattice.length();
+            let mut out = Vec::with_capacity(m.around * m.along);
+            for j in 0..m.along {
+                let z = length * (j as f64 + 0.5) / m.along as f64;
+                for i in 0..m.around {
+                    let t = std::f64::consts::TAU * i as f64 / m.around as f64;
+                    out.push(self.to_box([nm(m.radius_nm) * t.cos(), nm(m.radius_nm) * t.sin(), z]));
+                }
+            }
+            out
+        });
+        let velocity = self.scene.inertia.then(|| [vec![0.0; self.grid.len()], vec![0.0; self.grid.len()], vec![0.0; self.grid.len()]]);
+        State { step: 0, time: 0.0, positions, velocity, markers, motor_angle: 0.0, tip_azimuth: 0.0 }
+    }
+
+    /// From the filament's frame to the box.
+    fn to_box(&self, p: [f64; 3]) -> [f64; 3] {
+        [p[0] + self.axis[0], p[1] + self.axis[1], p[2] + self.base_z]
+    }
+
+    /// The motor axis (x, y) in the box (cm).
+    pub fn axis(&self) -> [f64; 2] {
+        self.axis
+    }
+
+    /// Height of the top of the motor part in the box (cm).
+    pub fn motor_top_z(&self) -> f64 {
+        self.base_z + self.lattice.motor_top()
+    }
+
+    /// The outer motor points' positions relative to the axis at t = 0.
+    pub fn motor_reference(&self) -> &[[f64; 2]] {
+        &self.motor_reference
+    }
+
+    /// By-products of the last step.
+    pub fn last_step(&self) -> StepSummary {
+        self.last
+    }
+
+    /// The spring law.
+    pub fn spring_law(&self) -> &SpringLaw {
+        &self.scene.spring
+    }
+
+    /// The link table and axis springs as placed in the box.
+    pub fn springs(&self) -> (&[Link], &[AxisSpring]) {
+        (&self.links, &self.axis_springs)
+    }
+
+    /// The total force F = F_e + F_mot (4.8) at `positions` into `forces`; returns the elastic
+    /// energy (erg).
+    pub fn total_force(&self, positions: &[[f64; 3]], forces: &mut [[f64; 3]]) -> Result<f64, SpringError> {
+        forces.fill([0.0; 3]);
+        let energy = add_elastic_forces(&self.scene.spring, &self.links, &self.axis_springs, positions, forces)?;
+        self.add_motor_force(positions, forces);
+        Ok(energy)
+    }
+
+    /// The motor force (2.2), (4.7): c T_mot on every outer motor point, T_mot the unit azimuthal
+    /// tangent z x r / |r| at the point's current position r relative to the axis. The filament
+    /// turns counterclockwise seen from its free end (section 3). Net force zero; torque
+    /// c R_out (number of motor points) about the axis.
+    fn add_motor_force(&self, positions: &[[f64; 3]], forces: &mut [[f64; 3]]) {
+        let c = self.scene.motor_force_dyne;
+        for &k in &self.lattice.motor_points {
+            let p = positions[k as usize];
+            let (rx, ry) = (p[0] - self.axis[0], p[1] - self.axis[1]);
+            let r = rx.hypot(ry);
+            forces[k as usize][0] -= c * ry / r;
+            forces[k as usize][1] += c * rx / r;
+        }
+    }
+
+    /// One time step of the IB method (section 4), from step n to n + 1:
+    ///
+    /// 1. compute the elastic force F_e^n (4.4) from X^n and add the motor force F_mot^n (4.7)
+    ///    to obtain F^n (4.8);
+    /// 2. spread F^n to the grid: f^n = sum_k F_k^n delta_h(x - X_k^n) (4.9);
+    /// 3. solve (4.11)-(4.12) for u^{n+1} (steady Stokes when the scene has no inertia);
+    /// 4. interpolate u^{n+1} at X^n and move the points: X^{n+1} = X^n + dt J u^{n+1} (4.13);
+    ///    fluid markers move the same way.
+    ///
+    /// The guard checks the new state before it is accepted: on a non-finite value, a point
+    /// moving more than the scene's fraction of h, runaway energy, or a spring outside its law's
+    /// domain, the step fails and `state` is left at step n. (With inertia, `state.velocity` is
+    /// u^{n+1} only when the step succeeds.)
+    pub fn step(&mut self, state: &mut State) -> Result<(), StepError> {
+        let fail = |tripped: Tripped| StepError { step: state.step, time: state.time, tripped };
+        // 1. forces
+        let mut forces = std::mem::take(&mut self.forces);
+        let energy = self.total_force(&state.positions, &mut forces).map_err(|e| fail(e.into()));
+        self.forces = forces;
+        let energy = energy?;
+        if energy > self.energy_limit || !energy.is_finite() {
+            return Err(fail(Tripped::RunawayEnergy { energy, limit: self.energy_limit }));
+        }
+        // 2. spread
+        self.stencils.update(&state.positions);
+        self.stencils.spread(&self.forces, &mut self.force_field);
+        // 3. fluid solve: u^n -> u^{n+1}, into a copy-free slot. With inertia the state's own
+        //    field is overwritten only after the guard passes, so it is solved into scratch.
+        let velocity = match &state.velocity {
+            Some(u) => {
+                if self.velocity_scratch[0].len() != u[0].len() {
+                    self.velocity_scratch = u.clone();
+                } else {
+                    for (s, c) in self.velocity_scratch.iter_mut().zip(u) {
+                        s.copy_from_slice(c);
+                    }
+                }
+                &mut self.velocity_scratch
+            }
+            None => &mut self.velocity_scratch,
+        };
+        self.fluid.solve(&self.force_field, velocity);
+        // 4. interpolate and move
+        self.stencils.interpolate(&self.velocity_scratch, &mut self.point_velocity);
+        let dt = self.scene.dt_s;
+        let limit_h = self.scene.max_step_fraction_of_h;
+        let mut max_speed = 0.0f64;
+        let mut worst = (0usize, 0.0f64);
+        for (k, ((x, u), new)) in state.positions.iter().zip(&self.point_velocity).zip(&mut self.new_positions).enumerate() {
+            let speed = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+            if !speed.is_finite() {
+                return Err(fail(Tripped::NonFinite { point: k }));
+            }
+            if speed > worst.1 {
+                worst = (k, speed);
+            }
+            max_speed = max_speed.max(speed);
+            *new = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
+        }
+        let moved_h = worst.1 * dt / self.grid.h;
+        if moved_h > limit_h {
+            return Err(fail(Tripped::FastPoint { point: worst.0, moved_h, limit_h }));
+        }
+        if let Some(markers) = &mut state.markers {
+            self.marker_stencils.update(markers);
+            self.marker_stencils.interpolate(&self.velocity_scratch, &mut self.marker_velocity);
+            for (x, u) in markers.iter_mut().zip(&self.marker_velocity) {
+                *x = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
+            }
+        }
+        // Accept the step.
+        std::mem::swap(&mut state.positions, &mut self.new_positions);
+        if let Some(u) = &mut state.velocity {
+            std::mem::swap(u, &mut self.velocity_scratch);
+        }
+        state.step += 1;
+        state.time = state.step as f64 * dt;
+        self.last = StepSummary { elastic_energy: energy, max_speed };
+        Ok(())
+    }
+}

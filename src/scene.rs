@@ -1,0 +1,131 @@
+//! A scene: the physical and numerical setup of one run (box, grid, fluid, lattice, spring law,
+//! motor, initial bend, optional fluid markers, scheme switches, guard). Parameters carry their
+//! units in their names; the defaults are the paper's Tables 1 and 3.
+
+use serde::{Deserialize, Serialize};
+
+use crate::elastic::SpringLaw;
+use crate::error::{require_non_negative, require_positive, ParamError};
+use crate::lattice::LatticeParams;
+
+/// Passive fluid markers (Figs. 10-12) on a cylinder around the filament.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MarkerParams {
+    /// Distance of the markers from the filament axis (nm).
+    pub radius_nm: f64,
+    /// Markers around each ring.
+    pub around: usize,
+    /// Rings, evenly spaced from the base to the tip of the straight filament.
+    pub along: usize,
+}
+
+/// The scene of one run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    /// Grid cells per side, m. Default 64 (Table 3).
+    pub grid: usize,
+    /// Side of the periodic cubic box (nm). Default 460 nm = 20 filament diameters (Table 3).
+    pub box_nm: f64,
+    /// Time step dt (s). Default 5e-6 s (Table 3).
+    pub dt_s: f64,
+    /// Fluid viscosity mu (poise). Default 0.01 (Table 1).
+    pub viscosity_poise: f64,
+    /// Fluid density rho (g/cm^3). Default 1 (Table 1).
+    pub density_g_per_cm3: f64,
+    /// Keep the time derivative of (4.11): the paper's scheme. Off: steady Stokes each step
+    /// (the paper's effective regime at Re ~ 5e-9), and the state carries no fluid velocity.
+    pub inertia: bool,
+    /// Keep the upwind advection term of (4.11) (requires inertia). Default on: the paper's scheme.
+    pub advection: bool,
+    /// The lattice.
+    pub lattice: LatticeParams,
+    /// The spring law of the lattice's links. Default linear (4.6).
+    pub spring: SpringLaw,
+    /// Motor force c on each outer motor point (dyne), (2.2): F_mot = c T_mot. Not given in the
+    /// paper (Table 2's frequencies are outputs); about 2.3e-12 dyne gives 2.8 Hz here.
+    pub motor_force_dyne: f64,
+    /// Curvature of the initial bend of the free part (1/nm), applied with the bend map of
+    /// section 5 above the motor; 0 for a straight filament. The paper does not state its
+    /// initial bend; 8.6e-4 /nm deflects the tip by about one diameter.
+    pub initial_bend_per_nm: f64,
+    /// Fluid markers, if the scene has any.
+    pub markers: Option<MarkerParams>,
+    /// Steps between two diagnostic samples. Default 200 (1 ms at the paper's dt).
+    pub diagnostics_every: usize,
+    /// The guard stops a run when a point moves more than this fraction of h in one step.
+    /// Default 0.25: the 4-point kernel is smooth over h, and a stable run at the paper's dt
+    /// moves points by about 1e-3 h per step.
+    pub max_step_fraction_of_h: f64,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene {
+            grid: 64,
+            box_nm: 460.0,
+            dt_s: 5e-6,
+            viscosity_poise: 0.01,
+            density_g_per_cm3: 1.0,
+            inertia: true,
+            advection: true,
+            lattice: LatticeParams::default(),
+            spring: SpringLaw::Linear,
+            motor_force_dyne: 2.3e-12,
+            initial_bend_per_nm: 0.0,
+            markers: None,
+            diagnostics_every: 200,
+            max_step_fraction_of_h: 0.25,
+        }
+    }
+}
+
+impl Scene {
+    /// The paper's Stokes-mode scene: as [`Scene::default`] with inertia and advection off.
+    pub fn stokes() -> Scene {
+        Scene { inertia: false, advection: false, ..Scene::default() }
+    }
+
+    /// Checks every parameter; the error names the parameter and what would be valid.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        require_positive("dt_s", self.dt_s)?;
+        require_positive("viscosity_poise", self.viscosity_poise)?;
+        require_positive("density_g_per_cm3", self.density_g_per_cm3)?;
+        require_positive("box_nm", self.box_nm)?;
+        if self.advection && !self.inertia {
+            return Err(ParamError::new("advection", true, "requires inertia = true (advection is part of the inertial term of (4.11))"));
+        }
+        self.lattice.validate()?;
+        self.spring.validate()?;
+        if !self.motor_force_dyne.is_finite() {
+            return Err(ParamError::new("motor_force_dyne", self.motor_force_dyne, "must be a finite number"));
+        }
+        if !self.initial_bend_per_nm.is_finite() {
+            return Err(ParamError::new("initial_bend_per_nm", self.initial_bend_per_nm, "must be a finite number"));
+        }
+        if self.diagnostics_every == 0 {
+            return Err(ParamError::new("diagnostics_every", 0, "must be at least 1 step"));
+        }
+        require_positive("max_step_fraction_of_h", self.max_step_fraction_of_h)?;
+        let length_nm = self.lattice.rise_nm * (self.lattice.subunits_per_layer - 1) as f64;
+        let footprint = length_nm + 4.0 * self.box_nm / self.grid.max(1) as f64;
+        if footprint >= self.box_nm || 2.0 * self.lattice.outer_radius_nm >= self.box_nm / 2.0 {
+            return Err(ParamError::new(
+                "box_nm",
+                self.box_nm,
+                format!("must exceed the filament's length plus the kernel's support ({footprint:.1} nm) so it does not touch its periodic image"),
+            ));
+        }
+        if let Some(m) = &self.markers {
+            require_non_negative("markers.radius_nm", m.radius_nm)?;
+            if m.around == 0 || m.along == 0 {
+                return Err(ParamError::new("markers", format!("around = {}, along = {}", m.around, m.along), "around and along must be at least 1"));
+            }
+            if m.radius_nm >= self.box_nm / 2.0 {
+                return Err(ParamError::new("markers.radius_nm", m.radius_nm, format!("must be less than half the box, {} nm", self.box_nm / 2.0)));
+            }
+        }
+        Ok(())
+    }
+}
