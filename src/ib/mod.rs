@@ -2,5 +2,9 @@
 //! kernel (4.10), spreading (4.9) and interpolation (4.13).
 
 pub mod grid;
+pub mod kernel;
+pub mod transfer;
 
 pub use grid::Grid;
+pub use kernel::{phi, Stencil};
+pub use transfer::Stencils;

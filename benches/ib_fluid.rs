@@ -1,0 +1,100 @@
+//! Timings of one IB step's parts at the paper's resolution: 64^3 grid, 460 nm box, the 1178
+//! points of the default lattice (radius 11.5 nm) on the box's centre line. Prints the median
+//! of 50 repetitions of each part in ms. Run with `cargo bench --bench ib_fluid`.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use rustfft::num_complex::Complex;
+use whirl::fluid::{Fft3, FluidParams, FluidSolver};
+use whirl::ib::{Grid, Stencils};
+use whirl::lattice::{Lattice, LatticeParams};
+use whirl::units::nm;
+
+const REPETITIONS: usize = 50;
+
+/// Median wall time of `REPETITIONS` calls of `f` (after one warm-up call), in ms.
+fn median_ms(mut f: impl FnMut()) -> f64 {
+    f();
+    let mut times: Vec<f64> = (0..REPETITIONS)
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    times[REPETITIONS / 2]
+}
+
+fn main() {
+    let grid = Grid::new(64, nm(460.0)).expect("valid grid");
+    let lattice = Lattice::build(&LatticeParams::default()).expect("default lattice");
+    let centre = 0.5 * grid.box_length();
+    let z0 = centre - 0.5 * lattice.length();
+    let positions: Vec<[f64; 3]> = lattice
+        .positions
+        .iter()
+        .map(|x| [x[0] + centre, x[1] + centre, x[2] + z0])
+        .collect();
+    let forces: Vec<[f64; 3]> = (0..positions.len())
+        .map(|k| {
+            let t = k as f64;
+            [1e-12 * t.sin(), 1e-12 * t.cos(), 1e-13]
+        })
+        .collect();
+    let field = || -> [Vec<f64>; 3] { std::array::from_fn(|_| vec![0.0; grid.len()]) };
+    let mut f = field();
+    let mut u = field();
+    let mut velocities = vec![[0.0; 3]; positions.len()];
+    let mut stencils = Stencils::new(grid);
+    stencils.update(&positions);
+    let params = |inertia: bool| FluidParams {
+        mu: 0.01,
+        rho: 1.0,
+        dt: 5e-6,
+        inertia,
+        advection: inertia,
+    };
+    let mut stokes = FluidSolver::new(grid, params(false)).expect("valid parameters");
+    let mut navier_stokes = FluidSolver::new(grid, params(true)).expect("valid parameters");
+    let mut fft = Fft3::new(grid.m);
+    let mut spectrum = vec![Complex::default(); fft.spectrum_len()];
+
+    println!(
+        "64^3 grid, {} IB points; median of {REPETITIONS} repetitions",
+        positions.len()
+    );
+    let report = |name: &str, ms: f64| println!("{name:<40} {ms:9.3} ms");
+
+    report(
+        "stencil update",
+        median_ms(|| stencils.update(black_box(&positions))),
+    );
+    report(
+        "spread (4.9)",
+        median_ms(|| stencils.spread(black_box(&forces), &mut f)),
+    );
+    report(
+        "Stokes solve",
+        median_ms(|| stokes.solve(black_box(&f), &mut u)),
+    );
+    report(
+        "inertia + advection solve",
+        median_ms(|| navier_stokes.solve(black_box(&f), &mut u)),
+    );
+    report(
+        "interpolate (4.13)",
+        median_ms(|| stencils.interpolate(black_box(&u), &mut velocities)),
+    );
+    report(
+        "3-component r2c + c2r FFT round trip",
+        median_ms(|| {
+            for (component, back) in u.iter().zip(f.iter_mut()) {
+                fft.forward(component, &mut spectrum);
+                fft.inverse(&mut spectrum, back);
+            }
+        }),
+    );
+    black_box(&velocities);
+}

@@ -1,0 +1,118 @@
+//! Spreading (4.9) and interpolation (4.13) between the Lagrangian points and the periodic grid.
+//!
+//! In the paper's scheme both use the same positions X^n within a step, so the stencils are
+//! computed once per step by [`Stencils::update`] and reused for [`Stencils::spread`] and
+//! [`Stencils::interpolate`].
+
+use super::kernel::Stencil;
+use super::Grid;
+
+/// The stencils of all IB points at one configuration X^n, and the grid they live on.
+///
+/// Owns its storage: after the first [`Stencils::update`] with a given number of points, later
+/// updates, spreads and interpolations allocate nothing.
+#[derive(Debug, Clone)]
+pub struct Stencils {
+    grid: Grid,
+    stencils: Vec<Stencil>,
+}
+
+impl Stencils {
+    /// Empty stencils on `grid`; call [`Stencils::update`] before spreading.
+    pub fn new(grid: Grid) -> Stencils {
+        Stencils {
+            grid,
+            stencils: Vec::new(),
+        }
+    }
+
+    /// The grid the stencils refer to.
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// Number of points of the last update.
+    pub fn len(&self) -> usize {
+        self.stencils.len()
+    }
+
+    /// True if no points have been set.
+    pub fn is_empty(&self) -> bool {
+        self.stencils.is_empty()
+    }
+
+    /// Recomputes the stencils for the positions X_k (cm). Positions may lie anywhere: they
+    /// are wrapped onto the periodic grid. Reuses the storage of earlier updates.
+    pub fn update(&mut self, positions: &[[f64; 3]]) {
+        let grid = self.grid;
+        self.stencils.clear();
+        self.stencils
+            .extend(positions.iter().map(|&x| Stencil::new(&grid, x)));
+    }
+
+    /// Spreading (4.9): f(x) = sum_k F_k delta_h(x - X_k) on every grid point x, with
+    /// delta_h = phi phi phi / h^3 (4.10). `forces` are the point forces F_k (dyne, not
+    /// densities: 4.3), in the order of the positions of the last update; `field` receives the
+    /// force density f (dyne/cm^3), one `Vec` of length m^3 per component. `field` is zeroed
+    /// first.
+    ///
+    /// Total force and torque are conserved: sum_x f h^3 = sum_k F_k, and
+    /// sum_x x × f h^3 = sum_k X_k × F_k when no stencil crosses the periodic seam.
+    pub fn spread(&self, forces: &[[f64; 3]], field: &mut [Vec<f64>; 3]) {
+        assert_eq!(forces.len(), self.stencils.len(), "one force per IB point");
+        let m = self.grid.m;
+        for component in field.iter_mut() {
+            assert_eq!(component.len(), self.grid.len(), "field is not m^3");
+            component.fill(0.0);
+        }
+        let inv_h3 = 1.0 / (self.grid.h * self.grid.h * self.grid.h);
+        for (s, force) in self.stencils.iter().zip(forces) {
+            let scaled = force.map(|f| f * inv_h3);
+            for (&i, &wx) in s.index[0].iter().zip(&s.weight[0]) {
+                for (&j, &wy) in s.index[1].iter().zip(&s.weight[1]) {
+                    let row = (i * m + j) * m;
+                    let wxy = wx * wy;
+                    for (&k, &wz) in s.index[2].iter().zip(&s.weight[2]) {
+                        let w = wxy * wz;
+                        for (component, f) in field.iter_mut().zip(scaled) {
+                            component[row + k] += w * f;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Interpolation (4.13): U_k = sum_x u(x) delta_h(x - X_k) h^3, the velocity of each point
+    /// (cm/s) from the grid velocity `field` (cm/s). Writes one vector per point into
+    /// `velocities`, in the order of the positions of the last update.
+    ///
+    /// Interpolation is the adjoint of spreading: <S F, u> h^3 = <F, J u>.
+    pub fn interpolate(&self, field: &[Vec<f64>; 3], velocities: &mut [[f64; 3]]) {
+        assert_eq!(
+            velocities.len(),
+            self.stencils.len(),
+            "one velocity per IB point"
+        );
+        let m = self.grid.m;
+        for component in field {
+            assert_eq!(component.len(), self.grid.len(), "field is not m^3");
+        }
+        for (s, velocity) in self.stencils.iter().zip(velocities.iter_mut()) {
+            let mut sum = [0.0; 3];
+            for (&i, &wx) in s.index[0].iter().zip(&s.weight[0]) {
+                for (&j, &wy) in s.index[1].iter().zip(&s.weight[1]) {
+                    let row = (i * m + j) * m;
+                    let wxy = wx * wy;
+                    for (&k, &wz) in s.index[2].iter().zip(&s.weight[2]) {
+                        let w = wxy * wz;
+                        for (acc, component) in sum.iter_mut().zip(field) {
+                            *acc += w * component[row + k];
+                        }
+                    }
+                }
+            }
+            *velocity = sum;
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! A whole IB step's transfer and fluid solve allocates nothing once the buffers exist: the
+//! stencil update, spreading (4.9), the fluid step (4.11)-(4.12) and interpolation (4.13).
+//! This file holds a single test so that the counting allocator sees no other test's work.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use whirl::fluid::{FluidParams, FluidSolver};
+use whirl::ib::{Grid, Stencils};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn a_step_allocates_nothing() {
+    let h = 460e-7 / 64.0;
+    let grid = Grid::new(16, 16.0 * h).unwrap();
+    let positions: Vec<[f64; 3]> = (0..50)
+        .map(|n| {
+            let t = n as f64;
+            [
+                (3.0 + 0.1 * t) * h,
+                (5.0 + 0.2 * t) * h,
+                (-2.0 + 0.3 * t) * h,
+            ]
+        })
+        .collect();
+    let forces: Vec<[f64; 3]> = (0..50).map(|n| [1e-10 * n as f64, -2e-10, 3e-10]).collect();
+    let mut velocities = vec![[0.0; 3]; positions.len()];
+    let mut f: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);
+    let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);
+    let mut stencils = Stencils::new(grid);
+    stencils.update(&positions);
+    for (inertia, advection) in [(false, false), (true, false), (true, true)] {
+        let params = FluidParams {
+            mu: 0.01,
+            rho: 1.0,
+            dt: 5e-6,
+            inertia,
+            advection,
+        };
+        let setup = ALLOCATIONS.load(Ordering::Relaxed);
+        let mut solver = FluidSolver::new(grid, params).unwrap();
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        assert!(before > setup, "the counter sees the solver's buffers");
+        for _ in 0..3 {
+            stencils.update(&positions);
+            stencils.spread(&forces, &mut f);
+            solver.solve(&f, &mut u);
+            stencils.interpolate(&u, &mut velocities);
+        }
+        let after = ALLOCATIONS.load(Ordering::Relaxed);
+        assert_eq!(
+            after - before,
+            0,
+            "inertia {inertia}, advection {advection}"
+        );
+        assert!(velocities.iter().flatten().any(|&v| v != 0.0));
+    }
+}
