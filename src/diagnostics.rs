@@ -100,7 +100,12 @@ pub fn sample(model: &Model, state: &mut State) -> Sample {
     // Motor angle: the rotation that best maps the reference motor ring onto the current one,
     // atan2(sum r0 x r, sum r0 . r), unwrapped against the last sample.
     let (mut cross, mut dot) = (0.0, 0.0);
-    for (&k, r0) in model.lattice.motor_points.iter().zip(model.motor_reference()) {
+    for (&k, r0) in model
+        .lattice
+        .motor_points
+        .iter()
+        .zip(model.motor_reference())
+    {
         let p = state.positions[k as usize];
         let r = [p[0] - axis[0], p[1] - axis[1]];
         cross += r0[0] * r[1] - r0[1] * r[0];
@@ -111,7 +116,10 @@ pub fn sample(model: &Model, state: &mut State) -> Sample {
     let tip = ring_centroid(model, &state.positions, n - 11..n);
     let below = ring_centroid(model, &state.positions, n - 22..n - 11);
     let t = [tip[0] - below[0], tip[1] - below[1], tip[2] - below[2]];
-    let bend = (t[2] / (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt()).clamp(-1.0, 1.0).acos().to_degrees();
+    let bend = (t[2] / (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt())
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees();
     let (dx, dy) = (tip[0] - axis[0], tip[1] - axis[1]);
     state.tip_azimuth = unwrap_angle(state.tip_azimuth, dy.atan2(dx));
     let c = model.scene.motor_force_dyne;
@@ -144,12 +152,20 @@ pub fn sample(model: &Model, state: &mut State) -> Sample {
 /// fewer than two samples there. The motor frequency of Fig. 9 is the slope of the motor angle
 /// over a window after the start-up and before big changes (rad/s; divide by 2 pi for Hz).
 pub fn slope(t: &[f64], y: &[f64], window: [f64; 2]) -> Option<f64> {
-    let pts: Vec<(f64, f64)> = t.iter().zip(y).filter(|(&t, _)| t >= window[0] && t <= window[1]).map(|(&t, &y)| (t, y)).collect();
+    let pts: Vec<(f64, f64)> = t
+        .iter()
+        .zip(y)
+        .filter(|(&t, _)| t >= window[0] && t <= window[1])
+        .map(|(&t, &y)| (t, y))
+        .collect();
     if pts.len() < 2 {
         return None;
     }
     let n = pts.len() as f64;
-    let (mt, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let (mt, my) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
     let sxx: f64 = pts.iter().map(|p| (p.0 - mt).powi(2)).sum();
     let sxy: f64 = pts.iter().map(|p| (p.0 - mt) * (p.1 - my)).sum();
     (sxx > 0.0).then(|| sxy / sxx)

@@ -123,19 +123,27 @@ pub struct StepSummary {
 
 impl Model {
     /// Assembles the scene: validates it, builds the lattice, places it in the box with its axis
-    /// through the box's centre in x and y and its centre at the box's centre in z, and makes the
-    /// FFT plans and all scratch.
+    /// through the box's centre in x and y and its centre at the box's centre in z, moved by the
+    /// scene's offset, and makes the FFT plans and all scratch.
     pub fn new(scene: &Scene) -> Result<Model, ParamError> {
         scene.validate()?;
         let grid = Grid::new(scene.grid, nm(scene.box_nm))?;
         let lattice = Lattice::build(&scene.lattice)?;
         let half = 0.5 * grid.box_length();
-        let axis = [half, half];
-        let base_z = half - 0.5 * lattice.length();
+        let offset = scene.offset_nm.map(nm);
+        let axis = [half + offset[0], half + offset[1]];
+        let base_z = half - 0.5 * lattice.length() + offset[2];
         let axis_springs = lattice
             .axis_springs
             .iter()
-            .map(|a| AxisSpring { anchor: [axis[0] + a.anchor[0], axis[1] + a.anchor[1], base_z + a.anchor[2]], ..*a })
+            .map(|a| AxisSpring {
+                anchor: [
+                    axis[0] + a.anchor[0],
+                    axis[1] + a.anchor[1],
+                    base_z + a.anchor[2],
+                ],
+                ..*a
+            })
             .collect();
         let fluid = FluidSolver::new(
             grid,
@@ -147,11 +155,30 @@ impl Model {
                 advection: scene.advection,
             },
         )?;
-        let motor_reference = lattice.motor_points.iter().map(|&k| [lattice.positions[k as usize][0], lattice.positions[k as usize][1]]).collect();
-        let energy_limit = lattice.links.iter().map(|l| 0.5 * l.stiffness * (0.5 * l.rest_length).powi(2)).sum();
+        let motor_reference = lattice
+            .motor_points
+            .iter()
+            .map(|&k| {
+                [
+                    lattice.positions[k as usize][0],
+                    lattice.positions[k as usize][1],
+                ]
+            })
+            .collect();
+        let energy_limit = lattice
+            .links
+            .iter()
+            .map(|l| 0.5 * l.stiffness * (0.5 * l.rest_length).powi(2))
+            .sum();
         let n = lattice.point_count();
         let markers = scene.markers.as_ref().map_or(0, |m| m.around * m.along);
-        let field = || [vec![0.0; grid.len()], vec![0.0; grid.len()], vec![0.0; grid.len()]];
+        let field = || {
+            [
+                vec![0.0; grid.len()],
+                vec![0.0; grid.len()],
+                vec![0.0; grid.len()],
+            ]
+        };
         Ok(Model {
             scene: scene.clone(),
             grid,
@@ -169,7 +196,11 @@ impl Model {
             marker_velocity: vec![[0.0; 3]; markers],
             new_positions: vec![[0.0; 3]; n],
             force_field: field(),
-            velocity_scratch: if scene.inertia { [Vec::new(), Vec::new(), Vec::new()] } else { field() },
+            velocity_scratch: if scene.inertia {
+                [Vec::new(), Vec::new(), Vec::new()]
+            } else {
+                field()
+            },
             lattice,
             last: StepSummary::default(),
         })
@@ -202,13 +233,31 @@ impl Model {
                 let z = length * (j as f64 + 0.5) / m.along as f64;
                 for i in 0..m.around {
                     let t = std::f64::consts::TAU * i as f64 / m.around as f64;
-                    out.push(self.to_box([nm(m.radius_nm) * t.cos(), nm(m.radius_nm) * t.sin(), z]));
+                    out.push(self.to_box([
+                        nm(m.radius_nm) * t.cos(),
+                        nm(m.radius_nm) * t.sin(),
+                        z,
+                    ]));
                 }
             }
             out
         });
-        let velocity = self.scene.inertia.then(|| [vec![0.0; self.grid.len()], vec![0.0; self.grid.len()], vec![0.0; self.grid.len()]]);
-        State { step: 0, time: 0.0, positions, velocity, markers, motor_angle: 0.0, tip_azimuth: 0.0 }
+        let velocity = self.scene.inertia.then(|| {
+            [
+                vec![0.0; self.grid.len()],
+                vec![0.0; self.grid.len()],
+                vec![0.0; self.grid.len()],
+            ]
+        });
+        State {
+            step: 0,
+            time: 0.0,
+            positions,
+            velocity,
+            markers,
+            motor_angle: 0.0,
+            tip_azimuth: 0.0,
+        }
     }
 
     /// From the filament's frame to the box.
@@ -248,9 +297,19 @@ impl Model {
 
     /// The total force F = F_e + F_mot (4.8) at `positions` into `forces`; returns the elastic
     /// energy (erg).
-    pub fn total_force(&self, positions: &[[f64; 3]], forces: &mut [[f64; 3]]) -> Result<f64, SpringError> {
+    pub fn total_force(
+        &self,
+        positions: &[[f64; 3]],
+        forces: &mut [[f64; 3]],
+    ) -> Result<f64, SpringError> {
         forces.fill([0.0; 3]);
-        let energy = add_elastic_forces(&self.scene.spring, &self.links, &self.axis_springs, positions, forces)?;
+        let energy = add_elastic_forces(
+            &self.scene.spring,
+            &self.links,
+            &self.axis_springs,
+            positions,
+            forces,
+        )?;
         self.add_motor_force(positions, forces);
         Ok(energy)
     }
@@ -284,14 +343,23 @@ impl Model {
     /// domain, the step fails and `state` is left at step n. (With inertia, `state.velocity` is
     /// u^{n+1} only when the step succeeds.)
     pub fn step(&mut self, state: &mut State) -> Result<(), StepError> {
-        let fail = |tripped: Tripped| StepError { step: state.step, time: state.time, tripped };
+        let fail = |tripped: Tripped| StepError {
+            step: state.step,
+            time: state.time,
+            tripped,
+        };
         // 1. forces
         let mut forces = std::mem::take(&mut self.forces);
-        let energy = self.total_force(&state.positions, &mut forces).map_err(|e| fail(e.into()));
+        let energy = self
+            .total_force(&state.positions, &mut forces)
+            .map_err(|e| fail(e.into()));
         self.forces = forces;
         let energy = energy?;
         if energy > self.energy_limit || !energy.is_finite() {
-            return Err(fail(Tripped::RunawayEnergy { energy, limit: self.energy_limit }));
+            return Err(fail(Tripped::RunawayEnergy {
+                energy,
+                limit: self.energy_limit,
+            }));
         }
         // 2. spread
         self.stencils.update(&state.positions);
@@ -313,12 +381,19 @@ impl Model {
         };
         self.fluid.solve(&self.force_field, velocity);
         // 4. interpolate and move
-        self.stencils.interpolate(&self.velocity_scratch, &mut self.point_velocity);
+        self.stencils
+            .interpolate(&self.velocity_scratch, &mut self.point_velocity);
         let dt = self.scene.dt_s;
         let limit_h = self.scene.max_step_fraction_of_h;
         let mut max_speed = 0.0f64;
         let mut worst = (0usize, 0.0f64);
-        for (k, ((x, u), new)) in state.positions.iter().zip(&self.point_velocity).zip(&mut self.new_positions).enumerate() {
+        for (k, ((x, u), new)) in state
+            .positions
+            .iter()
+            .zip(&self.point_velocity)
+            .zip(&mut self.new_positions)
+            .enumerate()
+        {
             let speed = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
             if !speed.is_finite() {
                 return Err(fail(Tripped::NonFinite { point: k }));
@@ -331,11 +406,16 @@ impl Model {
         }
         let moved_h = worst.1 * dt / self.grid.h;
         if moved_h > limit_h {
-            return Err(fail(Tripped::FastPoint { point: worst.0, moved_h, limit_h }));
+            return Err(fail(Tripped::FastPoint {
+                point: worst.0,
+                moved_h,
+                limit_h,
+            }));
         }
         if let Some(markers) = &mut state.markers {
             self.marker_stencils.update(markers);
-            self.marker_stencils.interpolate(&self.velocity_scratch, &mut self.marker_velocity);
+            self.marker_stencils
+                .interpolate(&self.velocity_scratch, &mut self.marker_velocity);
             for (x, u) in markers.iter_mut().zip(&self.marker_velocity) {
                 *x = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
             }
@@ -347,7 +427,10 @@ impl Model {
         }
         state.step += 1;
         state.time = state.step as f64 * dt;
-        self.last = StepSummary { elastic_energy: energy, max_speed };
+        self.last = StepSummary {
+            elastic_energy: energy,
+            max_speed,
+        };
         Ok(())
     }
 }

@@ -50,6 +50,10 @@ pub struct Scene {
     /// section 5 above the motor; 0 for a straight filament. The paper does not state its
     /// initial bend; 8.6e-4 /nm deflects the tip by about one diameter.
     pub initial_bend_per_nm: f64,
+    /// Where the filament sits: its axis passes through the box's centre in x and y, and its
+    /// middle is at the box's centre in z, moved by this offset (nm). The box is periodic, so an
+    /// offset can put the filament across the boundary.
+    pub offset_nm: [f64; 3],
     /// Fluid markers, if the scene has any.
     pub markers: Option<MarkerParams>,
     /// Steps between two diagnostic samples. Default 200 (1 ms at the paper's dt).
@@ -74,6 +78,7 @@ impl Default for Scene {
             spring: SpringLaw::Linear,
             motor_force_dyne: 2.3e-12,
             initial_bend_per_nm: 0.0,
+            offset_nm: [0.0; 3],
             markers: None,
             diagnostics_every: 200,
             max_step_fraction_of_h: 0.25,
@@ -84,7 +89,11 @@ impl Default for Scene {
 impl Scene {
     /// The paper's Stokes-mode scene: as [`Scene::default`] with inertia and advection off.
     pub fn stokes() -> Scene {
-        Scene { inertia: false, advection: false, ..Scene::default() }
+        Scene {
+            inertia: false,
+            advection: false,
+            ..Scene::default()
+        }
     }
 
     /// Checks every parameter; the error names the parameter and what would be valid.
@@ -94,18 +103,34 @@ impl Scene {
         require_positive("density_g_per_cm3", self.density_g_per_cm3)?;
         require_positive("box_nm", self.box_nm)?;
         if self.advection && !self.inertia {
-            return Err(ParamError::new("advection", true, "requires inertia = true (advection is part of the inertial term of (4.11))"));
+            return Err(ParamError::new(
+                "advection",
+                true,
+                "requires inertia = true (advection is part of the inertial term of (4.11))",
+            ));
         }
         self.lattice.validate()?;
         self.spring.validate()?;
         if !self.motor_force_dyne.is_finite() {
-            return Err(ParamError::new("motor_force_dyne", self.motor_force_dyne, "must be a finite number"));
+            return Err(ParamError::new(
+                "motor_force_dyne",
+                self.motor_force_dyne,
+                "must be a finite number",
+            ));
         }
         if !self.initial_bend_per_nm.is_finite() {
-            return Err(ParamError::new("initial_bend_per_nm", self.initial_bend_per_nm, "must be a finite number"));
+            return Err(ParamError::new(
+                "initial_bend_per_nm",
+                self.initial_bend_per_nm,
+                "must be a finite number",
+            ));
         }
         if self.diagnostics_every == 0 {
-            return Err(ParamError::new("diagnostics_every", 0, "must be at least 1 step"));
+            return Err(ParamError::new(
+                "diagnostics_every",
+                0,
+                "must be at least 1 step",
+            ));
         }
         require_positive("max_step_fraction_of_h", self.max_step_fraction_of_h)?;
         let length_nm = self.lattice.rise_nm * (self.lattice.subunits_per_layer - 1) as f64;
@@ -117,13 +142,28 @@ impl Scene {
                 format!("must exceed the filament's length plus the kernel's support ({footprint:.1} nm) so it does not touch its periodic image"),
             ));
         }
+        if self.offset_nm.iter().any(|c| !c.is_finite()) {
+            return Err(ParamError::new(
+                "offset_nm",
+                format!("{:?}", self.offset_nm),
+                "must be three finite numbers",
+            ));
+        }
         if let Some(m) = &self.markers {
             require_non_negative("markers.radius_nm", m.radius_nm)?;
             if m.around == 0 || m.along == 0 {
-                return Err(ParamError::new("markers", format!("around = {}, along = {}", m.around, m.along), "around and along must be at least 1"));
+                return Err(ParamError::new(
+                    "markers",
+                    format!("around = {}, along = {}", m.around, m.along),
+                    "around and along must be at least 1",
+                ));
             }
             if m.radius_nm >= self.box_nm / 2.0 {
-                return Err(ParamError::new("markers.radius_nm", m.radius_nm, format!("must be less than half the box, {} nm", self.box_nm / 2.0)));
+                return Err(ParamError::new(
+                    "markers.radius_nm",
+                    m.radius_nm,
+                    format!("must be less than half the box, {} nm", self.box_nm / 2.0),
+                ));
             }
         }
         Ok(())

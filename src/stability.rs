@@ -43,11 +43,21 @@ pub struct StabilityEstimate {
 /// Estimates the largest stable dt of `model`'s scene at `state` by `iterations` power
 /// iterations (40 to 100 are enough: the leading eigenvalues of the many similar axis springs
 /// cluster, so the value converges long before the vector does).
-pub fn estimate(model: &Model, state: &State, iterations: usize) -> Result<StabilityEstimate, ParamError> {
+pub fn estimate(
+    model: &Model,
+    state: &State,
+    iterations: usize,
+) -> Result<StabilityEstimate, ParamError> {
     let grid = model.grid;
     let mut stokes = FluidSolver::new(
         grid,
-        FluidParams { mu: model.scene.viscosity_poise, rho: 0.0, dt: 0.0, inertia: false, advection: false },
+        FluidParams {
+            mu: model.scene.viscosity_poise,
+            rho: 0.0,
+            dt: 0.0,
+            inertia: false,
+            advection: false,
+        },
     )?;
     let mut stencils = Stencils::new(grid);
     stencils.update(&state.positions);
@@ -68,7 +78,11 @@ pub fn estimate(model: &Model, state: &State, iterations: usize) -> Result<Stabi
         .collect();
     let norm = |v: &[[f64; 3]]| v.iter().flatten().map(|c| c * c).sum::<f64>().sqrt();
     let mut kv = vec![[0.0; 3]; n];
-    let mut field = [vec![0.0; grid.len()], vec![0.0; grid.len()], vec![0.0; grid.len()]];
+    let mut field = [
+        vec![0.0; grid.len()],
+        vec![0.0; grid.len()],
+        vec![0.0; grid.len()],
+    ];
     let mut u = field.clone();
     let mut lambda = 0.0;
     let iterations = iterations.max(1);
@@ -87,7 +101,11 @@ pub fn estimate(model: &Model, state: &State, iterations: usize) -> Result<Stabi
     let total: f64 = {
         kv.fill([0.0; 3]);
         add_hessian_product(law, links, axis, &state.positions, &v, &mut kv);
-        v.iter().zip(&kv).map(|(a, b)| a[0] * b[0] + a[1] * b[1] + a[2] * b[2]).sum::<f64>().abs()
+        v.iter()
+            .zip(&kv)
+            .map(|(a, b)| a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+            .sum::<f64>()
+            .abs()
     };
     let mut one = vec![[0.0; 3]; n];
     for (i, l) in links.iter().enumerate() {
@@ -96,7 +114,13 @@ pub fn estimate(model: &Model, state: &State, iterations: usize) -> Result<Stabi
     }
     for a in axis {
         let e = link_energy(model, state, &v, &mut one, &[], std::slice::from_ref(a));
-        shares.push((e, format!("axis spring of point {} (stiffness {:.3e} dyne/cm)", a.point, a.stiffness)));
+        shares.push((
+            e,
+            format!(
+                "axis spring of point {} (stiffness {:.3e} dyne/cm)",
+                a.point, a.stiffness
+            ),
+        ));
     }
     shares.sort_by(|a, b| b.0.total_cmp(&a.0));
     let dt_max = 2.0 / lambda;
@@ -108,7 +132,10 @@ pub fn estimate(model: &Model, state: &State, iterations: usize) -> Result<Stabi
         stiffest: shares
             .into_iter()
             .take(5)
-            .map(|(e, description)| StiffSpring { description, energy_share: if total > 0.0 { e / total } else { 0.0 } })
+            .map(|(e, description)| StiffSpring {
+                description,
+                energy_share: if total > 0.0 { e / total } else { 0.0 },
+            })
             .collect(),
     })
 }
@@ -123,17 +150,35 @@ fn link_energy(
     links: &[crate::lattice::Link],
     axis: &[crate::lattice::AxisSpring],
 ) -> f64 {
-    let touched: Vec<usize> = links.iter().flat_map(|l| [l.k1 as usize, l.k2 as usize]).chain(axis.iter().map(|a| a.point as usize)).collect();
+    let touched: Vec<usize> = links
+        .iter()
+        .flat_map(|l| [l.k1 as usize, l.k2 as usize])
+        .chain(axis.iter().map(|a| a.point as usize))
+        .collect();
     for &k in &touched {
         scratch[k] = [0.0; 3];
     }
-    add_hessian_product(model.spring_law(), links, axis, &state.positions, v, scratch);
-    touched.iter().map(|&k| v[k][0] * scratch[k][0] + v[k][1] * scratch[k][1] + v[k][2] * scratch[k][2]).sum::<f64>()
+    add_hessian_product(
+        model.spring_law(),
+        links,
+        axis,
+        &state.positions,
+        v,
+        scratch,
+    );
+    touched
+        .iter()
+        .map(|&k| v[k][0] * scratch[k][0] + v[k][1] * scratch[k][1] + v[k][2] * scratch[k][2])
+        .sum::<f64>()
 }
 
 fn describe_link(i: usize, kind: LinkKind, k1: u32, k2: u32) -> String {
     match kind {
-        LinkKind::InLayer { layer, offset } => format!("link {i} ({layer:?} layer, {offset}-start, points {k1}-{k2})"),
-        LinkKind::InterLayer { offset } => format!("link {i} (inter-layer P{offset:+}, points {k1}-{k2})"),
+        LinkKind::InLayer { layer, offset } => {
+            format!("link {i} ({layer:?} layer, {offset}-start, points {k1}-{k2})")
+        }
+        LinkKind::InterLayer { offset } => {
+            format!("link {i} (inter-layer P{offset:+}, points {k1}-{k2})")
+        }
     }
 }

@@ -32,7 +32,14 @@ impl Progress {
             bar.set_position(first);
             bar
         });
-        Progress { bar, label: label.to_string(), first, total, start: Instant::now(), next_line: first + total.div_ceil(10) }
+        Progress {
+            bar,
+            label: label.to_string(),
+            first,
+            total,
+            start: Instant::now(),
+            next_line: first + total.div_ceil(10),
+        }
     }
 
     /// Reports that `step` steps are done at simulated time `time` (s).
@@ -43,8 +50,12 @@ impl Progress {
                 bar.set_message(format!("t = {time:.4e} s"));
             }
             None if step >= self.next_line || step == self.total => {
-                let rate = (step - self.first) as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
-                eprintln!("{}: step {step}/{} (t = {time:.4e} s), {rate:.0} steps/s", self.label, self.total);
+                let rate =
+                    (step - self.first) as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+                eprintln!(
+                    "{}: step {step}/{} (t = {time:.4e} s), {rate:.0} steps/s",
+                    self.label, self.total
+                );
                 self.next_line = step + self.total.div_ceil(10);
             }
             None => {}

@@ -53,9 +53,12 @@ pub struct SimulateArgs {
 fn scene(args: &SimulateArgs) -> Result<Scene, Error> {
     let mut scene = match &args.scene {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|source| Error::Io { context: format!("reading scene {}", path.display()), source })?;
-            toml::from_str(&text).map_err(|e| Error::Input(format!("scene {}: {e}", path.display())))?
+            let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+                context: format!("reading scene {}", path.display()),
+                source,
+            })?;
+            toml::from_str(&text)
+                .map_err(|e| Error::Input(format!("scene {}: {e}", path.display())))?
         }
         None => Scene::default(),
     };
@@ -63,7 +66,9 @@ fn scene(args: &SimulateArgs) -> Result<Scene, Error> {
         (scene.inertia, scene.advection) = (false, false);
     }
     scene.motor_force_dyne = args.motor_force_dyne.unwrap_or(scene.motor_force_dyne);
-    scene.initial_bend_per_nm = args.initial_bend_per_nm.unwrap_or(scene.initial_bend_per_nm);
+    scene.initial_bend_per_nm = args
+        .initial_bend_per_nm
+        .unwrap_or(scene.initial_bend_per_nm);
     scene.grid = args.grid.unwrap_or(scene.grid);
     scene.dt_s = args.dt_s.unwrap_or(scene.dt_s);
     scene.diagnostics_every = args.every.unwrap_or(scene.diagnostics_every);
@@ -79,7 +84,10 @@ fn write_csv(path: &PathBuf, samples: &[Sample]) -> Result<(), Error> {
         text.push_str(&row.join(","));
         text.push('\n');
     }
-    std::fs::write(path, text).map_err(|source| Error::Io { context: format!("writing {}", path.display()), source })
+    std::fs::write(path, text).map_err(|source| Error::Io {
+        context: format!("writing {}", path.display()),
+        source,
+    })
 }
 
 /// Runs `whirl simulate`.
@@ -89,7 +97,11 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
     let steps = match (args.steps, args.duration_s) {
         (Some(n), _) => n,
         (None, Some(t)) if t.is_finite() && t > 0.0 => (t / scene.dt_s).round() as u64,
-        (None, Some(t)) => return Err(crate::ParamError::new("duration_s", t, "must be a finite number > 0").into()),
+        (None, Some(t)) => {
+            return Err(
+                crate::ParamError::new("duration_s", t, "must be a finite number > 0").into(),
+            )
+        }
         (None, None) => 1000,
     };
     let mut state = model.initial_state();
@@ -113,7 +125,11 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
         est.stiffest.first().map_or("-", |s| s.description.as_str())
     );
     if est.dt_ratio > 1.0 && !args.force {
-        let names: Vec<&str> = est.stiffest.iter().map(|s| s.description.as_str()).collect();
+        let names: Vec<&str> = est
+            .stiffest
+            .iter()
+            .map(|s| s.description.as_str())
+            .collect();
         return Err(crate::ParamError::new(
             "dt_s",
             scene.dt_s,

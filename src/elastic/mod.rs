@@ -217,8 +217,19 @@ pub fn add_hessian_product(
     };
     for l in links {
         let (k1, k2) = (l.k1 as usize, l.k2 as usize);
-        let dv = [v[k1][0] - v[k2][0], v[k1][1] - v[k2][1], v[k1][2] - v[k2][2]];
-        let kv = product(law, l.stiffness, l.rest_length, positions[k1], positions[k2], dv);
+        let dv = [
+            v[k1][0] - v[k2][0],
+            v[k1][1] - v[k2][1],
+            v[k1][2] - v[k2][2],
+        ];
+        let kv = product(
+            law,
+            l.stiffness,
+            l.rest_length,
+            positions[k1],
+            positions[k2],
+            dv,
+        );
         for c in 0..3 {
             out[k1][c] += kv[c];
             out[k2][c] -= kv[c];
@@ -226,7 +237,14 @@ pub fn add_hessian_product(
     }
     for a in axis_springs {
         let k = a.point as usize;
-        let kv = product(&SpringLaw::Linear, a.stiffness, a.rest_length, positions[k], a.anchor, v[k]);
+        let kv = product(
+            &SpringLaw::Linear,
+            a.stiffness,
+            a.rest_length,
+            positions[k],
+            a.anchor,
+            v[k],
+        );
         for c in 0..3 {
             out[k][c] += kv[c];
         }
@@ -313,12 +331,20 @@ mod tests {
         for law in laws() {
             let (lat, x) = deformed(11, 1e-8);
             let (_, dir) = deformed(12, 1.0);
-            let v: Vec<[f64; 3]> = dir.iter().zip(&lat.positions).map(|(d, p)| [d[0] - p[0], d[1] - p[1], d[2] - p[2]]).collect();
+            let v: Vec<[f64; 3]> = dir
+                .iter()
+                .zip(&lat.positions)
+                .map(|(d, p)| [d[0] - p[0], d[1] - p[1], d[2] - p[2]])
+                .collect();
             let mut kv = vec![[0.0; 3]; x.len()];
             add_hessian_product(&law, &lat.links, &lat.axis_springs, &x, &v, &mut kv);
             let eps = 1e-13;
             let force_at = |s: f64| {
-                let y: Vec<[f64; 3]> = x.iter().zip(&v).map(|(p, d)| [p[0] + s * d[0], p[1] + s * d[1], p[2] + s * d[2]]).collect();
+                let y: Vec<[f64; 3]> = x
+                    .iter()
+                    .zip(&v)
+                    .map(|(p, d)| [p[0] + s * d[0], p[1] + s * d[1], p[2] + s * d[2]])
+                    .collect();
                 let mut f = vec![[0.0; 3]; y.len()];
                 add_elastic_forces(&law, &lat.links, &lat.axis_springs, &y, &mut f).unwrap();
                 f
@@ -328,7 +354,11 @@ mod tests {
             for k in 0..x.len() {
                 for c in 0..3 {
                     let fd = -(fp[k][c] - fm[k][c]) / (2.0 * eps);
-                    assert!((fd - kv[k][c]).abs() < 1e-4 * scale, "{law:?} k={k}: {fd} vs {}", kv[k][c]);
+                    assert!(
+                        (fd - kv[k][c]).abs() < 1e-4 * scale,
+                        "{law:?} k={k}: {fd} vs {}",
+                        kv[k][c]
+                    );
                 }
             }
         }

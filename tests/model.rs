@@ -1,0 +1,310 @@
+//! The assembled IB model on small scenes: the scheme switches, shift invariance, the rotational
+//! drag of the filament, relaxation of a bend, and the stability estimate against reality.
+
+use whirl::diagnostics;
+use whirl::elastic::elastic_energy;
+use whirl::fluid::{FluidParams, FluidSolver};
+use whirl::ib::Stencils;
+use whirl::lattice::LatticeParams;
+use whirl::model::{Model, State};
+use whirl::scene::Scene;
+use whirl::stability;
+
+/// A short filament (120 subunits, 56 nm; motor 24 subunits) in a 230 nm box on a 32^3 grid:
+/// the paper's mesh width h = 7.1875 nm, at a fraction of the cost.
+fn small_scene() -> Scene {
+    Scene {
+        grid: 32,
+        box_nm: 230.0,
+        lattice: LatticeParams {
+            subunits_per_layer: 120,
+            motor_subunits: 24,
+            ..Default::default()
+        },
+        motor_force_dyne: 2.3e-12,
+        initial_bend_per_nm: 2e-3,
+        diagnostics_every: 50,
+        ..Scene::default()
+    }
+}
+
+fn run(model: &mut Model, state: &mut State, steps: u64) {
+    for _ in 0..steps {
+        model.step(state).expect("the step stays within the guard");
+    }
+}
+
+fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| {
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// At the paper's Re (about 1e-9) the inertial and advective terms are negligible: dropping
+/// advection, and dropping inertia altogether (steady Stokes), moves the filament's trajectory
+/// by less than 1e-6 of the distance the points travel.
+#[test]
+fn dropping_advection_or_inertia_changes_the_trajectory_negligibly() {
+    let steps = 300;
+    let trajectory = |inertia: bool, advection: bool| {
+        let mut model = Model::new(&Scene {
+            inertia,
+            advection,
+            ..small_scene()
+        })
+        .unwrap();
+        let mut state = model.initial_state();
+        assert_eq!(
+            state.velocity.is_some(),
+            inertia,
+            "velocity is state only with inertia"
+        );
+        let start = state.positions.clone();
+        run(&mut model, &mut state, steps);
+        (start, state.positions)
+    };
+    let (start, paper) = trajectory(true, true);
+    let (_, no_advection) = trajectory(true, false);
+    let (_, stokes) = trajectory(false, false);
+    let travelled = max_distance(&start, &paper);
+    assert!(travelled > 1e-8, "the filament moved: {travelled:e} cm");
+    let d_adv = max_distance(&paper, &no_advection) / travelled;
+    let d_stokes = max_distance(&paper, &stokes) / travelled;
+    eprintln!("relative trajectory change: no advection {d_adv:e}, Stokes {d_stokes:e}");
+    assert!(
+        d_adv < 1e-6,
+        "advection changed the trajectory by {d_adv:e} of the travel"
+    );
+    assert!(
+        d_stokes < 1e-6,
+        "inertia changed the trajectory by {d_stokes:e} of the travel"
+    );
+    assert!(d_stokes > 0.0, "the two schemes are distinct computations");
+}
+
+/// Moving the whole scene by whole grid cells gives the same trajectory to round-off.
+#[test]
+fn whole_cell_shift_gives_the_same_trajectory() {
+    let h_nm = 230.0 / 32.0;
+    let shift_cells = [3.0, -5.0, 7.0];
+    let base = small_scene();
+    let shifted = Scene {
+        offset_nm: shift_cells.map(|c| c * h_nm),
+        ..base.clone()
+    };
+    let mut m1 = Model::new(&base).unwrap();
+    let mut m2 = Model::new(&shifted).unwrap();
+    let (mut s1, mut s2) = (m1.initial_state(), m2.initial_state());
+    run(&mut m1, &mut s1, 100);
+    run(&mut m2, &mut s2, 100);
+    let shift = shift_cells.map(|c| c * m1.grid.h);
+    let back: Vec<[f64; 3]> = s2
+        .positions
+        .iter()
+        .map(|p| [p[0] - shift[0], p[1] - shift[1], p[2] - shift[2]])
+        .collect();
+    let travelled = max_distance(&m1.initial_state().positions, &s1.positions);
+    let d = max_distance(&s1.positions, &back);
+    assert!(
+        d < 1e-9 * travelled.max(m1.grid.h),
+        "shifted trajectory differs by {d:e} cm"
+    );
+}
+
+/// A filament that lies across the periodic boundary (its axis on the box's x face, its tip
+/// past the top face) moves like the same filament in the box's middle: the offset is 16 whole
+/// cells, so the trajectories agree to round-off.
+#[test]
+fn filament_across_the_periodic_boundary_moves_like_its_image() {
+    let base = small_scene();
+    let offset_nm = [115.0, 0.0, 115.0];
+    let across = Scene {
+        offset_nm,
+        ..base.clone()
+    };
+    let (mut m1, mut m2) = (Model::new(&base).unwrap(), Model::new(&across).unwrap());
+    let (mut s1, mut s2) = (m1.initial_state(), m2.initial_state());
+    let top = s2.positions.iter().map(|p| p[2]).fold(f64::MIN, f64::max);
+    assert!(
+        top > m2.grid.box_length() && m2.axis()[0] == m2.grid.box_length(),
+        "the filament crosses the boundary"
+    );
+    run(&mut m1, &mut s1, 50);
+    run(&mut m2, &mut s2, 50);
+    let offset = offset_nm.map(|c| c * 1e-7);
+    let worst = s1
+        .positions
+        .iter()
+        .zip(&s2.positions)
+        .flat_map(|(p, q)| (0..3).map(move |c| (q[c] - p[c] - offset[c]).abs()))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-16, "periodic image differs by {worst:e} cm");
+}
+
+/// The rotational drag of the IB filament: a torque spread uniformly along the straight filament
+/// (an azimuthal force proportional to the distance from the axis on every point) gives a rigid
+/// rotation rate omega with torque / omega = 4 pi mu a_eff^2 L. The IB filament's hydrodynamic
+/// radius a_eff is larger than its 11.5 nm outer radius (the kernel's support is 4 h wide).
+#[test]
+fn rigid_rotation_gives_the_hydrodynamic_radius() {
+    let scene = Scene {
+        initial_bend_per_nm: 0.0,
+        ..Scene::stokes()
+    };
+    let model = Model::new(&scene).unwrap();
+    let state = model.initial_state();
+    let grid = model.grid;
+    let mut solver = FluidSolver::new(
+        grid,
+        FluidParams {
+            mu: 0.01,
+            rho: 0.0,
+            dt: 0.0,
+            inertia: false,
+            advection: false,
+        },
+    )
+    .unwrap();
+    let mut stencils = Stencils::new(grid);
+    stencils.update(&state.positions);
+    let axis = model.axis();
+    let mut omega_per_torque = |scale: f64| {
+        let forces: Vec<[f64; 3]> = state
+            .positions
+            .iter()
+            .map(|p| [-(p[1] - axis[1]) * scale, (p[0] - axis[0]) * scale, 0.0])
+            .collect();
+        let torque: f64 = state
+            .positions
+            .iter()
+            .zip(&forces)
+            .map(|(p, f)| (p[0] - axis[0]) * f[1] - (p[1] - axis[1]) * f[0])
+            .sum();
+        let mut field = [
+            vec![0.0; grid.len()],
+            vec![0.0; grid.len()],
+            vec![0.0; grid.len()],
+        ];
+        let mut u = field.clone();
+        let mut vel = vec![[0.0; 3]; state.positions.len()];
+        stencils.spread(&forces, &mut field);
+        solver.solve(&field, &mut u);
+        stencils.interpolate(&u, &mut vel);
+        // omega as the least-squares rigid rotation rate: sum(r x v) / sum(r^2).
+        let (num, den) = state
+            .positions
+            .iter()
+            .zip(&vel)
+            .fold((0.0, 0.0), |(n, d), (p, v)| {
+                let (rx, ry) = (p[0] - axis[0], p[1] - axis[1]);
+                (n + rx * v[1] - ry * v[0], d + rx * rx + ry * ry)
+            });
+        (torque, num / den)
+    };
+    let (t1, w1) = omega_per_torque(1.0);
+    let (t2, w2) = omega_per_torque(3.0);
+    assert!(
+        ((w2 / w1) / (t2 / t1) - 1.0).abs() < 1e-9,
+        "omega is linear in torque"
+    );
+    let length = model.lattice.length();
+    let a_eff = (t1 / w1 / (4.0 * std::f64::consts::PI * 0.01 * length)).sqrt();
+    let a_nm = a_eff * 1e7;
+    eprintln!("hydrodynamic radius a_eff = {a_nm:.2} nm (outer radius 11.5 nm, h = 7.1875 nm)");
+    assert!(a_nm > 11.5 && a_nm < 25.0, "a_eff = {a_nm} nm");
+}
+
+/// A bent filament with no motor relaxes toward straight, its elastic energy decreasing.
+#[test]
+fn bent_filament_relaxes_with_decreasing_energy() {
+    let scene = Scene {
+        motor_force_dyne: 0.0,
+        initial_bend_per_nm: 4e-3,
+        ..small_scene()
+    };
+    let mut model = Model::new(&scene).unwrap();
+    let mut state = model.initial_state();
+    let (links, axis) = model.springs();
+    let energy = |s: &State| elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap();
+    let e0 = energy(&state);
+    let b0 = diagnostics::sample(&model, &mut state.clone()).bend_angle_deg;
+    let mut energies = vec![e0];
+    for _ in 0..10 {
+        run(&mut model, &mut state, 100);
+        let (links, axis) = model.springs();
+        energies.push(elastic_energy(model.spring_law(), links, axis, &state.positions).unwrap());
+    }
+    for w in energies.windows(2) {
+        assert!(w[1] < w[0], "energy rose: {energies:?}");
+    }
+    let b1 = diagnostics::sample(&model, &mut state).bend_angle_deg;
+    assert!(
+        energies[10] < 0.9 * e0 && b1 < b0,
+        "bend {b0} -> {b1} deg, energy {e0:e} -> {:e}",
+        energies[10]
+    );
+}
+
+/// The stability estimate brackets the real limit: with stiff axis springs (100 S0), a run at
+/// 0.8 of the estimated largest stable dt stays bounded; at 1.25 of it the perturbation grows
+/// until the guard stops the run.
+#[test]
+fn stability_estimate_brackets_the_real_limit() {
+    let stiff = Scene {
+        motor_force_dyne: 0.0,
+        initial_bend_per_nm: 0.0,
+        inertia: false,
+        advection: false,
+        lattice: LatticeParams {
+            axis_stiffness_per_s0: 100.0,
+            ..small_scene().lattice
+        },
+        ..small_scene()
+    };
+    let model = Model::new(&stiff).unwrap();
+    let state = model.initial_state();
+    let est = stability::estimate(&model, &state, 80).unwrap();
+    assert!(
+        est.stiffest[0].description.contains("axis spring"),
+        "{:?}",
+        est.stiffest
+    );
+    let perturbed = |model: &Model| {
+        let mut s = model.initial_state();
+        let mut x = 0x9e3779b97f4a7c15u64;
+        for p in s.positions.iter_mut() {
+            for c in p.iter_mut() {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                *c += 1e-9 * ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
+            }
+        }
+        s
+    };
+    let energy_after = |factor: f64, steps: u64| {
+        let mut model = Model::new(&Scene {
+            dt_s: factor * est.max_stable_dt_s,
+            ..stiff.clone()
+        })
+        .unwrap();
+        let mut s = perturbed(&model);
+        let (links, axis) = model.springs();
+        let e0 = elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap();
+        for _ in 0..steps {
+            if model.step(&mut s).is_err() {
+                return f64::INFINITY;
+            }
+        }
+        let (links, axis) = model.springs();
+        elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap() / e0
+    };
+    let below = energy_after(0.8, 400);
+    let above = energy_after(1.25, 400);
+    eprintln!("dt_max = {:e} s; energy ratio after 400 steps: 0.8 dt_max {below:e}, 1.25 dt_max {above:e}", est.max_stable_dt_s);
+    assert!(below < 1.0, "stable run grew: {below}");
+    assert!(above > 1e3, "unstable run did not grow: {above}");
+}
