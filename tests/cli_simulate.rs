@@ -4,7 +4,10 @@
 use std::process::Command;
 
 fn whirl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_whirl")).args(args).output().expect("whirl runs")
+    Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .args(args)
+        .output()
+        .expect("whirl runs")
 }
 
 /// A small scene (32^3, a 56 nm filament) as a user would write it.
@@ -29,16 +32,39 @@ fn scene_file(name: &str, text: &str) -> std::path::PathBuf {
 fn simulate_runs_a_scene_and_writes_its_diagnostics() {
     let scene = scene_file("small", SMALL_SCENE);
     let csv = scene.with_extension("csv");
-    let out = whirl(&["simulate", "--scene", scene.to_str().unwrap(), "--steps", "40", "--csv", csv.to_str().unwrap()]);
+    let out = whirl(&[
+        "simulate",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--steps",
+        "40",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains("largest stable dt") && stdout.contains("done: 40 steps"), "{stdout}");
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("largest stable dt") && stdout.contains("done: 40 steps"),
+        "{stdout}"
+    );
     let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
-    assert!(lines.next().unwrap().starts_with("step,time_s,motor_angle_rad"));
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("step,time_s,motor_angle_rad"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     assert_eq!(rows.len(), 5, "samples at steps 0, 10, 20, 30, 40");
-    assert!(rows[4][2] > rows[1][2] && rows[1][2] > 0.0, "the motor turns counterclockwise");
+    assert!(
+        rows[4][2] > rows[1][2] && rows[1][2] > 0.0,
+        "the motor turns counterclockwise"
+    );
     std::fs::remove_file(scene).unwrap();
     std::fs::remove_file(csv).unwrap();
 }
@@ -46,15 +72,38 @@ fn simulate_runs_a_scene_and_writes_its_diagnostics() {
 #[test]
 fn simulate_refuses_a_dt_beyond_the_stability_estimate() {
     let scene = scene_file("unstable", SMALL_SCENE);
-    let out = whirl(&["simulate", "--scene", scene.to_str().unwrap(), "--steps", "10", "--dt-s", "1e-4"]);
+    let out = whirl(&[
+        "simulate",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--steps",
+        "10",
+        "--dt-s",
+        "1e-4",
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("dt_s") && err.contains("stability limit") && err.contains("axis spring"), "{err}");
+    assert!(
+        err.contains("dt_s") && err.contains("stability limit") && err.contains("axis spring"),
+        "{err}"
+    );
     // Forced, the run starts and the guard stops it with the step, the check and the point.
-    let out = whirl(&["simulate", "--scene", scene.to_str().unwrap(), "--steps", "200", "--dt-s", "1e-4", "--force"]);
+    let out = whirl(&[
+        "simulate",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--steps",
+        "200",
+        "--dt-s",
+        "1e-4",
+        "--force",
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("step ") && err.contains("point ") && !err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("step ") && err.contains("point ") && !err.contains("panicked"),
+        "{err}"
+    );
     std::fs::remove_file(scene).unwrap();
 }
 
@@ -62,19 +111,52 @@ fn simulate_refuses_a_dt_beyond_the_stability_estimate() {
 fn bad_scene_input_exits_2_naming_the_problem() {
     let cases = [
         ("zero-dt", format!("dt_s = 0.0\n{SMALL_SCENE}"), "dt_s"),
-        ("negative-viscosity", format!("viscosity_poise = -1.0\n{SMALL_SCENE}"), "viscosity_poise"),
-        ("unknown-key", format!("motor_frequency_hz = 3.0\n{SMALL_SCENE}"), "motor_frequency_hz"),
-        ("odd-grid", SMALL_SCENE.replace("grid = 32", "grid = 33"), "grid"),
-        ("advection-without-inertia", format!("inertia = false\n{SMALL_SCENE}"), "advection"),
-        ("tiny-box", SMALL_SCENE.replace("box_nm = 230.0", "box_nm = 40.0"), "box_nm"),
-        ("bad-lambda", format!("spring = {{ law = \"tan\", lambda_nm = 0.0 }}\n{SMALL_SCENE}"), "lambda_nm"),
+        (
+            "negative-viscosity",
+            format!("viscosity_poise = -1.0\n{SMALL_SCENE}"),
+            "viscosity_poise",
+        ),
+        (
+            "unknown-key",
+            format!("motor_frequency_hz = 3.0\n{SMALL_SCENE}"),
+            "motor_frequency_hz",
+        ),
+        (
+            "odd-grid",
+            SMALL_SCENE.replace("grid = 32", "grid = 33"),
+            "grid",
+        ),
+        (
+            "advection-without-inertia",
+            format!("inertia = false\n{SMALL_SCENE}"),
+            "advection",
+        ),
+        (
+            "tiny-box",
+            SMALL_SCENE.replace("box_nm = 230.0", "box_nm = 40.0"),
+            "box_nm",
+        ),
+        (
+            "bad-lambda",
+            format!("spring = {{ law = \"tan\", lambda_nm = 0.0 }}\n{SMALL_SCENE}"),
+            "lambda_nm",
+        ),
     ];
     for (name, text, needle) in cases {
         let scene = scene_file(name, &text);
-        let out = whirl(&["simulate", "--scene", scene.to_str().unwrap(), "--steps", "1"]);
+        let out = whirl(&[
+            "simulate",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--steps",
+            "1",
+        ]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
-        assert!(err.contains(needle) && !err.contains("panicked"), "{name}: {err}");
+        assert!(
+            err.contains(needle) && !err.contains("panicked"),
+            "{name}: {err}"
+        );
         std::fs::remove_file(scene).unwrap();
     }
 }

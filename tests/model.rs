@@ -308,3 +308,52 @@ fn stability_estimate_brackets_the_real_limit() {
     assert!(below < 1.0, "stable run grew: {below}");
     assert!(above > 1e3, "unstable run did not grow: {above}");
 }
+
+/// Fluid markers exist only when the scene asks for them, and move with the fluid: around the
+/// turning filament they circle counterclockwise (seen from the tip), the near ones faster.
+#[test]
+fn markers_are_carried_by_the_flow_around_the_turning_filament() {
+    let plain = Model::new(&small_scene()).unwrap();
+    assert!(plain.initial_state().markers.is_none());
+    let scene = Scene {
+        initial_bend_per_nm: 0.0,
+        motor_force_dyne: 2e-11,
+        markers: Some(whirl::scene::MarkerParams {
+            radius_nm: 20.0,
+            around: 8,
+            along: 1,
+        }),
+        ..small_scene()
+    };
+    let far = Scene {
+        markers: Some(whirl::scene::MarkerParams {
+            radius_nm: 60.0,
+            around: 8,
+            along: 1,
+        }),
+        ..scene.clone()
+    };
+    let turned = |scene: &Scene| {
+        let mut model = Model::new(scene).unwrap();
+        let mut state = model.initial_state();
+        let start = state.markers.clone().unwrap();
+        assert_eq!(start.len(), 8);
+        run(&mut model, &mut state, 200);
+        let axis = model.axis();
+        let angle = |p: &[f64; 3]| (p[1] - axis[1]).atan2(p[0] - axis[0]);
+        let end = state.markers.unwrap();
+        start
+            .iter()
+            .zip(&end)
+            .map(|(a, b)| whirl::diagnostics::unwrap_angle(0.0, angle(b) - angle(a)))
+            .sum::<f64>()
+            / 8.0
+    };
+    let (near_turn, far_turn) = (turned(&scene), turned(&far));
+    eprintln!("markers turned by {near_turn:e} rad at 20 nm, {far_turn:e} rad at 60 nm");
+    assert!(near_turn > 0.0 && far_turn > 0.0, "counterclockwise");
+    assert!(
+        near_turn > 2.0 * far_turn,
+        "the flow decays away from the filament"
+    );
+}
