@@ -1,9 +1,10 @@
 //! The three-dimensional real-to-complex FFT of a periodic m^3 field.
 //!
-//! Forward: a real-to-complex transform (realfft) along the contiguous z axis, then complex
-//! transforms (rustfft) along y and x. The spectrum is stored as m x m x (m/2 + 1) complex
-//! values, index (kx * m + ky) * (m/2 + 1) + kz, kz fastest; kx and ky run over 0..m (k and k - m
-//! are the same wavenumber), kz over 0..=m/2. The sign convention is
+//! Forward: a real-to-complex transform (realfft) along the contiguous z axis, written out
+//! transposed so that y is contiguous; complex transforms (rustfft) along y; one transposition
+//! so that x is contiguous; complex transforms along x. The spectrum is stored as
+//! (m/2 + 1) x m x m complex values, index (kz * m + ky) * m + kx, kx fastest; kx and ky run over
+//! 0..m (k and k - m are the same wavenumber), kz over 0..=m/2. The sign convention is
 //! F(k) = sum_j f(j) exp(-2 pi i k . j / m), unnormalised: [`Fft3::inverse`] of
 //! [`Fft3::forward`] returns m^3 times the input.
 
@@ -12,6 +13,9 @@ use std::sync::Arc;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
+
+/// Side of the square tiles of the x-y transposition.
+const TILE: usize = 16;
 
 /// Plans and scratch for 3-D FFTs of one grid size; transforms allocate nothing.
 pub struct Fft3 {
@@ -22,8 +26,10 @@ pub struct Fft3 {
     inverse: Arc<dyn Fft<f64>>,
     /// One real z line (the real-to-complex transform overwrites its input).
     line: Vec<f64>,
-    /// (m/2 + 1) lines of length m gathered along the y or x axis.
-    lines: Vec<Complex<f64>>,
+    /// One transformed z line, m/2 + 1 values.
+    z_line: Vec<Complex<f64>>,
+    /// The half-transformed field with y contiguous: index (x * (m/2 + 1) + kz) * m + y.
+    y_major: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
 }
 
@@ -62,7 +68,8 @@ impl Fft3 {
             forward,
             inverse,
             line: vec![0.0; m],
-            lines: vec![Complex::default(); nz * m],
+            z_line: vec![Complex::default(); nz],
+            y_major: vec![Complex::default(); m * m * nz],
             scratch: vec![Complex::default(); scratch_len],
         }
     }
@@ -72,7 +79,7 @@ impl Fft3 {
         self.m
     }
 
-    /// Length of a spectrum, m * m * (m/2 + 1).
+    /// Length of a spectrum, (m/2 + 1) * m * m.
     pub fn spectrum_len(&self) -> usize {
         self.m * self.m * (self.m / 2 + 1)
     }
@@ -83,23 +90,23 @@ impl Fft3 {
         let (m, nz) = (self.m, self.m / 2 + 1);
         assert_eq!(field.len(), m * m * m, "field is not m^3");
         assert_eq!(spectrum.len(), self.spectrum_len(), "wrong spectrum length");
-        for (input, output) in field.chunks_exact(m).zip(spectrum.chunks_exact_mut(nz)) {
-            self.line.copy_from_slice(input);
-            self.r2c
-                .process_with_scratch(&mut self.line, output, &mut self.scratch)
-                .expect("buffer lengths are fixed at construction");
+        for (x, slab) in self.y_major.chunks_exact_mut(nz * m).enumerate() {
+            for y in 0..m {
+                let p = (x * m + y) * m;
+                self.line.copy_from_slice(&field[p..p + m]);
+                self.r2c
+                    .process_with_scratch(&mut self.line, &mut self.z_line, &mut self.scratch)
+                    .expect("buffer lengths are fixed at construction");
+                for (kz, &value) in self.z_line.iter().enumerate() {
+                    slab[kz * m + y] = value;
+                }
+            }
         }
-        for (outer_stride, axis_stride) in [(m * nz, nz), (nz, m * nz)] {
-            transform_axis(
-                spectrum,
-                m,
-                outer_stride,
-                axis_stride,
-                self.forward.as_ref(),
-                &mut self.lines,
-                &mut self.scratch,
-            );
-        }
+        self.forward
+            .process_with_scratch(&mut self.y_major, &mut self.scratch);
+        transpose_xy(m, &self.y_major, spectrum, Direction::ToSpectrum);
+        self.forward
+            .process_with_scratch(spectrum, &mut self.scratch);
     }
 
     /// The unnormalised inverse transform of `spectrum` into the real field `field`. The
@@ -110,53 +117,55 @@ impl Fft3 {
         let (m, nz) = (self.m, self.m / 2 + 1);
         assert_eq!(field.len(), m * m * m, "field is not m^3");
         assert_eq!(spectrum.len(), self.spectrum_len(), "wrong spectrum length");
-        for (outer_stride, axis_stride) in [(nz, m * nz), (m * nz, nz)] {
-            transform_axis(
-                spectrum,
-                m,
-                outer_stride,
-                axis_stride,
-                self.inverse.as_ref(),
-                &mut self.lines,
-                &mut self.scratch,
-            );
-        }
-        for (input, output) in spectrum.chunks_exact_mut(nz).zip(field.chunks_exact_mut(m)) {
-            input[0].im = 0.0;
-            input[nz - 1].im = 0.0;
-            self.c2r
-                .process_with_scratch(input, output, &mut self.scratch)
-                .expect("buffer lengths are fixed at construction");
+        self.inverse
+            .process_with_scratch(spectrum, &mut self.scratch);
+        transpose_xy(m, spectrum, &mut self.y_major, Direction::FromSpectrum);
+        self.inverse
+            .process_with_scratch(&mut self.y_major, &mut self.scratch);
+        for (x, slab) in self.y_major.chunks_exact(nz * m).enumerate() {
+            for y in 0..m {
+                for (kz, value) in self.z_line.iter_mut().enumerate() {
+                    *value = slab[kz * m + y];
+                }
+                self.z_line[0].im = 0.0;
+                self.z_line[nz - 1].im = 0.0;
+                let p = (x * m + y) * m;
+                self.c2r
+                    .process_with_scratch(&mut self.z_line, &mut field[p..p + m], &mut self.scratch)
+                    .expect("buffer lengths are fixed at construction");
+            }
         }
     }
 }
 
-/// Applies `fft` (length m) along one of the two complex axes of the spectrum: for each of the m
-/// values of the other complex axis (offset `outer_stride`), the m x (m/2 + 1) values at offsets
-/// q * `axis_stride` + kz are gathered into contiguous lines, transformed, and scattered back.
-fn transform_axis(
-    spectrum: &mut [Complex<f64>],
-    m: usize,
-    outer_stride: usize,
-    axis_stride: usize,
-    fft: &dyn Fft<f64>,
-    lines: &mut [Complex<f64>],
-    scratch: &mut [Complex<f64>],
-) {
+/// Which way [`transpose_xy`] copies.
+#[derive(Clone, Copy)]
+enum Direction {
+    /// From the y-major layout (x, kz, y) to the spectrum layout (kz, y, x).
+    ToSpectrum,
+    /// From the spectrum layout (kz, y, x) back to the y-major layout (x, kz, y).
+    FromSpectrum,
+}
+
+/// Copies between the y-major layout, index (x * (m/2 + 1) + kz) * m + y, and the spectrum
+/// layout, index (kz * m + y) * m + x: for each kz an m x m transposition, in square tiles so
+/// that both sides stay in cache.
+fn transpose_xy(m: usize, from: &[Complex<f64>], to: &mut [Complex<f64>], direction: Direction) {
     let nz = m / 2 + 1;
-    for outer in 0..m {
-        let block = &mut spectrum[outer * outer_stride..];
-        for q in 0..m {
-            let row = &block[q * axis_stride..][..nz];
-            for (kz, &value) in row.iter().enumerate() {
-                lines[kz * m + q] = value;
-            }
-        }
-        fft.process_with_scratch(lines, scratch);
-        for q in 0..m {
-            let row = &mut block[q * axis_stride..][..nz];
-            for (kz, value) in row.iter_mut().enumerate() {
-                *value = lines[kz * m + q];
+    let y_major = |x: usize, kz: usize, y: usize| (x * nz + kz) * m + y;
+    let spectral = |x: usize, kz: usize, y: usize| (kz * m + y) * m + x;
+    for kz in 0..nz {
+        for x0 in (0..m).step_by(TILE) {
+            for y0 in (0..m).step_by(TILE) {
+                for x in x0..(x0 + TILE).min(m) {
+                    for y in y0..(y0 + TILE).min(m) {
+                        let (src, dst) = match direction {
+                            Direction::ToSpectrum => (y_major(x, kz, y), spectral(x, kz, y)),
+                            Direction::FromSpectrum => (spectral(x, kz, y), y_major(x, kz, y)),
+                        };
+                        to[dst] = from[src];
+                    }
+                }
             }
         }
     }
@@ -167,11 +176,11 @@ mod tests {
     use super::*;
 
     /// The transform of a single real Fourier mode cos(2 pi k . j / m) is m^3 / 2 at k and at
-    /// -k (only k is stored when kz > 0), and the round trip returns m^3 times the input.
+    /// -k (only k is stored when kz > 0, at index (kz * m + ky) * m + kx), and the round trip
+    /// returns m^3 times the input.
     #[test]
     fn single_mode_and_round_trip() {
         let m = 8;
-        let nz = m / 2 + 1;
         let k = [1usize, 3, 2];
         let mut fft = Fft3::new(m);
         let field: Vec<f64> = (0..m * m * m)
@@ -185,7 +194,7 @@ mod tests {
         fft.forward(&field, &mut spectrum);
         let n3 = (m * m * m) as f64;
         for (idx, value) in spectrum.iter().enumerate() {
-            let at = [idx / (m * nz), (idx / nz) % m, idx % nz];
+            let at = [idx % m, (idx / m) % m, idx / (m * m)];
             let expected = if at == k { n3 / 2.0 } else { 0.0 };
             assert!(
                 (value - Complex::new(expected, 0.0)).norm() < 1e-9,

@@ -52,7 +52,7 @@ pub struct FluidSolver {
     sine: Vec<f64>,
     /// 4 sin^2(pi k / m) / h^2 for k in 0..m, exactly even in k.
     laplacian: Vec<f64>,
-    /// The three components of w^ and then u^, m * m * (m/2 + 1) each.
+    /// The three components of w^ and then u^, in the layout of [`Fft3`].
     spectrum: [Vec<Complex<f64>>; 3],
     /// The right-hand side w in real space (inertia only; empty otherwise).
     rhs: [Vec<f64>; 3],
@@ -171,9 +171,9 @@ impl FluidSolver {
         let normalisation = 1.0 / (m * m * m) as f64;
         let [wx, wy, wz] = &mut self.spectrum;
         let mut p = 0;
-        for kx in 0..m {
+        for kz in 0..nz {
             for ky in 0..m {
-                for kz in 0..nz {
+                for kx in 0..m {
                     let s = [self.sine[kx], self.sine[ky], self.sine[kz]];
                     let l = self.laplacian[kx] + self.laplacian[ky] + self.laplacian[kz];
                     let w = [wx[p], wy[p], wz[p]];
