@@ -3,7 +3,7 @@
 
 use std::f64::consts::PI;
 
-use whirl::fluid::{divergence, FluidParams, FluidSolver};
+use whirl::fluid::{divergence, upwind_advection, FluidParams, FluidSolver};
 use whirl::ib::{Grid, Stencils};
 
 /// Paper's mesh width: 460 nm / 64 (cm).
@@ -257,6 +257,56 @@ fn new_velocity_is_discretely_divergence_free() {
     divergence(&g, &old, &mut div);
     let worst = max_abs(&div);
     assert!(worst > 1e-3 * max_abs_field(&old) / g.h);
+}
+
+/// The advection term enters (4.11) as -rho sum_alpha u_alpha^n D_alpha^± u^n on the right-hand
+/// side: the step with advection equals the step without it under the force f - rho (advection
+/// of u^n).
+#[test]
+fn advection_enters_as_minus_rho_times_the_upwind_term() {
+    let g = grid(16);
+    let mut rng = Rng(7);
+    let force: [Vec<f64>; 3] =
+        std::array::from_fn(|_| (0..g.len()).map(|_| rng.uniform(-1e6, 1e6)).collect());
+    let old: [Vec<f64>; 3] =
+        std::array::from_fn(|_| (0..g.len()).map(|_| rng.uniform(-1.0, 1.0)).collect());
+    let mut advection = zeros(&g);
+    upwind_advection(&g, &old, &mut advection);
+    let shifted: [Vec<f64>; 3] = std::array::from_fn(|c| {
+        force[c]
+            .iter()
+            .zip(&advection[c])
+            .map(|(f, a)| f - RHO * a)
+            .collect()
+    });
+    let mut with = old.clone();
+    FluidSolver::new(g, with_inertia(true))
+        .unwrap()
+        .solve(&force, &mut with);
+    let mut without = old.clone();
+    FluidSolver::new(g, with_inertia(false))
+        .unwrap()
+        .solve(&shifted, &mut without);
+    let mut unshifted = old.clone();
+    FluidSolver::new(g, with_inertia(false))
+        .unwrap()
+        .solve(&force, &mut unshifted);
+    let scale = max_abs_field(&with);
+    for c in 0..3 {
+        for p in 0..g.len() {
+            assert!((with[c][p] - without[c][p]).abs() < 1e-12 * scale);
+        }
+    }
+    // The advection term is not negligible here, so the comparison can fail.
+    let effect = (0..3)
+        .flat_map(|c| (0..g.len()).map(move |p| (c, p)))
+        .fold(0.0f64, |acc, (c, p)| {
+            acc.max((with[c][p] - unshifted[c][p]).abs())
+        });
+    assert!(
+        effect > 1e-3 * scale,
+        "advection effect {effect:e} vs {scale:e}"
+    );
 }
 
 /// A single real Fourier mode of force, f = A cos(2 pi k . j / m + 0.3), gives exactly

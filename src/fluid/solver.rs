@@ -196,3 +196,42 @@ impl FluidSolver {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameters_are_checked() {
+        let grid = Grid::new(8, 8e-7).unwrap();
+        let ok = FluidParams {
+            mu: 0.01,
+            rho: 1.0,
+            dt: 5e-6,
+            inertia: true,
+            advection: true,
+        };
+        assert!(FluidSolver::new(grid, ok).is_ok());
+        let bad = [
+            FluidParams { mu: 0.0, ..ok },
+            FluidParams { rho: -1.0, ..ok },
+            FluidParams { dt: f64::NAN, ..ok },
+            FluidParams {
+                inertia: false,
+                ..ok
+            },
+        ];
+        for params in bad {
+            assert!(FluidSolver::new(grid, params).is_err(), "{params:?}");
+        }
+        // Without inertia, rho and dt are not used and not checked.
+        let stokes = FluidParams {
+            rho: 0.0,
+            dt: 0.0,
+            inertia: false,
+            advection: false,
+            ..ok
+        };
+        assert!(FluidSolver::new(grid, stokes).is_ok());
+    }
+}
