@@ -25,6 +25,7 @@
 //! | the state and the one step function            | [`model`]       |
 //! | the stability estimate (largest stable dt)     | [`stability`]   |
 //! | time-series diagnostics                        | [`diagnostics`] |
+//! | study files, validation, the DAG and sweeps   | [`study`]       |
 //! | PNG plots                                      | [`plot`]        |
 //! | the command line                               | [`cli`]         |
 
@@ -39,6 +40,7 @@ pub mod model;
 pub mod plot;
 pub mod scene;
 pub mod stability;
+pub mod study;
 pub mod units;
 
 pub use error::{Error, ParamError};

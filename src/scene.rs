@@ -9,7 +9,7 @@ use crate::error::{require_non_negative, require_positive, ParamError};
 use crate::lattice::LatticeParams;
 
 /// Passive fluid markers (Figs. 10-12) on a cylinder around the filament.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MarkerParams {
     /// Distance of the markers from the filament axis (nm).
@@ -21,7 +21,7 @@ pub struct MarkerParams {
 }
 
 /// The scene of one run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scene {
     /// Grid cells per side, m. Default 64 (Table 3).

@@ -14,7 +14,7 @@ use crate::error::{require_positive, ParamError};
 use crate::lattice::{AxisSpring, Link};
 
 /// The length-tension relation of every lattice spring.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(tag = "law", rename_all = "lowercase", deny_unknown_fields)]
 pub enum SpringLaw {
     /// The linear (Hookean) law of (4.6): T = S0 x, E = S0 x^2 / 2.

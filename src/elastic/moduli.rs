@@ -17,7 +17,7 @@ use crate::lattice::Lattice;
 use crate::units::nm;
 
 /// The sampling of the two energy curves of Fig. 8.
-#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModuliParams {
     /// Largest twist density sampled, |Omega| <= this (rad/nm). Default 0.01 rad/nm: a total

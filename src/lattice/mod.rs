@@ -24,7 +24,7 @@ use crate::error::{require_positive, ParamError};
 use crate::units::nm;
 
 /// Geometry and stiffness of the lattice, in the units their names carry.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct LatticeParams {
     /// Subunits per layer, N. Default 589: N - 1 = 588 rises span 277.9 nm, the paper's

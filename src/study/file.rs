@@ -1,0 +1,163 @@
+//! The study file: its Rust types, which are also the source of `schemas/study.schema.json`.
+//!
+//! A study is a TOML file with a format version, a `[scene]` of defaults every stage inherits,
+//! and a list of `[[stage]]` tables, each with an id, a kind, kind-specific parameters, where its
+//! input comes from, optional scene overrides, and an optional sweep.
+
+use std::collections::BTreeMap;
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+use toml::Spanned;
+
+use crate::elastic::moduli::ModuliParams;
+use crate::scene::Scene;
+
+/// The study file format this version of whirl reads.
+pub const FORMAT_VERSION: i64 = 1;
+
+/// A study file.
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct StudyFile {
+    /// The study file format; must be 1.
+    #[schemars(with = "i64")]
+    pub version: Spanned<i64>,
+    /// The study's name.
+    pub name: String,
+    /// What the study is for.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Scene defaults every stage inherits (the paper's scene where absent).
+    #[serde(default)]
+    pub scene: Option<Scene>,
+    /// The stages, in any order: the DAG follows their `from`.
+    #[serde(rename = "stage", default)]
+    pub stages: Vec<StageSpec>,
+}
+
+/// The kinds of stage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum StageKind {
+    /// Build the filament lattice of the scene (section 3).
+    Lattice,
+    /// Measure the bending and twist moduli (section 5); from a lattice.
+    Moduli,
+    /// Integrate the scene in time: a trajectory with checkpoints; from a lattice (the scene's
+    /// initial state), a perturb stage, or a saved step of another run.
+    Run,
+    /// Bend the filament of a saved state (the free part, with the bend map of section 5); from
+    /// a saved step of a run, or from a lattice.
+    Perturb,
+    /// Results of a run: motor frequency over a window, twirling / overwhirling.
+    Analyze,
+}
+
+impl StageKind {
+    /// All kinds, for messages.
+    pub const ALL: [StageKind; 5] = [
+        StageKind::Lattice,
+        StageKind::Moduli,
+        StageKind::Run,
+        StageKind::Perturb,
+        StageKind::Analyze,
+    ];
+
+    /// The kind's name in study files.
+    pub fn name(self) -> &'static str {
+        match self {
+            StageKind::Lattice => "lattice",
+            StageKind::Moduli => "moduli",
+            StageKind::Run => "run",
+            StageKind::Perturb => "perturb",
+            StageKind::Analyze => "analyze",
+        }
+    }
+
+    /// The kinds a stage of this kind may start from.
+    pub fn inputs(self) -> &'static [StageKind] {
+        match self {
+            StageKind::Lattice => &[],
+            StageKind::Moduli => &[StageKind::Lattice],
+            StageKind::Run => &[StageKind::Lattice, StageKind::Perturb, StageKind::Run],
+            StageKind::Perturb => &[StageKind::Run, StageKind::Lattice],
+            StageKind::Analyze => &[StageKind::Run],
+        }
+    }
+}
+
+/// Where a stage's input comes from: another stage's result (a run's last step), or a saved step
+/// of a run, by step number or simulated time.
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
+#[serde(untagged)]
+pub enum FromSpec {
+    /// Another stage's id.
+    Stage(String),
+    /// A saved step of a run stage.
+    At(FromAt),
+}
+
+/// A saved step of a run: `{ stage = "warmup", time_s = 0.01 }` or `{ stage = "warmup", step = 2000 }`.
+#[derive(Debug, Clone, PartialEq, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FromAt {
+    /// The run stage.
+    pub stage: String,
+    /// Simulated time of the step (s); rounded to the nearest step.
+    #[serde(default)]
+    pub time_s: Option<f64>,
+    /// The step number.
+    #[serde(default)]
+    pub step: Option<u64>,
+}
+
+impl FromSpec {
+    /// The stage it names.
+    pub fn stage(&self) -> &str {
+        match self {
+            FromSpec::Stage(s) => s,
+            FromSpec::At(a) => &a.stage,
+        }
+    }
+}
+
+/// One `[[stage]]` table.
+#[derive(Debug, Clone, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct StageSpec {
+    /// The stage's id: letters, digits, `_` and `-`.
+    #[schemars(with = "String")]
+    pub id: Spanned<String>,
+    /// What the stage does.
+    pub kind: StageKind,
+    /// Where its input comes from (every kind but `lattice`).
+    #[serde(default)]
+    #[schemars(with = "Option<FromSpec>")]
+    pub from: Option<Spanned<FromSpec>>,
+    /// Scene overrides for this stage (merged over the study's `[scene]`).
+    #[serde(default)]
+    pub scene: Option<Scene>,
+    /// A sweep: parameter name (a field of this stage, or `scene.<field>`, or
+    /// `scene.lattice.<field>`) to a list of values; the stage expands into one branch per
+    /// combination, and each stage below it follows every branch.
+    #[serde(default)]
+    #[schemars(with = "Option<BTreeMap<String, Vec<serde_json::Value>>>")]
+    pub sweep: Option<Spanned<BTreeMap<String, Vec<toml::Value>>>>,
+    /// `run`: simulated time to integrate (s). Not part of the run's key: lengthening a run
+    /// continues it.
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+    /// `run`: simulated time between checkpoints (s). Default: 10 checkpoints over the duration.
+    #[serde(default)]
+    pub checkpoint_every_s: Option<f64>,
+    /// `perturb`: curvature of the bend applied to the free part (1/nm).
+    #[serde(default)]
+    pub bend_per_nm: Option<f64>,
+    /// `analyze`: the window [start, end] (s) of the motor-frequency fit (Fig. 9).
+    #[serde(default)]
+    pub window_s: Option<[f64; 2]>,
+    /// `moduli`: the sampling of the energy curves.
+    #[serde(default)]
+    pub moduli: Option<ModuliParams>,
+}

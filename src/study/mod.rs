@@ -1,0 +1,746 @@
+//! Studies: a study file ([`file`]) is read, validated and expanded into a DAG of nodes, one per
+//! stage and sweep branch, in an order where every node comes after its input. Validation runs
+//! before anything is computed; every error names the file, line and column and says what would
+//! be valid.
+
+pub mod file;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+use crate::elastic::moduli::ModuliParams;
+use crate::scene::Scene;
+use file::{FromSpec, StageKind, StageSpec, StudyFile, FORMAT_VERSION};
+
+/// A study file that cannot be used, with where and why.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("{path}:{line}:{column}: {message}")]
+pub struct StudyError {
+    /// The study file.
+    pub path: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// What is wrong and what would be valid.
+    pub message: String,
+}
+
+/// Where in its input's trajectory a node starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum At {
+    /// The input's result: a run's last step, or a perturb's or lattice's state.
+    Result,
+    /// A given step of a run.
+    Step(u64),
+}
+
+/// What a node computes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Task {
+    /// Build the lattice.
+    Lattice,
+    /// Measure the moduli.
+    Moduli(ModuliParams),
+    /// Integrate to `steps`, saving a checkpoint every `checkpoint_every` steps.
+    Run {
+        /// Steps from the start of the trajectory.
+        steps: u64,
+        /// Steps between checkpoints.
+        checkpoint_every: u64,
+    },
+    /// Bend the free part of the input state.
+    Perturb {
+        /// Curvature (1/nm).
+        bend_per_nm: f64,
+    },
+    /// Analyse the input run over a window.
+    Analyze {
+        /// The window [start, end] (s).
+        window_s: [f64; 2],
+    },
+}
+
+/// One node of the DAG: a stage, or one branch of a swept stage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Node {
+    /// The stage id, with the branch's sweep values, e.g. `bent[bend_per_nm=0.001]`.
+    pub id: String,
+    /// The stage id as written.
+    pub stage: String,
+    /// The stage's kind.
+    pub kind: StageKind,
+    /// The resolved scene: the study's `[scene]`, the stage's overrides, the branch's values.
+    pub scene: Scene,
+    /// What it computes.
+    pub task: Task,
+    /// Its input node (an index into [`Study::nodes`], always smaller than its own) and where.
+    pub input: Option<(usize, At)>,
+}
+
+/// A validated study: its nodes in dependency order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Study {
+    /// The study's name.
+    pub name: String,
+    /// The file it came from.
+    pub path: PathBuf,
+    /// The nodes; every node's input comes before it.
+    pub nodes: Vec<Node>,
+}
+
+impl Study {
+    /// The nodes of stage `id` (one per branch), by index.
+    pub fn nodes_of(&self, stage: &str) -> Vec<usize> {
+        (0..self.nodes.len())
+            .filter(|&i| self.nodes[i].stage == stage)
+            .collect()
+    }
+
+    /// Node `i` and everything it needs, in dependency order.
+    pub fn closure(&self, targets: &[usize]) -> Vec<usize> {
+        let mut need = vec![false; self.nodes.len()];
+        for &t in targets {
+            let mut i = Some(t);
+            while let Some(k) = i {
+                need[k] = true;
+                i = self.nodes[k].input.map(|(p, _)| p);
+            }
+        }
+        (0..self.nodes.len()).filter(|&i| need[i]).collect()
+    }
+}
+
+/// Byte offset to 1-based line and column.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before
+        .rfind('\n')
+        .map_or(before.len(), |p| before.len() - p - 1)
+        + 1;
+    (line, column)
+}
+
+/// The reader's context: the file's path and text, for locating errors.
+struct Source<'a> {
+    path: &'a Path,
+    text: &'a str,
+}
+
+impl Source<'_> {
+    fn error(&self, offset: usize, message: impl Into<String>) -> StudyError {
+        let (line, column) = line_column(self.text, offset);
+        StudyError {
+            path: self.path.display().to_string(),
+            line,
+            column,
+            message: message.into(),
+        }
+    }
+
+    /// The offset of `key = ` within the stage block that starts at `from` (up to the next
+    /// `[[stage]]`), or of the block itself if the key is not written there.
+    fn key_in_block(&self, from: usize, key: &str) -> usize {
+        let start = self.text[..from.min(self.text.len())]
+            .rfind("[[stage]]")
+            .unwrap_or(0);
+        let end = self.text[from.min(self.text.len())..]
+            .find("[[stage]]")
+            .map_or(self.text.len(), |e| from + e);
+        let block = &self.text[start..end];
+        let mut search = 0;
+        while let Some(p) = block[search..].find(key) {
+            let at = search + p;
+            let before_ok = at == 0
+                || !block.as_bytes()[at - 1].is_ascii_alphanumeric()
+                    && block.as_bytes()[at - 1] != b'_';
+            let rest = block[at + key.len()..].trim_start();
+            if before_ok && (rest.starts_with('=') || rest.starts_with('.')) {
+                return start + at;
+            }
+            search = at + key.len();
+        }
+        // Not in the stage block: in the study's [scene], or the block's start.
+        self.text
+            .find(&format!("{key} ="))
+            .or_else(|| self.text.find(&format!("{key}=")))
+            .unwrap_or(start)
+    }
+}
+
+/// Deep-merges `over` into `base`: tables merge key by key, other values replace.
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// Sets the value at a dotted path (`lattice.inner_radius_nm`) in a table.
+fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) {
+    match path.split_once('.') {
+        Some((head, rest)) => {
+            let entry = table
+                .entry(head.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if let toml::Value::Table(t) = entry {
+                set_path(t, rest, value);
+            }
+        }
+        None => {
+            table.insert(path.to_string(), value);
+        }
+    }
+}
+
+/// The stage fields that a sweep may vary, besides `scene.*`.
+const SWEEPABLE: [&str; 3] = ["bend_per_nm", "duration_s", "checkpoint_every_s"];
+
+/// Reads, validates and expands the study file at `path`.
+pub fn load(path: &Path) -> Result<Study, StudyError> {
+    let text = std::fs::read_to_string(path).map_err(|e| StudyError {
+        path: path.display().to_string(),
+        line: 0,
+        column: 0,
+        message: format!("cannot read the study file: {e}"),
+    })?;
+    parse(path, &text)
+}
+
+/// Validates and expands a study file's `text` (read from `path`, for messages).
+pub fn parse(path: &Path, text: &str) -> Result<Study, StudyError> {
+    let src = Source { path, text };
+    let typed: StudyFile = toml::from_str(text).map_err(|e| {
+        let offset = e.span().map_or(0, |s| s.start);
+        src.error(offset, e.message().trim().to_string())
+    })?;
+    let raw: toml::Table =
+        toml::from_str(text).expect("a file that parsed typed parses as a table");
+    if *typed.version.get_ref() != FORMAT_VERSION {
+        return Err(src.error(
+            typed.version.span().start,
+            format!("study format version {} is not supported; this whirl reads version {FORMAT_VERSION}", typed.version.get_ref()),
+        ));
+    }
+    let empty = toml::Table::new();
+    let scene_defaults = raw
+        .get("scene")
+        .and_then(|v| v.as_table())
+        .unwrap_or(&empty);
+    let raw_stages: Vec<&toml::Table> = raw
+        .get("stage")
+        .and_then(|v| v.as_array())
+        .map_or(Vec::new(), |a| {
+            a.iter().filter_map(|s| s.as_table()).collect()
+        });
+    if typed.stages.is_empty() {
+        return Err(src.error(
+            0,
+            "the study has no stages; add at least one [[stage]] with an id and a kind",
+        ));
+    }
+    // Ids: well-formed and unique.
+    let mut by_id: BTreeMap<&str, usize> = BTreeMap::new();
+    for (i, s) in typed.stages.iter().enumerate() {
+        let id = s.id.get_ref().as_str();
+        if id.is_empty()
+            || !id
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(src.error(
+                s.id.span().start,
+                format!("stage id `{id}` is not valid: use letters, digits, `_` and `-`"),
+            ));
+        }
+        if by_id.insert(id, i).is_some() {
+            return Err(src.error(
+                s.id.span().start,
+                format!("stage id `{id}` is used twice; every stage needs its own id"),
+            ));
+        }
+    }
+    // Inputs: present where needed, existing, of a fitting kind.
+    let mut input_of: Vec<Option<usize>> = vec![None; typed.stages.len()];
+    for (i, s) in typed.stages.iter().enumerate() {
+        check_fields(&src, s)?;
+        match (&s.from, s.kind) {
+            (None, StageKind::Lattice) => {}
+            (Some(f), StageKind::Lattice) => {
+                return Err(src.error(
+                    f.span().start,
+                    format!(
+                        "stage `{}`: a lattice stage starts from nothing; remove `from`",
+                        s.id.get_ref()
+                    ),
+                ))
+            }
+            (None, kind) => {
+                let kinds: Vec<&str> = kind.inputs().iter().map(|k| k.name()).collect();
+                return Err(src.error(
+                    s.id.span().start,
+                    format!(
+                        "stage `{}` ({}) needs `from`: the id of a {} stage",
+                        s.id.get_ref(),
+                        kind.name(),
+                        kinds.join(" or ")
+                    ),
+                ));
+            }
+            (Some(f), kind) => {
+                let name = f.get_ref().stage();
+                let Some(&j) = by_id.get(name) else {
+                    let known: Vec<&str> = by_id.keys().copied().collect();
+                    return Err(src.error(
+                        f.span().start,
+                        format!("stage `{}`: `from` names the unknown stage `{name}`; the stages are: {}", s.id.get_ref(), known.join(", ")),
+                    ));
+                };
+                let parent = typed.stages[j].kind;
+                if !kind.inputs().contains(&parent) {
+                    let kinds: Vec<&str> = kind.inputs().iter().map(|k| k.name()).collect();
+                    return Err(src.error(
+                        f.span().start,
+                        format!(
+                            "stage `{}` ({}) cannot start from `{name}` ({}); it starts from a {} stage",
+                            s.id.get_ref(),
+                            kind.name(),
+                            parent.name(),
+                            kinds.join(" or ")
+                        ),
+                    ));
+                }
+                if let FromSpec::At(at) = f.get_ref() {
+                    if parent != StageKind::Run {
+                        return Err(src.error(f.span().start, format!("stage `{}`: a saved step can only be taken from a run stage, and `{name}` is a {}", s.id.get_ref(), parent.name())));
+                    }
+                    match (at.time_s, at.step) {
+                        (Some(_), Some(_)) | (None, None) => {
+                            return Err(src.error(
+                                f.span().start,
+                                format!(
+                                    "stage `{}`: `from` needs exactly one of `time_s` or `step`",
+                                    s.id.get_ref()
+                                ),
+                            ))
+                        }
+                        (Some(t), None) if !(t.is_finite() && t >= 0.0) => {
+                            return Err(src.error(
+                                f.span().start,
+                                format!(
+                                    "stage `{}`: `time_s` = {t} must be a finite number >= 0",
+                                    s.id.get_ref()
+                                ),
+                            ))
+                        }
+                        _ => {}
+                    }
+                }
+                input_of[i] = Some(j);
+            }
+        }
+    }
+    let order = topological_order(&src, &typed.stages, &input_of)?;
+    // Expand into nodes, in dependency order.
+    let mut nodes: Vec<Node> = Vec::new();
+    let mut nodes_of_stage: Vec<Vec<usize>> = vec![Vec::new(); typed.stages.len()];
+    for &i in &order {
+        let spec = &typed.stages[i];
+        let raw_stage = raw_stages[i];
+        let stage_scene = raw_stage
+            .get("scene")
+            .and_then(|v| v.as_table())
+            .unwrap_or(&empty);
+        let branches = sweep_branches(&src, spec)?;
+        let parents: Vec<Option<usize>> = match input_of[i] {
+            None => vec![None],
+            Some(j) => nodes_of_stage[j].iter().map(|&n| Some(n)).collect(),
+        };
+        for parent in parents {
+            for branch in &branches {
+                let mut scene_table = scene_defaults.clone();
+                merge(&mut scene_table, stage_scene);
+                let mut spec = spec.clone();
+                for (name, value) in branch {
+                    match name.strip_prefix("scene.") {
+                        Some(path) => set_path(&mut scene_table, path, value.clone()),
+                        None => {
+                            let v = value
+                                .as_float()
+                                .or_else(|| value.as_integer().map(|i| i as f64))
+                                .ok_or_else(|| {
+                                    src.error(
+                                        spec.id.span().start,
+                                        format!(
+                                            "stage `{}`: sweep values of `{name}` must be numbers",
+                                            spec.id.get_ref()
+                                        ),
+                                    )
+                                })?;
+                            match name.as_str() {
+                                "bend_per_nm" => spec.bend_per_nm = Some(v),
+                                "duration_s" => spec.duration_s = Some(v),
+                                _ => spec.checkpoint_every_s = Some(v),
+                            }
+                        }
+                    }
+                }
+                let scene: Scene =
+                    toml::Value::Table(scene_table)
+                        .try_into()
+                        .map_err(|e: toml::de::Error| {
+                            src.error(
+                                spec.id.span().start,
+                                format!(
+                                    "stage `{}`: scene: {}",
+                                    spec.id.get_ref(),
+                                    e.message().trim()
+                                ),
+                            )
+                        })?;
+                scene.validate().map_err(|e| {
+                    let key = e.name.rsplit('.').next().unwrap_or(&e.name).to_string();
+                    src.error(
+                        src.key_in_block(spec.id.span().start, &key),
+                        format!("stage `{}`: {e}", spec.id.get_ref()),
+                    )
+                })?;
+                let parent_node = parent.map(|p| &nodes[p]);
+                let label = branch_label(parent_node, branch);
+                let input = match (parent, &spec.from) {
+                    (Some(p), Some(f)) => Some((p, at_step(&src, &spec, f, &nodes[p])?)),
+                    _ => None,
+                };
+                if let Some((p, _)) = input {
+                    check_compatible(&src, &spec, &scene, &nodes[p])?;
+                }
+                let task = task(&src, &spec, &scene)?;
+                nodes_of_stage[i].push(nodes.len());
+                nodes.push(Node {
+                    id: format!("{}{label}", spec.id.get_ref()),
+                    stage: spec.id.get_ref().clone(),
+                    kind: spec.kind,
+                    scene,
+                    task,
+                    input,
+                });
+            }
+        }
+    }
+    Ok(Study {
+        name: typed.name,
+        path: path.to_path_buf(),
+        nodes,
+    })
+}
+
+/// Each stage kind's own fields: present where needed, absent elsewhere.
+fn check_fields(src: &Source, s: &StageSpec) -> Result<(), StudyError> {
+    let id = s.id.get_ref();
+    let fields: [(&str, bool, &[StageKind]); 5] = [
+        ("duration_s", s.duration_s.is_some(), &[StageKind::Run]),
+        (
+            "checkpoint_every_s",
+            s.checkpoint_every_s.is_some(),
+            &[StageKind::Run],
+        ),
+        (
+            "bend_per_nm",
+            s.bend_per_nm.is_some(),
+            &[StageKind::Perturb],
+        ),
+        ("window_s", s.window_s.is_some(), &[StageKind::Analyze]),
+        ("moduli", s.moduli.is_some(), &[StageKind::Moduli]),
+    ];
+    for (name, present, kinds) in fields {
+        if present && !kinds.contains(&s.kind) {
+            return Err(src.error(
+                src.key_in_block(s.id.span().start, name),
+                format!(
+                    "stage `{id}` ({}): `{name}` belongs to {} stages only; remove it",
+                    s.kind.name(),
+                    kinds[0].name()
+                ),
+            ));
+        }
+    }
+    if let Some(sw) = &s.sweep {
+        for (name, values) in sw.get_ref() {
+            let ok = name.starts_with("scene.")
+                || (SWEEPABLE.contains(&name.as_str()) && kind_has(s.kind, name));
+            if !ok {
+                return Err(src.error(
+                    sw.span().start,
+                    format!(
+                        "stage `{id}`: cannot sweep `{name}`; a {} stage sweeps `scene.<field>`{}",
+                        s.kind.name(),
+                        SWEEPABLE
+                            .iter()
+                            .filter(|f| kind_has(s.kind, f))
+                            .map(|f| format!(" or `{f}`"))
+                            .collect::<String>()
+                    ),
+                ));
+            }
+            if values.is_empty() {
+                return Err(src.error(
+                    sw.span().start,
+                    format!("stage `{id}`: the sweep of `{name}` has no values"),
+                ));
+            }
+        }
+    }
+    let swept = |name: &str| {
+        s.sweep
+            .as_ref()
+            .is_some_and(|sw| sw.get_ref().contains_key(name))
+    };
+    let required: &[&str] = match s.kind {
+        StageKind::Run => &["duration_s"],
+        StageKind::Perturb => &["bend_per_nm"],
+        StageKind::Analyze => &["window_s"],
+        _ => &[],
+    };
+    for name in required {
+        let present = match *name {
+            "duration_s" => s.duration_s.is_some(),
+            "bend_per_nm" => s.bend_per_nm.is_some(),
+            _ => s.window_s.is_some(),
+        };
+        if !present && !swept(name) {
+            return Err(src.error(
+                s.id.span().start,
+                format!("stage `{id}` ({}) needs `{name}`", s.kind.name()),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn kind_has(kind: StageKind, field: &str) -> bool {
+    match field {
+        "bend_per_nm" => kind == StageKind::Perturb,
+        _ => kind == StageKind::Run,
+    }
+}
+
+/// The stages in an order where every stage comes after its input; a cycle is an error that
+/// shows the cycle.
+fn topological_order(
+    src: &Source,
+    stages: &[StageSpec],
+    input_of: &[Option<usize>],
+) -> Result<Vec<usize>, StudyError> {
+    let mut order = Vec::with_capacity(stages.len());
+    let mut state = vec![0u8; stages.len()]; // 0 new, 1 on the path, 2 done
+    for start in 0..stages.len() {
+        let mut path = Vec::new();
+        let mut i = start;
+        loop {
+            match state[i] {
+                2 => break,
+                1 => {
+                    let from = path.iter().position(|&p| p == i).unwrap_or(0);
+                    let mut cycle: Vec<&str> = path[from..]
+                        .iter()
+                        .map(|p: &usize| stages[*p].id.get_ref().as_str())
+                        .collect();
+                    cycle.push(stages[i].id.get_ref().as_str());
+                    return Err(src.error(
+                        stages[i].id.span().start,
+                        format!("the stages form a cycle: {} (each starts from the next); break it by starting one of them from a lattice", cycle.join(" <- ")),
+                    ));
+                }
+                _ => {
+                    state[i] = 1;
+                    path.push(i);
+                    match input_of[i] {
+                        Some(j) => i = j,
+                        None => break,
+                    }
+                }
+            }
+        }
+        for &p in path.iter().rev() {
+            state[p] = 2;
+            order.push(p);
+        }
+    }
+    Ok(order)
+}
+
+/// The branches of a stage's sweep: the cartesian product of its value lists, each as
+/// (name, value) pairs in name order; one empty branch without a sweep.
+fn sweep_branches(
+    src: &Source,
+    spec: &StageSpec,
+) -> Result<Vec<Vec<(String, toml::Value)>>, StudyError> {
+    let mut branches: Vec<Vec<(String, toml::Value)>> = vec![Vec::new()];
+    if let Some(sw) = &spec.sweep {
+        for (name, values) in sw.get_ref() {
+            if values.len() > 1000 {
+                return Err(src.error(
+                    sw.span().start,
+                    format!(
+                        "stage `{}`: the sweep of `{name}` has {} values; at most 1000",
+                        spec.id.get_ref(),
+                        values.len()
+                    ),
+                ));
+            }
+            branches = branches
+                .into_iter()
+                .flat_map(|b| {
+                    values.iter().map(move |v| {
+                        let mut b = b.clone();
+                        b.push((name.clone(), v.clone()));
+                        b
+                    })
+                })
+                .collect();
+        }
+    }
+    Ok(branches)
+}
+
+/// The branch label of a node: its input's label plus its own sweep values, e.g.
+/// `[bend_per_nm=0.001]`.
+fn branch_label(parent: Option<&Node>, branch: &[(String, toml::Value)]) -> String {
+    let inherited = parent.and_then(|p| {
+        p.id.find('[')
+            .map(|i| p.id[i + 1..p.id.len() - 1].to_string())
+    });
+    let own = branch.iter().map(|(k, v)| {
+        let value = v
+            .as_float()
+            .map_or_else(|| v.to_string(), |f| format!("{f:?}"));
+        format!("{}={value}", k.strip_prefix("scene.").unwrap_or(k))
+    });
+    let parts: Vec<String> = inherited.into_iter().chain(own).collect();
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!("[{}]", parts.join(","))
+    }
+}
+
+/// Where in its input a node starts.
+fn at_step(
+    src: &Source,
+    spec: &StageSpec,
+    from: &toml::Spanned<FromSpec>,
+    input: &Node,
+) -> Result<At, StudyError> {
+    let FromSpec::At(at) = from.get_ref() else {
+        return Ok(At::Result);
+    };
+    let step = match (at.step, at.time_s) {
+        (Some(s), _) => s,
+        (None, Some(t)) => (t / input.scene.dt_s).round() as u64,
+        (None, None) => unreachable!("checked: exactly one of step and time_s"),
+    };
+    if let Task::Run { steps, .. } = input.task {
+        if step > steps {
+            return Err(src.error(
+                from.span().start,
+                format!(
+                    "stage `{}` starts from step {step} of `{}`, which runs only to step {steps} ({} s); lengthen `{}` or start earlier",
+                    spec.id.get_ref(),
+                    input.stage,
+                    steps as f64 * input.scene.dt_s,
+                    input.stage
+                ),
+            ));
+        }
+    }
+    Ok(At::Step(step))
+}
+
+/// A state can only continue under a scene of the same shape: grid, box, lattice, placement,
+/// inertia and markers.
+fn check_compatible(
+    src: &Source,
+    spec: &StageSpec,
+    scene: &Scene,
+    input: &Node,
+) -> Result<(), StudyError> {
+    if !matches!(spec.kind, StageKind::Run | StageKind::Perturb)
+        || input.kind == StageKind::Lattice && spec.kind == StageKind::Perturb
+    {
+        return Ok(());
+    }
+    let a = &input.scene;
+    let differs = [
+        ("grid", a.grid != scene.grid),
+        ("box_nm", a.box_nm != scene.box_nm),
+        ("lattice", a.lattice != scene.lattice),
+        ("offset_nm", a.offset_nm != scene.offset_nm),
+        ("inertia", a.inertia != scene.inertia),
+        ("markers", a.markers != scene.markers),
+    ];
+    if input.kind == StageKind::Lattice {
+        return Ok(());
+    }
+    if let Some((name, _)) = differs.iter().find(|d| d.1) {
+        return Err(src.error(
+            src.key_in_block(spec.id.span().start, name),
+            format!("stage `{}` continues the state of `{}` but changes the scene's `{name}`, which changes what the state is; only physics such as motor_force_dyne, spring, dt_s may change", spec.id.get_ref(), input.stage),
+        ));
+    }
+    Ok(())
+}
+
+/// The node's task, with its parameters checked.
+fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyError> {
+    let id = spec.id.get_ref();
+    let at = |name: &str| src.key_in_block(spec.id.span().start, name);
+    Ok(match spec.kind {
+        StageKind::Lattice => Task::Lattice,
+        StageKind::Moduli => Task::Moduli(spec.moduli.clone().unwrap_or_default()),
+        StageKind::Run => {
+            let d = spec.duration_s.expect("checked");
+            if !(d.is_finite() && d >= scene.dt_s) {
+                return Err(src.error(
+                    at("duration_s"),
+                    format!(
+                        "stage `{id}`: `duration_s` = {d} must be at least one step, dt_s = {}",
+                        scene.dt_s
+                    ),
+                ));
+            }
+            let steps = (d / scene.dt_s).round() as u64;
+            let every_s = spec.checkpoint_every_s.unwrap_or(d / 10.0);
+            if !(every_s.is_finite() && every_s > 0.0) {
+                return Err(src.error(at("checkpoint_every_s"), format!("stage `{id}`: `checkpoint_every_s` = {every_s} must be a finite number > 0")));
+            }
+            Task::Run {
+                steps,
+                checkpoint_every: ((every_s / scene.dt_s).round() as u64).max(1),
+            }
+        }
+        StageKind::Perturb => {
+            let b = spec.bend_per_nm.expect("checked");
+            if !b.is_finite() {
+                return Err(src.error(
+                    at("bend_per_nm"),
+                    format!("stage `{id}`: `bend_per_nm` = {b} must be a finite number"),
+                ));
+            }
+            Task::Perturb { bend_per_nm: b }
+        }
+        StageKind::Analyze => {
+            let w = spec.window_s.expect("checked");
+            if !(w[0].is_finite() && w[1].is_finite() && 0.0 <= w[0] && w[0] < w[1]) {
+                return Err(src.error(at("window_s"), format!("stage `{id}`: `window_s` = {w:?} must be [start, end] with 0 <= start < end (s)")));
+            }
+            Task::Analyze { window_s: w }
+        }
+    })
+}

@@ -1,0 +1,192 @@
+//! Study files: the example studies validate and expand; each kind of bad file gives a message
+//! that names the file, line and column and what would be valid.
+
+use std::path::Path;
+
+use whirl::study::{self, At, Task};
+
+const GOOD: &str = r#"
+version = 1
+name = "t"
+
+[scene]
+grid = 32
+
+[[stage]]
+id = "filament"
+kind = "lattice"
+
+[[stage]]
+id = "warmup"
+kind = "run"
+from = "filament"
+duration_s = 0.001
+
+[[stage]]
+id = "bent"
+kind = "perturb"
+from = { stage = "warmup", step = 100 }
+sweep = { bend_per_nm = [1e-3, 2e-3, 3e-3] }
+
+[[stage]]
+id = "after"
+kind = "run"
+from = "bent"
+duration_s = 0.002
+sweep = { "scene.motor_force_dyne" = [1e-12, 2e-12] }
+
+[[stage]]
+id = "outcome"
+kind = "analyze"
+from = "after"
+window_s = [0.0, 0.002]
+"#;
+
+fn parse(text: &str) -> Result<study::Study, study::StudyError> {
+    study::parse(Path::new("studies/t.toml"), text)
+}
+
+#[test]
+fn a_good_study_expands_into_a_dag_with_sweeps() {
+    let s = parse(GOOD).unwrap();
+    let count = |stage: &str| s.nodes_of(stage).len();
+    assert_eq!(
+        (
+            count("filament"),
+            count("warmup"),
+            count("bent"),
+            count("after"),
+            count("outcome")
+        ),
+        (1, 1, 3, 6, 6)
+    );
+    for (i, n) in s.nodes.iter().enumerate() {
+        if let Some((p, _)) = n.input {
+            assert!(p < i, "inputs come first");
+        }
+    }
+    let bent = &s.nodes[s.nodes_of("bent")[1]];
+    assert_eq!(bent.id, "bent[bend_per_nm=0.002]");
+    assert_eq!(bent.input.unwrap().1, At::Step(100));
+    assert!(matches!(bent.task, Task::Perturb { bend_per_nm } if bend_per_nm == 2e-3));
+    let after = &s.nodes[s.nodes_of("after")[3]];
+    assert_eq!(after.id, "after[bend_per_nm=0.002,motor_force_dyne=2e-12]");
+    assert_eq!(after.scene.motor_force_dyne, 2e-12);
+    assert_eq!(after.scene.grid, 32, "inherits the study's scene");
+    assert!(matches!(after.task, Task::Run { steps: 400, .. }));
+}
+
+#[test]
+fn every_study_in_studies_validates() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            study::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            seen += 1;
+        }
+    }
+    assert!(seen >= 1);
+}
+
+/// Each bad file, its expected location and a fragment of its message, side by side.
+#[test]
+fn bad_studies_name_the_line_column_and_fix() {
+    let cases: Vec<(&str, String, usize, &str)> = vec![
+        (
+            "unknown key",
+            GOOD.replace("duration_s = 0.001", "duraton_s = 0.001"),
+            16,
+            "unknown field `duraton_s`",
+        ),
+        (
+            "wrong type",
+            GOOD.replace("duration_s = 0.001", "duration_s = \"long\""),
+            16,
+            "invalid type",
+        ),
+        (
+            "unknown kind",
+            GOOD.replace("kind = \"perturb\"", "kind = \"perturbb\""),
+            20,
+            "unknown variant `perturbb`",
+        ),
+        (
+            "missing parent",
+            GOOD.replace("from = \"bent\"", "from = \"bnet\""),
+            27,
+            "unknown stage `bnet`",
+        ),
+        (
+            "cycle",
+            GOOD.replace("from = \"filament\"", "from = \"after\""),
+            13,
+            "cycle",
+        ),
+        (
+            "bad version",
+            GOOD.replace("version = 1", "version = 7"),
+            2,
+            "version 7 is not supported",
+        ),
+        (
+            "duplicate id",
+            GOOD.replace("id = \"bent\"", "id = \"warmup\""),
+            19,
+            "used twice",
+        ),
+        (
+            "negative dt",
+            GOOD.replace("grid = 32", "grid = 32\ndt_s = -1e-6"),
+            7,
+            "dt_s",
+        ),
+        (
+            "field of another kind",
+            GOOD.replace(
+                "window_s = [0.0, 0.002]",
+                "window_s = [0.0, 0.002]\nbend_per_nm = 1.0",
+            ),
+            36,
+            "belongs to perturb stages",
+        ),
+        (
+            "wrong parent kind",
+            GOOD.replace("from = \"after\"", "from = \"filament\""),
+            34,
+            "cannot start from `filament`",
+        ),
+        (
+            "past the end",
+            GOOD.replace("step = 100", "step = 5000"),
+            21,
+            "runs only to step 200",
+        ),
+        (
+            "bad window",
+            GOOD.replace("window_s = [0.0, 0.002]", "window_s = [0.002, 0.0]"),
+            35,
+            "window_s",
+        ),
+        (
+            "bad sweep",
+            GOOD.replace("sweep = { bend_per_nm", "sweep = { bend_pre_nm"),
+            22,
+            "cannot sweep `bend_pre_nm`",
+        ),
+        (
+            "no from",
+            GOOD.replace("from = \"bent\"\n", ""),
+            24,
+            "needs `from`",
+        ),
+    ];
+    for (name, text, line, fragment) in cases {
+        let e = parse(&text).expect_err(name);
+        let msg = e.to_string();
+        assert!(msg.starts_with("studies/t.toml:"), "{name}: {msg}");
+        assert!(msg.contains(fragment), "{name}: {msg}");
+        assert_eq!(e.line, line, "{name}: {msg}");
+    }
+}
