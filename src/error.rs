@@ -58,6 +58,9 @@ pub enum Error {
     /// A spring law evaluated outside its domain, e.g. the tan law (6.5) at |L - L0| >= lambda/2.
     #[error(transparent)]
     Spring(#[from] crate::elastic::SpringError),
+    /// The checkpoint store (bad input or a corrupt entry: exit code 2; a failure: 1).
+    #[error(transparent)]
+    Store(#[from] crate::store::StoreError),
     /// Reading or writing a file.
     #[error("{context}: {source}")]
     Io {
@@ -73,6 +76,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Param(_) => 2,
+            Error::Store(e) => e.exit_code(),
             Error::Spring(_) | Error::Io { .. } => 1,
         }
     }

@@ -21,12 +21,19 @@
 //! | the moduli measurement of section 5            | [`elastic::moduli`] |
 //! | the periodic grid, 4-point kernel, spread, interpolate | [`ib`]  |
 //! | the FFT fluid solve (4.11)-(4.12)              | [`fluid`]       |
+//! | cache keys (canonical JSON + blake3)           | [`store::key`]  |
+//! | checkpoint group format, digests, verification | [`store::checkpoint`] |
+//! | store layout, atomic commit, verify, gc        | [`store`]       |
+//! | trajectories: checkpoints by step, resume      | [`store::trajectory`] |
+//! | time series (append-only segments)             | [`store::series`] |
+//! | entry locks                                    | [`store::lock`] |
 
 pub mod elastic;
 pub mod error;
 pub mod fluid;
 pub mod ib;
 pub mod lattice;
+pub mod store;
 pub mod units;
 
 pub use error::{Error, ParamError};
