@@ -881,3 +881,133 @@ fn zarr_python_reads_a_checkpoint() {
     );
     eprint!("{}", String::from_utf8_lossy(&out.stdout));
 }
+
+#[test]
+fn a_result_never_replaces_a_trajectory() {
+    let (_t, store) = store();
+    let key = Key::of(&json!({"t": 1})).unwrap();
+    let l = lock(&store, &key);
+    store
+        .trajectory(&key)
+        .save(&l, 0, &state(0), &TimeSeries::default())
+        .unwrap();
+    let e = store.write_result(&key, &state(1)).unwrap_err();
+    assert!(matches!(e, StoreError::BadInput(_)), "{e}");
+    assert!(matches!(
+        store.load_result(&key),
+        Err(StoreError::BadInput(_))
+    ));
+    assert_eq!(store.trajectory(&key).load(0).unwrap(), state(0).sorted());
+    assert_eq!(
+        store.entry_kind(&key).unwrap(),
+        Some(whirl::store::EntryKind::Trajectory)
+    );
+}
+
+// ---------------------------------------------------------------- a real crash
+
+const CRASH_ENV: &str = "WHIRL_STORE_CRASH_CHILD";
+
+/// Helper run as a child process by `a_killed_writer_leaves_only_complete_checkpoints`: writes
+/// checkpoints of a trajectory forever. Does nothing when run as an ordinary test.
+#[test]
+fn crash_child_writer() {
+    let Ok(root) = std::env::var(CRASH_ENV) else {
+        return;
+    };
+    let store = Store::open(&root).unwrap();
+    let key = Key::of(&json!({"crash": 1})).unwrap();
+    let traj = store.trajectory(&key);
+    // Like a runner: take the lock (breaking the previous, killed writer's), resume, go on.
+    let opts = LockOptions {
+        break_stale: true,
+        ..LockOptions::default()
+    };
+    let l = store.lock(&key, &opts).unwrap();
+    let start = traj
+        .resume(&l, u64::MAX)
+        .unwrap()
+        .from
+        .map_or(0, |(s, _)| s + 1);
+    let big: Vec<[f64; 3]> = (0..5_000).map(|i| [i as f64, 0.5, -1.0]).collect();
+    let mut pending = TimeSeries::new(&NAMES).unwrap();
+    for s in start.. {
+        let (t, v) = diag(s);
+        pending.push(s, t, &v).unwrap();
+        let cp = state(s).with("big", ArrayData::vec3(&big));
+        traj.save(&l, s, &cp, &pending).unwrap();
+        pending.clear();
+    }
+}
+
+#[test]
+fn a_killed_writer_leaves_only_complete_checkpoints() {
+    let (_t, store) = store();
+    let key = Key::of(&json!({"crash": 1})).unwrap();
+    let traj = store.trajectory(&key);
+    let exe = std::env::current_exe().unwrap();
+    for (round, wait_ms) in [0u64, 37, 91].into_iter().enumerate() {
+        let mut child = std::process::Command::new(&exe)
+            .args(["crash_child_writer", "--exact", "--test-threads=1"])
+            .env(CRASH_ENV, store.root())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        // Wait until the child has committed a checkpoint beyond the previous round's, then a
+        // little more, so the kill lands at an arbitrary point of a write.
+        let before = traj.steps().unwrap().last().copied();
+        let t0 = std::time::Instant::now();
+        while traj.steps().unwrap().last().copied() <= before.map(|b| b + 1) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "the child writes nothing"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        std::thread::sleep(Duration::from_millis(wait_ms));
+        child.kill().unwrap(); // SIGKILL: a crash at an arbitrary point
+        child.wait().unwrap();
+
+        // The dead writer's lock is detected as stale.
+        let status = store.lock_status(&key, Duration::from_secs(600)).unwrap();
+        assert!(
+            matches!(
+                status,
+                LockStatus::Stale {
+                    reason: StaleReason::DeadProcess,
+                    ..
+                } | LockStatus::Free
+            ),
+            "{status:?}"
+        );
+        // Every checkpoint and segment present is complete; resume picks the latest.
+        let report = store.verify().unwrap();
+        assert!(
+            report.is_clean(),
+            "round {round}: {:?}",
+            report.damaged().collect::<Vec<_>>()
+        );
+        let steps = traj.steps().unwrap();
+        assert!(!steps.is_empty(), "round {round}: no checkpoint");
+        let opts = LockOptions {
+            break_stale: true,
+            ..LockOptions::default()
+        };
+        let l = store.lock(&key, &opts).unwrap();
+        let r = traj.resume(&l, u64::MAX).unwrap();
+        let (from, _) = r.from.unwrap();
+        assert!(r.damaged.is_empty());
+        assert_eq!(from, *steps.last().unwrap());
+        assert_eq!(traj.series(None).unwrap(), straight(from));
+        drop(l);
+    }
+    // Leftovers of the dead writers are abandoned, and gc removes them.
+    eprintln!(
+        "leftovers of killed writers: {}",
+        fs::read_dir(store.tmp_dir()).unwrap().count()
+    );
+    let keep: HashSet<Key> = [key].into_iter().collect();
+    store.gc(&keep).unwrap();
+    assert!(fs::read_dir(store.tmp_dir()).unwrap().next().is_none());
+}

@@ -365,10 +365,16 @@ impl Store {
         .map(|_| ())
     }
 
-    /// Writes `cp` atomically as the result entry of `key`, replacing any entry there. Returns the
-    /// entry folder.
+    /// Writes `cp` atomically as the result entry of `key`, replacing any result (or damaged
+    /// entry) there; refuses to replace a trajectory. Returns the entry folder.
     pub fn write_result(&self, key: &Key, cp: &Checkpoint) -> Result<PathBuf, StoreError> {
         let dir = self.entry_dir(key);
+        if let Some(EntryKind::Trajectory) = self.entry_kind(key)? {
+            return Err(StoreError::BadInput(format!(
+                "entry {} holds a trajectory; a result cannot replace it",
+                dir.display()
+            )));
+        }
         self.commit_dir(&dir, Replace::Replace, |t| write_group(t, cp, "result"))?;
         Ok(dir)
     }
@@ -376,11 +382,16 @@ impl Store {
     /// Loads and verifies the result entry of `key`.
     pub fn load_result(&self, key: &Key) -> Result<Lookup<Checkpoint>, StoreError> {
         let dir = self.entry_dir(key);
+        if let Ok(h) = checkpoint::read_header(&dir) {
+            if h.kind != "result" {
+                return Err(StoreError::BadInput(format!(
+                    "entry {} holds a {}, not a result",
+                    dir.display(),
+                    h.kind
+                )));
+            }
+        }
         match read_group(&dir) {
-            Ok((kind, _)) if kind != "result" => Err(StoreError::BadInput(format!(
-                "entry {} holds a {kind}, not a result",
-                dir.display()
-            ))),
             Ok((_, cp)) => Ok(Lookup::Found(cp)),
             Err(StoreError::NotFound { .. }) => Ok(Lookup::Missing),
             Err(StoreError::Corrupt(d)) => Ok(Lookup::Damaged(*d)),
