@@ -67,6 +67,9 @@ pub enum Error {
     /// Writing an output (a plot, a table).
     #[error("{0}")]
     Output(String),
+    /// The checkpoint store (bad input or a corrupt entry: exit code 2; a failure: 1).
+    #[error(transparent)]
+    Store(#[from] crate::store::StoreError),
     /// Reading or writing a file.
     #[error("{context}: {source}")]
     Io {
@@ -82,6 +85,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Param(_) | Error::Input(_) => 2,
+            Error::Store(e) => e.exit_code(),
             Error::Spring(_) | Error::Step(_) | Error::Output(_) | Error::Io { .. } => 1,
         }
     }

@@ -28,6 +28,12 @@
 //! | study files, validation, the DAG and sweeps   | [`study`]       |
 //! | PNG plots                                      | [`plot`]        |
 //! | the command line                               | [`cli`]         |
+//! | cache keys (canonical JSON + blake3)           | [`store::key`]  |
+//! | checkpoint group format, digests, verification | [`store::checkpoint`] |
+//! | store layout, atomic commit, verify, gc        | [`store`]       |
+//! | trajectories: checkpoints by step, resume      | [`store::trajectory`] |
+//! | time series (append-only segments)             | [`store::series`] |
+//! | entry locks                                    | [`store::lock`] |
 
 pub mod cli;
 pub mod diagnostics;
@@ -40,6 +46,7 @@ pub mod model;
 pub mod plot;
 pub mod scene;
 pub mod stability;
+pub mod store;
 pub mod study;
 pub mod units;
 
