@@ -26,6 +26,8 @@
 //! | the stability estimate (largest stable dt)     | [`stability`]   |
 //! | time-series diagnostics                        | [`diagnostics`] |
 //! | study files, validation, the DAG and sweeps   | [`study`]       |
+//! | what each stage kind computes and stores       | [`stages`]      |
+//! | running a study's DAG against the store; keys  | [`runner`]      |
 //! | PNG plots                                      | [`plot`]        |
 //! | the command line                               | [`cli`]         |
 //! | cache keys (canonical JSON + blake3)           | [`store::key`]  |
@@ -44,8 +46,10 @@ pub mod ib;
 pub mod lattice;
 pub mod model;
 pub mod plot;
+pub mod runner;
 pub mod scene;
 pub mod stability;
+pub mod stages;
 pub mod store;
 pub mod study;
 pub mod units;

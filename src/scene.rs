@@ -102,6 +102,7 @@ impl Scene {
         require_positive("viscosity_poise", self.viscosity_poise)?;
         require_positive("density_g_per_cm3", self.density_g_per_cm3)?;
         require_positive("box_nm", self.box_nm)?;
+        crate::ib::Grid::new(self.grid, crate::units::nm(self.box_nm))?;
         if self.advection && !self.inertia {
             return Err(ParamError::new(
                 "advection",

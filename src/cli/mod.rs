@@ -4,6 +4,7 @@
 mod moduli;
 mod progress;
 mod simulate;
+mod study;
 
 use clap::{Parser, Subcommand};
 
@@ -11,6 +12,9 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "whirl", version, about, long_about = None)]
 pub struct Cli {
+    /// The store.
+    #[command(flatten)]
+    pub store: study::StoreArgs,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
@@ -30,6 +34,21 @@ pub enum Command {
     /// Examples: `whirl simulate --steps 2000 --initial-bend-per-nm 8.6e-4 --csv run.csv`,
     /// `whirl simulate --stokes --duration-s 0.05 --motor-force-dyne 2.3e-12`.
     Simulate(simulate::SimulateArgs),
+    /// Run a study: compute what is missing, resume what is partial, reuse what is done.
+    ///
+    /// Example: `whirl run studies/demo.toml`, `whirl run studies/demo.toml --stage warmup`.
+    Run(study::RunArgs),
+    /// Show each stage of a study with its key and state (done, partial at step N of M,
+    /// missing, waiting) and why it would run.
+    Plan(study::PlanArgs),
+    /// Show a stage's results.
+    Show(study::ShowArgs),
+    /// Recheck every digest in the store.
+    Verify,
+    /// Remove from the store what none of the given studies needs.
+    Gc(study::GcArgs),
+    /// Print (or write) the JSON Schema of study files.
+    Schema(study::SchemaArgs),
 }
 
 /// Runs the parsed command line.
@@ -37,5 +56,11 @@ pub fn run(cli: Cli) -> Result<(), crate::Error> {
     match cli.command {
         Command::Moduli(args) => moduli::run(args),
         Command::Simulate(args) => simulate::run(args),
+        Command::Run(args) => study::run(args, &cli.store),
+        Command::Plan(args) => study::plan(args, &cli.store),
+        Command::Show(args) => study::show(args, &cli.store),
+        Command::Verify => study::verify(&cli.store),
+        Command::Gc(args) => study::gc(args, &cli.store),
+        Command::Schema(args) => study::schema(args),
     }
 }

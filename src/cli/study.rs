@@ -1,0 +1,253 @@
+//! The study commands: `whirl run`, `plan`, `show`, `verify`, `gc` and `schema`.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+
+use crate::cli::progress::Progress;
+use crate::runner::{Event, NodeState, Runner};
+use crate::store::{Lookup, Store};
+use crate::study::{self, Study, Task};
+use crate::Error;
+
+/// Where the store is: `--store DIR`, else `WHIRL_STORE`, else `./whirl-store`.
+#[derive(Debug, Args)]
+pub struct StoreArgs {
+    /// The store folder.
+    #[arg(long, env = "WHIRL_STORE", default_value = "whirl-store", global = true)]
+    pub store: PathBuf,
+}
+
+/// `whirl run STUDY`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The study file.
+    pub study: PathBuf,
+    /// Compute only this stage (all its branches) and what it needs.
+    #[arg(long, value_name = "ID")]
+    pub stage: Option<String>,
+}
+
+/// `whirl plan STUDY`.
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// The study file.
+    pub study: PathBuf,
+    /// One JSON array instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `whirl show STUDY STAGE`.
+#[derive(Debug, Args)]
+pub struct ShowArgs {
+    /// The study file.
+    pub study: PathBuf,
+    /// The stage id.
+    pub stage: String,
+    /// One JSON array (one object per branch) instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `whirl gc STUDY...`.
+#[derive(Debug, Args)]
+pub struct GcArgs {
+    /// The studies whose outputs to keep; everything else in the store is removed.
+    #[arg(required = true)]
+    pub studies: Vec<PathBuf>,
+    /// Only list what would be removed.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+/// `whirl schema`.
+#[derive(Debug, Args)]
+pub struct SchemaArgs {
+    /// Write `study.schema.json` and `store.schema.json` into DIR instead of printing the study schema.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+fn load(path: &Path) -> Result<Study, Error> {
+    study::load(path).map_err(|e| Error::Input(e.to_string()))
+}
+
+fn stage_nodes(study: &Study, stage: &str) -> Result<Vec<usize>, Error> {
+    let nodes = study.nodes_of(stage);
+    if nodes.is_empty() {
+        let mut ids: Vec<&str> = study.nodes.iter().map(|n| n.stage.as_str()).collect();
+        ids.dedup();
+        return Err(Error::Input(format!("{}: no stage `{stage}`; the stages are: {}", study.path.display(), ids.join(", "))));
+    }
+    Ok(nodes)
+}
+
+/// Runs `whirl run`.
+pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
+    let study = load(&args.study)?;
+    let targets = match &args.stage {
+        Some(s) => stage_nodes(&study, s)?,
+        None => Vec::new(),
+    };
+    let store = Store::open(&store.store)?;
+    let mut bar: Option<Progress> = None;
+    let mut on_event = |e: Event| match e {
+        Event::Reused { node } => println!("{node}: done, reused"),
+        Event::Computing { node, steps: Some((from, to)) } => {
+            println!("{node}: running steps {from}..{to}");
+            bar = Some(Progress::new(&node, from, to));
+        }
+        Event::Computing { node, steps: None } => println!("{node}: computing"),
+        Event::Progress { step, time, .. } => {
+            if let Some(b) = &mut bar {
+                b.update(step, time)
+            }
+        }
+        Event::Done { node } => {
+            if let Some(b) = bar.take() {
+                b.finish();
+            }
+            println!("{node}: done");
+        }
+        Event::Warning(w) => eprintln!("whirl: warning: {w}"),
+    };
+    let mut runner = Runner::new(&store, &mut on_event);
+    runner.run(&study, &targets)?;
+    println!(
+        "whirl run: {} steps executed, {} stages computed, {} reused",
+        runner.steps_executed, runner.computed, runner.reused
+    );
+    Ok(())
+}
+
+/// Runs `whirl plan`.
+pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
+    let study = load(&args.study)?;
+    let store = Store::open(&store.store)?;
+    let mut ignore = |_: Event| {};
+    let rows = Runner::new(&store, &mut ignore).plan(&study)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows).expect("rows serialise"));
+        return Ok(());
+    }
+    println!("{:<40} {:<8} {:<18} {:<26} why", "stage", "kind", "key", "state");
+    for r in rows {
+        let state = match r.state {
+            NodeState::Done => "done".to_string(),
+            NodeState::Partial { step, total } => format!("partial at step {step} of {total}"),
+            NodeState::Missing => "missing".to_string(),
+            NodeState::Waiting => "waiting".to_string(),
+        };
+        let key = r.key.as_deref().map_or("-".to_string(), |k| k[..16].to_string());
+        println!("{:<40} {:<8} {:<18} {:<26} {}", r.node, r.kind, key, state, r.why);
+    }
+    Ok(())
+}
+
+/// Runs `whirl show`.
+pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
+    let study = load(&args.study)?;
+    let nodes = stage_nodes(&study, &args.stage)?;
+    let store = Store::open(&store.store)?;
+    let mut ignore = |_: Event| {};
+    let rows = Runner::new(&store, &mut ignore).plan(&study)?;
+    let mut out = Vec::new();
+    for i in nodes {
+        let node = &study.nodes[i];
+        let row = &rows[i];
+        let mut v = serde_json::json!({"node": node.id, "kind": node.kind.name(), "key": row.key, "state": row.state});
+        if let (Some(key), NodeState::Done) = (&row.key, &row.state) {
+            let key = key.parse().map_err(|e: crate::store::StoreError| Error::Store(e))?;
+            match node.task {
+                Task::Run { steps, .. } => {
+                    let traj = store.trajectory(&key);
+                    let series = traj.series(Some(steps))?;
+                    let last: serde_json::Map<String, serde_json::Value> = series
+                        .names()
+                        .iter()
+                        .map(|n| (n.clone(), serde_json::json!(series.column(n).and_then(|c| c.last()))))
+                        .collect();
+                    v["steps"] = steps.into();
+                    v["checkpoints"] = serde_json::json!(traj.steps()?);
+                    v["last_sample"] = serde_json::Value::Object(last);
+                    v["path"] = traj.dir().display().to_string().into();
+                }
+                _ => {
+                    if let Lookup::Found(cp) = store.load_result(&key)? {
+                        let mut attrs = cp.attrs.clone();
+                        if let Some(o) = attrs.as_object_mut() {
+                            o.remove("digests");
+                            o.remove("whirl");
+                        }
+                        v["result"] = attrs;
+                        v["path"] = store.entry_dir(&key).display().to_string().into();
+                    }
+                }
+            }
+        }
+        out.push(v);
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&out).expect("serialises"));
+    } else {
+        for v in out {
+            println!("{}", serde_json::to_string_pretty(&v).expect("serialises"));
+        }
+    }
+    Ok(())
+}
+
+/// Runs `whirl verify`: rechecks every digest in the store; exit code 2 if anything is damaged.
+pub fn verify(store: &StoreArgs) -> Result<(), Error> {
+    let store = Store::open_existing(&store.store)?;
+    let report = store.verify()?;
+    let damaged: Vec<String> = report.damaged().map(|d| d.to_string()).collect();
+    for d in &damaged {
+        println!("damaged: {d}");
+    }
+    println!("whirl verify: {} entries checked, {} damaged groups", report.entries.len(), damaged.len());
+    if damaged.is_empty() {
+        Ok(())
+    } else {
+        Err(Error::Input(format!(
+            "{} damaged groups in {}; damaged checkpoints are ignored and recomputed by `whirl run`",
+            damaged.len(),
+            store.root().display()
+        )))
+    }
+}
+
+/// Runs `whirl gc`.
+pub fn gc(args: GcArgs, store: &StoreArgs) -> Result<(), Error> {
+    let store = Store::open_existing(&store.store)?;
+    let mut keep = HashSet::new();
+    for path in &args.studies {
+        let study = load(path)?;
+        let mut ignore = |_: Event| {};
+        keep.extend(Runner::new(&store, &mut ignore).keys(&study)?);
+    }
+    let report = store.gc_with(&keep, &crate::store::GcOptions { dry_run: args.dry_run, ..Default::default() })?;
+    println!("{report:#?}");
+    Ok(())
+}
+
+/// The JSON Schema of study files.
+pub fn study_schema() -> serde_json::Value {
+    serde_json::to_value(schemars::schema_for!(crate::study::file::StudyFile)).expect("a schema is JSON")
+}
+
+/// Runs `whirl schema`.
+pub fn schema(args: SchemaArgs) -> Result<(), Error> {
+    let study = serde_json::to_string_pretty(&study_schema()).expect("serialises") + "\n";
+    match args.out {
+        None => print!("{study}"),
+        Some(dir) => {
+            std::fs::create_dir_all(&dir).map_err(|source| Error::Io { context: format!("creating {}", dir.display()), source })?;
+            let path = dir.join("study.schema.json");
+            std::fs::write(&path, study).map_err(|source| Error::Io { context: format!("writing {}", path.display()), source })?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,410 @@
+//! Runs a study's DAG against the store: computes what is missing, resumes what is partial,
+//! reuses what is done. Reports what it does as [`Event`]s; the command line renders them.
+//!
+//! # Keys: what goes in, what stays out
+//!
+//! | stage   | in the key (blake3 of canonical JSON)                                      |
+//! |---------|----------------------------------------------------------------------------|
+//! | all     | `whirl` key version, stage kind, `solver` format version                   |
+//! | lattice | the lattice parameters                                                     |
+//! | moduli  | the fit parameters, the lattice output's content digest                    |
+//! | run     | the whole scene (physics, grid, scheme, guard, diagnostics cadence), the content digest of the initial state (the lattice output, a perturb output, or a checkpoint of another run) |
+//! | perturb | the bend, the scene, the input state's content digest                      |
+//! | analyze | the window, the run's key and its last step                                |
+//!
+//! Never in a key: paths, times of day, thread counts, verbosity, a run's duration (a run is a
+//! trajectory: lengthening it continues it) or its checkpoint cadence. Inputs enter by the
+//! digest of their bytes, not by their keys, so a recomputed input with identical bytes changes
+//! nothing downstream (early cutoff).
+
+use std::collections::HashSet;
+
+use serde::Serialize;
+use serde_json::json;
+
+use crate::model::{Model, State};
+use crate::stages;
+use crate::store::{Checkpoint, Key, LockOptions, Lookup, Store, StoreError, TimeSeries};
+use crate::study::{At, Node, Study, Task};
+use crate::Error;
+
+/// The key format version: bumped when what goes into keys changes.
+pub const KEY_VERSION: u32 = 1;
+/// The solver format version: bumped when the numerics change, so old results are not reused.
+pub const SOLVER_VERSION: u32 = 1;
+
+/// What the runner is doing, for progress display.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// A node's output is in the store and is used as it is.
+    Reused {
+        /// The node's id.
+        node: String,
+    },
+    /// A node is being computed; for runs, from which step.
+    Computing {
+        /// The node's id.
+        node: String,
+        /// A run's start and target step.
+        steps: Option<(u64, u64)>,
+    },
+    /// A run's progress.
+    Progress {
+        /// The node's id.
+        node: String,
+        /// Steps done.
+        step: u64,
+        /// The target.
+        total: u64,
+        /// Simulated time (s).
+        time: f64,
+    },
+    /// A node is done.
+    Done {
+        /// The node's id.
+        node: String,
+    },
+    /// Something in the store was damaged or stale, reported and worked around.
+    Warning(String),
+}
+
+/// A node's state in the store, for `whirl plan`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "state", rename_all = "lowercase")]
+pub enum NodeState {
+    /// Its output is in the store.
+    Done,
+    /// A run with checkpoints up to `step` of `total`.
+    Partial {
+        /// The last verified checkpoint.
+        step: u64,
+        /// The target.
+        total: u64,
+    },
+    /// Not computed.
+    Missing,
+    /// Its key is not known until its input is computed.
+    Waiting,
+}
+
+/// One row of `whirl plan`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanRow {
+    /// The node's id.
+    pub node: String,
+    /// Its kind.
+    pub kind: String,
+    /// Its key, once its inputs are known.
+    pub key: Option<String>,
+    /// Its state.
+    #[serde(flatten)]
+    pub state: NodeState,
+    /// Why it would run (or not).
+    pub why: String,
+}
+
+/// A node's output, as far as later nodes need it.
+#[derive(Debug, Clone)]
+struct Output {
+    key: Key,
+    /// The content digest of the result (for runs: of the last step's checkpoint).
+    digest: String,
+}
+
+/// Runs studies against a store.
+pub struct Runner<'a> {
+    store: &'a Store,
+    on_event: &'a mut dyn FnMut(Event),
+    /// Steps executed by this runner (all runs), for reports and tests.
+    pub steps_executed: u64,
+    /// Nodes computed (not reused).
+    pub computed: usize,
+    /// Nodes reused.
+    pub reused: usize,
+}
+
+fn key_of(value: serde_json::Value) -> Result<Key, Error> {
+    Ok(Key::of(&json!({"whirl": KEY_VERSION, "solver": SOLVER_VERSION, "what": value}))?)
+}
+
+/// The steps at which a run of `steps` steps saves a checkpoint, and must: every
+/// `checkpoint_every`, and the last.
+fn is_checkpoint_step(step: u64, steps: u64, checkpoint_every: u64) -> bool {
+    step == steps || step % checkpoint_every == 0
+}
+
+impl<'a> Runner<'a> {
+    /// A runner on `store`, reporting to `on_event`.
+    pub fn new(store: &'a Store, on_event: &'a mut dyn FnMut(Event)) -> Runner<'a> {
+        Runner { store, on_event, steps_executed: 0, computed: 0, reused: 0 }
+    }
+
+    fn emit(&mut self, e: Event) {
+        (self.on_event)(e)
+    }
+
+    /// Computes the nodes `targets` of `study` and everything they need (all nodes if empty).
+    pub fn run(&mut self, study: &Study, targets: &[usize]) -> Result<(), Error> {
+        let all: Vec<usize> = (0..study.nodes.len()).collect();
+        let order = study.closure(if targets.is_empty() { &all } else { targets });
+        let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
+        for i in order {
+            let out = self.compute(study, i, &outputs)?;
+            outputs[i] = Some(out);
+        }
+        Ok(())
+    }
+
+    /// The key of node `i`, given its input's output.
+    fn key(study: &Study, i: usize, input: Option<(&Output, String)>) -> Result<Key, Error> {
+        let node = &study.nodes[i];
+        let input_digest = input.as_ref().map(|(_, d)| d.clone());
+        match &node.task {
+            Task::Lattice => key_of(json!({"kind": "lattice", "lattice": node.scene.lattice})),
+            Task::Moduli(p) => key_of(json!({"kind": "moduli", "fit": p, "input": input_digest})),
+            Task::Run { .. } => key_of(json!({"kind": "run", "scene": node.scene, "initial": input_digest})),
+            Task::Perturb { bend_per_nm } => {
+                key_of(json!({"kind": "perturb", "bend_per_nm": bend_per_nm, "scene": node.scene, "input": input_digest}))
+            }
+            Task::Analyze { window_s } => {
+                let (out, _) = input.expect("analyze has an input");
+                let Task::Run { steps, .. } = study.nodes[node.input.expect("checked").0].task else {
+                    unreachable!("analyze starts from a run")
+                };
+                key_of(json!({"kind": "analyze", "window_s": window_s, "run": out.key.as_str(), "steps": steps}))
+            }
+        }
+    }
+
+    /// The digest of node `p`'s output at `at`, computing a run's step if it is not saved.
+    fn input_digest(&mut self, study: &Study, p: usize, at: At, out: &Output) -> Result<String, Error> {
+        match (at, &study.nodes[p].task) {
+            (At::Step(s), Task::Run { .. }) => {
+                let cp = self.run_checkpoint(study, p, out, s)?;
+                Ok(cp.content_digest())
+            }
+            _ => Ok(out.digest.clone()),
+        }
+    }
+
+    fn compute(&mut self, study: &Study, i: usize, outputs: &[Option<Output>]) -> Result<Output, Error> {
+        let node = &study.nodes[i];
+        let input = match node.input {
+            Some((p, at)) => {
+                let out = outputs[p].clone().expect("inputs are computed first");
+                let digest = self.input_digest(study, p, at, &out)?;
+                Some((out, digest))
+            }
+            None => None,
+        };
+        let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
+        if let Task::Run { steps, checkpoint_every } = node.task {
+            let initial = self.input_state(study, node, &input.as_ref().expect("runs have inputs").0)?;
+            let digest = self.advance(node, &key, initial, steps, checkpoint_every)?;
+            return Ok(Output { key, digest });
+        }
+        if let Lookup::Found(cp) = self.store.load_result(&key)? {
+            self.reused += 1;
+            self.emit(Event::Reused { node: node.id.clone() });
+            return Ok(Output { key, digest: cp.content_digest() });
+        }
+        self.emit(Event::Computing { node: node.id.clone(), steps: None });
+        let cp = match &node.task {
+            Task::Lattice => stages::lattice_output(&node.scene.lattice)?,
+            Task::Moduli(p) => stages::moduli_output(&node.scene.lattice, p)?,
+            Task::Perturb { bend_per_nm } => {
+                let state = self.input_state(study, node, &input.as_ref().expect("checked").0)?;
+                let model = Model::new(&node.scene)?;
+                stages::state_to_checkpoint(&stages::perturb(&model, &state, *bend_per_nm), json!({"node": node.id}))
+            }
+            Task::Analyze { window_s } => {
+                let (p, _) = node.input.expect("checked");
+                let Task::Run { steps, .. } = study.nodes[p].task else { unreachable!("analyze starts from a run") };
+                let run_key = &input.as_ref().expect("checked").0.key;
+                let series = self.store.trajectory(run_key).series(Some(steps))?;
+                stages::analyze(&series, *window_s)?
+            }
+            Task::Run { .. } => unreachable!("handled above"),
+        };
+        self.store.write_result(&key, &cp)?;
+        self.computed += 1;
+        self.emit(Event::Done { node: node.id.clone() });
+        Ok(Output { key, digest: cp.content_digest() })
+    }
+
+    /// The state node `consumer` starts from: from a lattice, the initial state of the
+    /// consumer's own scene (with its initial bend); a perturb's result; or a run's checkpoint.
+    fn input_state(&mut self, study: &Study, consumer: &Node, out: &Output) -> Result<State, Error> {
+        let (p, at) = consumer.input.expect("a node with a state input");
+        let input = &study.nodes[p];
+        let model = Model::new(&input.scene)?;
+        match (&input.task, at) {
+            (Task::Lattice, _) => Ok(Model::new(&consumer.scene)?.initial_state()),
+            (Task::Run { steps, .. }, at) => {
+                let step = match at {
+                    At::Step(s) => s,
+                    At::Result => *steps,
+                };
+                let cp = self.run_checkpoint(study, p, out, step)?;
+                Ok(stages::checkpoint_to_state(&model, &cp, &format!("checkpoint {step} of `{}`", input.id))?)
+            }
+            (Task::Perturb { .. }, _) => match self.store.load_result(&out.key)? {
+                Lookup::Found(cp) => Ok(stages::checkpoint_to_state(&model, &cp, &format!("the state of `{}`", input.id))?),
+                _ => Err(StoreError::BadInput(format!("the output of `{}` vanished from the store", input.id)).into()),
+            },
+            _ => unreachable!("validated: states come from lattice, run or perturb stages"),
+        }
+    }
+
+    /// The checkpoint at `step` of run node `p` (with output `out`), computing it from the
+    /// latest verified checkpoint before it if it is not saved.
+    fn run_checkpoint(&mut self, study: &Study, p: usize, out: &Output, step: u64) -> Result<Checkpoint, Error> {
+        let traj = self.store.trajectory(&out.key);
+        if let Ok(cp) = traj.load(step) {
+            return Ok(cp);
+        }
+        let node = &study.nodes[p];
+        let Task::Run { checkpoint_every, .. } = node.task else { unreachable!("a run") };
+        let (q, _) = node.input.expect("runs have inputs");
+        let q_out = self.output_of(study, q)?;
+        let initial = self.input_state(study, node, &q_out)?;
+        self.advance(node, &out.key, initial, step, checkpoint_every)?;
+        Ok(traj.load(step)?)
+    }
+
+    /// Recomputes (or finds) the output of node `q` from scratch, for a deep restart.
+    fn output_of(&mut self, study: &Study, q: usize) -> Result<Output, Error> {
+        let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
+        for i in study.closure(&[q]) {
+            let o = self.compute(study, i, &outputs)?;
+            outputs[i] = Some(o);
+        }
+        Ok(outputs[q].clone().expect("computed"))
+    }
+
+    /// Brings the trajectory `key` of run `node` to step `target`: resumes from the latest
+    /// verified checkpoint at or before it (or from `initial`), integrates, samples the
+    /// diagnostics, saves checkpoints; returns the content digest of the checkpoint at `target`.
+    fn advance(&mut self, node: &Node, key: &Key, initial: State, target: u64, checkpoint_every: u64) -> Result<String, Error> {
+        let traj = self.store.trajectory(key);
+        if let Ok(cp) = traj.load(target) {
+            self.reused += 1;
+            self.emit(Event::Reused { node: node.id.clone() });
+            return Ok(cp.content_digest());
+        }
+        let mut lock = self.store.lock(key, &LockOptions { break_stale: true, ..LockOptions::default() })?;
+        if let Some((info, why)) = lock.broke() {
+            self.emit(Event::Warning(format!("broke a stale lock on `{}` held by pid {} on {}: {why:?}", node.id, info.pid, info.host)));
+        }
+        let resume = traj.resume(&lock, target)?;
+        for d in &resume.damaged {
+            self.emit(Event::Warning(format!("{d}")));
+        }
+        let mut model = Model::new(&node.scene)?;
+        let names = stages::series_names();
+        let mut rows = TimeSeries::new(names)?;
+        let mut state = match &resume.from {
+            Some((step, cp)) => stages::checkpoint_to_state(&model, cp, &format!("checkpoint {step} of `{}`", node.id))?,
+            None => {
+                // A fresh trajectory: step 0 is the initial state, sampled and saved.
+                let mut s = State { step: 0, time: 0.0, ..initial };
+                let sample = crate::diagnostics::sample(&model, &mut s);
+                rows.push(0, 0.0, &sample.values()[2..])?;
+                traj.save(&lock, 0, &stages::state_to_checkpoint(&s, self.attrs(node, &s)), &rows)?;
+                rows.clear();
+                s
+            }
+        };
+        self.emit(Event::Computing { node: node.id.clone(), steps: Some((state.step, target)) });
+        let every = node.scene.diagnostics_every as u64;
+        let mut last_beat = std::time::Instant::now();
+        while state.step < target {
+            if let Err(e) = model.step(&mut state) {
+                // Keep what was computed: the series up to the failure and the last good state.
+                let cp = stages::state_to_checkpoint(&state, self.attrs(node, &state));
+                traj.save(&lock, state.step, &cp, &rows)?;
+                return Err(e.into());
+            }
+            self.steps_executed += 1;
+            if state.step % every == 0 {
+                let sample = crate::diagnostics::sample(&model, &mut state);
+                rows.push(state.step, state.time, &sample.values()[2..])?;
+                self.emit(Event::Progress { node: node.id.clone(), step: state.step, total: target, time: state.time });
+            }
+            if is_checkpoint_step(state.step, target, checkpoint_every) {
+                let cp = stages::state_to_checkpoint(&state, self.attrs(node, &state));
+                traj.save(&lock, state.step, &cp, &rows)?;
+                rows.clear();
+            }
+            if last_beat.elapsed().as_secs() >= 60 {
+                lock.heartbeat()?;
+                last_beat = std::time::Instant::now();
+            }
+        }
+        lock.release()?;
+        self.computed += 1;
+        self.emit(Event::Done { node: node.id.clone() });
+        Ok(traj.load(target)?.content_digest())
+    }
+
+    fn attrs(&self, node: &Node, state: &State) -> serde_json::Value {
+        json!({"node": node.id, "step": state.step, "time_s": state.time, "scene": node.scene, "units": {"positions": "cm", "velocity": "cm/s", "markers": "cm", "scalars": ["time s", "motor angle rad", "tip azimuth rad"]}})
+    }
+
+    /// Each node's key (where its inputs are done) and state, without computing anything.
+    pub fn plan(&mut self, study: &Study) -> Result<Vec<PlanRow>, Error> {
+        let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
+        let mut rows = Vec::with_capacity(study.nodes.len());
+        for (i, node) in study.nodes.iter().enumerate() {
+            let input = match node.input {
+                None => Some(None),
+                Some((p, at)) => match &outputs[p] {
+                    None => None,
+                    Some(out) => {
+                        let digest = match (at, &study.nodes[p].task) {
+                            (At::Step(s), Task::Run { .. }) => self.store.trajectory(&out.key).load(s).ok().map(|cp| cp.content_digest()),
+                            _ => Some(out.digest.clone()),
+                        };
+                        digest.map(|d| Some((out.clone(), d)))
+                    }
+                },
+            };
+            let Some(input) = input else {
+                rows.push(PlanRow { node: node.id.clone(), kind: node.kind.name().into(), key: None, state: NodeState::Waiting, why: "waits for its input".into() });
+                continue;
+            };
+            let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
+            let (state, digest) = match node.task {
+                Task::Run { steps, .. } => {
+                    let traj = self.store.trajectory(&key);
+                    match traj.load(steps) {
+                        Ok(cp) => (NodeState::Done, Some(cp.content_digest())),
+                        Err(_) => match traj.latest_verified(steps)?.found {
+                            Some((s, _)) => (NodeState::Partial { step: s, total: steps }, None),
+                            None => (NodeState::Missing, None),
+                        },
+                    }
+                }
+                _ => match self.store.load_result(&key)? {
+                    Lookup::Found(cp) => (NodeState::Done, Some(cp.content_digest())),
+                    _ => (NodeState::Missing, None),
+                },
+            };
+            let why = match &state {
+                NodeState::Done => "done: reused".to_string(),
+                NodeState::Partial { step, total } => format!("partial: resumes from step {step} to {total}"),
+                _ => "missing: no output with this key in the store".to_string(),
+            };
+            if let Some(d) = digest {
+                outputs[i] = Some(Output { key: key.clone(), digest: d });
+            }
+            rows.push(PlanRow { node: node.id.clone(), kind: node.kind.name().into(), key: Some(key.as_str().to_string()), state, why });
+        }
+        Ok(rows)
+    }
+
+    /// The keys of every node whose key can be computed: what `whirl gc` keeps.
+    pub fn keys(&mut self, study: &Study) -> Result<HashSet<Key>, Error> {
+        Ok(self.plan(study)?.into_iter().filter_map(|r| r.key.and_then(|k| k.parse().ok())).collect())
+    }
+}

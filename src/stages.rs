@@ -1,0 +1,172 @@
+//! What each stage kind computes and stores, apart from the orchestration ([`crate::runner`]):
+//! the lattice's geometry, the moduli, the conversion of a model [`State`] to and from a
+//! checkpoint, the perturbation, and the analysis of a run.
+//!
+//! Stored outputs hold only what determines them: the lattice stage stores geometry (positions,
+//! link topology, rest lengths, motor and axis points), not stiffness, and the moduli stage
+//! stores A / S0 and C / S0 measured at S0 = 1, so a change of S0 reruns the (cheap) lattice
+//! stage, finds the same bytes, and reuses the moduli (early cutoff).
+
+use serde_json::json;
+
+use crate::diagnostics;
+use crate::elastic::moduli::{bend_point, measure, ModuliParams};
+use crate::lattice::{Lattice, LatticeParams};
+use crate::model::{Model, State};
+use crate::store::{ArrayData, Checkpoint, StoreError, TimeSeries};
+
+/// The time-series columns of a run (step and time are the series' own).
+pub fn series_names() -> &'static [&'static str] {
+    &diagnostics::NAMES[2..]
+}
+
+/// The lattice stage's output: the geometry of the straight lattice.
+pub fn lattice_output(params: &LatticeParams) -> Result<Checkpoint, crate::Error> {
+    let lat = Lattice::build(params)?;
+    let column = |f: fn(&crate::lattice::Link) -> u32| ArrayData::u32_1d(lat.links.iter().map(f).collect());
+    Ok(Checkpoint::new(json!({
+        "points": lat.point_count(),
+        "links": lat.links.len(),
+        "length_nm": crate::units::to_nm(lat.length()),
+        "units": {"positions": "cm", "rest_length": "cm", "axis_anchor": "cm"},
+    }))
+    .with("positions", ArrayData::vec3(&lat.positions))
+    .with("link_k1", column(|l| l.k1))
+    .with("link_k2", column(|l| l.k2))
+    .with("rest_length", ArrayData::f64_1d(lat.links.iter().map(|l| l.rest_length).collect()))
+    .with("motor_points", ArrayData::u32_1d(lat.motor_points.clone()))
+    .with("axis_points", ArrayData::u32_1d(lat.axis_springs.iter().map(|a| a.point).collect()))
+    .with("axis_anchor", ArrayData::vec3(&lat.axis_springs.iter().map(|a| a.anchor).collect::<Vec<_>>()))
+    .with("axis_rest_length", ArrayData::f64_1d(lat.axis_springs.iter().map(|a| a.rest_length).collect())))
+}
+
+/// The moduli stage's output, measured at S0 = 1 so it does not depend on S0.
+pub fn moduli_output(lattice: &LatticeParams, params: &ModuliParams) -> Result<Checkpoint, crate::Error> {
+    let lat = Lattice::build(&LatticeParams { stiffness_dyne_per_cm: 1.0, ..lattice.clone() })?;
+    let m = measure(&lat, params)?;
+    let samples = |f: &crate::elastic::moduli::EnergyFit, i: usize| ArrayData::f64_1d(f.samples.iter().map(|s| s[i]).collect());
+    Ok(Checkpoint::new(json!({
+        "bend_modulus_per_s0_cm3": m.bend.modulus_per_s0_cm3,
+        "twist_modulus_per_s0_cm3": m.twist.modulus_per_s0_cm3,
+        "bend_fit_range_per_cm": m.bend.range_per_cm,
+        "twist_fit_range_rad_per_cm": m.twist.range_per_cm,
+        "bend_fit_relative_rms_residual": m.bend.relative_rms_residual,
+        "twist_fit_relative_rms_residual": m.twist.relative_rms_residual,
+        "length_cm": m.length_cm,
+        "units": {"curvature": "1/cm", "twist_density": "rad/cm", "energy_per_s0": "cm^2 (erg per dyne/cm)"},
+    }))
+    .with("curvature", samples(&m.bend, 0))
+    .with("bend_energy_per_s0", samples(&m.bend, 1))
+    .with("twist_density", samples(&m.twist, 0))
+    .with("twist_energy_per_s0", samples(&m.twist, 1)))
+}
+
+/// A model state as a checkpoint: positions always; the fluid velocity only with inertia;
+/// markers only with markers; and the scalars later steps depend on (time, the unwrapped motor
+/// angle and tip azimuth).
+pub fn state_to_checkpoint(state: &State, attrs: serde_json::Value) -> Checkpoint {
+    let mut cp = Checkpoint::new(attrs)
+        .with("positions", ArrayData::vec3(&state.positions))
+        .with("step", ArrayData::u64_1d(vec![state.step]))
+        .with("scalars", ArrayData::f64_1d(vec![state.time, state.motor_angle, state.tip_azimuth]));
+    if let Some(u) = &state.velocity {
+        let data: Vec<f64> = u.iter().flatten().copied().collect();
+        cp = cp.with("velocity", ArrayData::F64 { shape: vec![3, u[0].len() as u64], data });
+    }
+    if let Some(m) = &state.markers {
+        cp = cp.with("markers", ArrayData::vec3(m));
+    }
+    cp
+}
+
+/// The state of a checkpoint, checked against what `model`'s scene needs.
+pub fn checkpoint_to_state(model: &Model, cp: &Checkpoint, what: &str) -> Result<State, StoreError> {
+    let bad = |msg: String| StoreError::BadInput(format!("{what}: {msg}"));
+    let positions = cp.array("positions").and_then(|a| a.to_vec3()).ok_or_else(|| bad("no `positions` array of shape [n, 3]".into()))?;
+    if positions.len() != model.lattice.point_count() {
+        return Err(bad(format!("{} positions, but the scene's lattice has {} points", positions.len(), model.lattice.point_count())));
+    }
+    let step = cp.array("step").and_then(|a| a.as_u64()).and_then(|s| s.first().copied()).ok_or_else(|| bad("no `step`".into()))?;
+    let scalars = cp.array("scalars").and_then(|a| a.as_f64()).filter(|s| s.len() == 3).ok_or_else(|| bad("no `scalars` [time, motor angle, tip azimuth]".into()))?;
+    let velocity = match (model.scene.inertia, cp.array("velocity").and_then(|a| a.as_f64())) {
+        (false, _) => None,
+        (true, Some(v)) if v.len() == 3 * model.grid.len() => {
+            let n = model.grid.len();
+            Some([v[..n].to_vec(), v[n..2 * n].to_vec(), v[2 * n..].to_vec()])
+        }
+        (true, _) => return Err(bad("the scene has inertia but the checkpoint holds no fluid velocity of the scene's grid".into())),
+    };
+    let markers = match (&model.scene.markers, cp.array("markers").and_then(|a| a.to_vec3())) {
+        (None, _) => None,
+        (Some(_), Some(m)) => Some(m),
+        (Some(_), None) => return Err(bad("the scene has markers but the checkpoint holds none".into())),
+    };
+    Ok(State { step, time: scalars[0], positions, velocity, markers, motor_angle: scalars[1], tip_azimuth: scalars[2] })
+}
+
+/// Bends the free part of the filament of `state` by curvature `bend_per_nm` (1/nm), with the
+/// bend map of section 5 about the motor axis, above the top of the motor part (which stays as
+/// it is). The fluid and the markers are left as they are.
+pub fn perturb(model: &Model, state: &State, bend_per_nm: f64) -> State {
+    let kappa = bend_per_nm / crate::units::nm(1.0);
+    let axis = model.axis();
+    let z_m = model.motor_top_z();
+    let mut out = state.clone();
+    for p in out.positions.iter_mut() {
+        if p[2] > z_m {
+            let b = bend_point([p[0] - axis[0], p[1] - axis[1], p[2] - z_m], kappa);
+            *p = [b[0] + axis[0], b[1] + axis[1], b[2] + z_m];
+        }
+    }
+    out
+}
+
+/// The outcome of a run, by the criterion of the paper's section 6.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    /// The tip fell below the top of the motor part at some time: overwhirling (Fig. 11).
+    Overwhirling,
+    /// The bend relaxed: the bend angle at the end is below half its largest value and below 10
+    /// degrees, and still falling.
+    Twirling,
+    /// Neither yet: the run was too short to tell.
+    Undecided,
+}
+
+/// The analysis of a run's time series over a window.
+pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, StoreError> {
+    let col = |name: &str| series.column(name).ok_or_else(|| StoreError::BadInput(format!("the run's time series has no `{name}`")));
+    let t = series.times();
+    let angle = col("motor_angle_rad")?;
+    let azimuth = col("tip_azimuth_rad")?;
+    let height = col("tip_height_nm")?;
+    let bend = col("bend_angle_deg")?;
+    let freq = diagnostics::slope(t, angle, window_s).map(|w| w / std::f64::consts::TAU);
+    let chi = diagnostics::slope(t, azimuth, window_s);
+    let min_height = height.iter().copied().fold(f64::INFINITY, f64::min);
+    let max_bend = bend.iter().copied().fold(0.0, f64::max);
+    let n = bend.len();
+    let end_bend = bend.last().copied().unwrap_or(0.0);
+    let falling = n >= 2 && bend[n - 1] <= bend[n - 2];
+    let outcome = if min_height < 0.0 {
+        Outcome::Overwhirling
+    } else if end_bend < 0.5 * max_bend && end_bend < 10.0 && falling {
+        Outcome::Twirling
+    } else {
+        Outcome::Undecided
+    };
+    Ok(Checkpoint::new(json!({
+        "window_s": window_s,
+        "motor_frequency_hz": freq,
+        "crankshaft_rate_rad_per_s": chi,
+        "min_tip_height_nm": min_height,
+        "max_bend_angle_deg": max_bend,
+        "final_bend_angle_deg": end_bend,
+        "outcome": outcome,
+        "samples": n,
+        "run_end_s": t.last().copied().unwrap_or(0.0),
+        "criterion": "overwhirling if the tip falls below the top of the motor part; twirling if the final bend angle is below half its maximum and below 10 degrees and falling; otherwise undecided",
+    }))
+    .with("summary", ArrayData::f64_1d(vec![freq.unwrap_or(f64::NAN), chi.unwrap_or(f64::NAN), min_height, max_bend, end_bend])))
+}

@@ -1,0 +1,298 @@
+//! Studies run through the real `whirl` binary against real stores: bitwise resume after
+//! SIGKILL, prefix sharing, reuse and early cutoff, damage detection and recovery, bad studies
+//! leaving the store untouched, and two runs at once.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use whirl::store::{Key, Store};
+
+/// A small study (32^3 grid, a 56 nm filament, the paper's scheme with inertia, so checkpoints
+/// hold the fluid velocity): a warm-up, two bend branches, runs and analyses.
+const STUDY: &str = r#"
+version = 1
+name = "small"
+
+[scene]
+grid = 32
+box_nm = 230.0
+diagnostics_every = 10
+motor_force_dyne = 2.3e-12
+
+[scene.lattice]
+subunits_per_layer = 120
+motor_subunits = 24
+
+[[stage]]
+id = "filament"
+kind = "lattice"
+
+[[stage]]
+id = "moduli"
+kind = "moduli"
+from = "filament"
+
+[[stage]]
+id = "warmup"
+kind = "run"
+from = "filament"
+duration_s = 0.001
+checkpoint_every_s = 0.00025
+
+[[stage]]
+id = "bent"
+kind = "perturb"
+from = { stage = "warmup", time_s = 0.001 }
+sweep = { bend_per_nm = [2e-3, 5e-3] }
+
+[[stage]]
+id = "after"
+kind = "run"
+from = "bent"
+duration_s = 0.0005
+
+[[stage]]
+id = "outcome"
+kind = "analyze"
+from = "after"
+window_s = [0.0, 0.0005]
+"#;
+
+struct Dir(PathBuf);
+
+impl Dir {
+    fn new(name: &str) -> Dir {
+        let d = std::env::temp_dir().join(format!("whirl-{name}-{}-{:?}", std::process::id(), std::thread::current().id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        Dir(d)
+    }
+    fn study(&self, text: &str) -> PathBuf {
+        let p = self.0.join("study.toml");
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+    fn store(&self) -> PathBuf {
+        self.0.join("store")
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn whirl(store: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_whirl")).arg("--store").arg(store).args(args).output().expect("whirl runs")
+}
+
+/// Runs the study and returns the number of steps executed.
+fn run(store: &Path, study: &Path) -> u64 {
+    let out = whirl(store, &["run", study.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    let line = text.lines().find(|l| l.starts_with("whirl run:")).expect("a summary line");
+    line.split_whitespace().nth(2).unwrap().parse().unwrap()
+}
+
+/// The plan as (node, key, state) rows.
+fn plan(store: &Path, study: &Path) -> Vec<(String, Option<String>, String)> {
+    let out = whirl(store, &["plan", study.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| (r["node"].as_str().unwrap().to_string(), r["key"].as_str().map(String::from), r["state"].as_str().unwrap().to_string()))
+        .collect()
+}
+
+fn key_of(rows: &[(String, Option<String>, String)], node: &str) -> Key {
+    rows.iter().find(|r| r.0 == node).and_then(|r| r.1.clone()).unwrap().parse().unwrap()
+}
+
+/// Everything a run's trajectory holds at its last step: the checkpoint's content digest (all
+/// arrays: positions, velocity, scalars) and the time series.
+fn trajectory_at(store: &Path, key: &Key, step: u64) -> (String, whirl::store::TimeSeries) {
+    let s = Store::open_existing(store).unwrap();
+    let t = s.trajectory(key);
+    (t.load(step).unwrap().content_digest(), t.series(Some(step)).unwrap())
+}
+
+/// Every file under `dir` with its bytes, for "the store is unchanged".
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else { continue };
+        for e in entries {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((p.clone(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn a_run_killed_at_random_moments_resumes_bit_for_bit() {
+    let long = STUDY.replace("duration_s = 0.001\ncheckpoint_every_s = 0.00025", "duration_s = 0.003\ncheckpoint_every_s = 0.0002");
+    let straight = Dir::new("straight");
+    let study = straight.study(&long);
+    let steps = run(&straight.store(), &study);
+    assert_eq!(steps, 600 + 2 * 100);
+    let key = key_of(&plan(&straight.store(), &study), "warmup");
+    let reference = trajectory_at(&straight.store(), &key, 600);
+
+    let killed = Dir::new("killed");
+    let study = killed.study(&long);
+    let mut seed = 0x853c49e6748fea9bu64 ^ std::process::id() as u64;
+    let mut kills = 0;
+    for _ in 0..4 {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        let delay = 150 + seed % 700;
+        let mut child = Command::new(env!("CARGO_BIN_EXE_whirl"))
+            .arg("--store")
+            .arg(killed.store())
+            .args(["run", study.to_str().unwrap()])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay));
+        if child.try_wait().unwrap().is_none() {
+            kills += 1;
+        }
+        // SIGKILL: no chance to clean up.
+        child.kill().unwrap();
+        child.wait().unwrap();
+    }
+    assert!(kills >= 1, "at least one kill landed mid-run");
+    let rows = plan(&killed.store(), &study);
+    assert!(rows.iter().any(|r| r.2 != "done"), "the killed run is unfinished: {rows:?}");
+    run(&killed.store(), &study);
+    assert_eq!(trajectory_at(&killed.store(), &key, 600), reference, "resumed trajectory equals the uninterrupted one");
+    for node in ["after[bend_per_nm=0.002]", "after[bend_per_nm=0.005]"] {
+        let k = key_of(&plan(&straight.store(), &study), node);
+        assert_eq!(trajectory_at(&killed.store(), &k, 100), trajectory_at(&straight.store(), &k, 100), "{node}");
+    }
+    let verify = whirl(&killed.store(), &["verify"]);
+    assert!(verify.status.success(), "{}", String::from_utf8_lossy(&verify.stdout));
+}
+
+#[test]
+fn branches_share_the_warmup_and_lengthening_computes_only_the_added_steps() {
+    let d = Dir::new("prefix");
+    let study = d.study(STUDY);
+    assert_eq!(run(&d.store(), &study), 200 + 2 * 100, "the warm-up's 200 steps once, 100 per branch");
+    assert_eq!(run(&d.store(), &study), 0, "a finished study executes zero steps");
+    // Lengthen the warm-up: the branches start from its step 200, which is unchanged.
+    let longer = d.study(&STUDY.replace("duration_s = 0.001\n", "duration_s = 0.0015\n"));
+    assert_eq!(run(&d.store(), &longer), 100, "only the added steps");
+    assert!(plan(&d.store(), &longer).iter().all(|r| r.2 == "done"));
+}
+
+#[test]
+fn a_changed_parameter_reruns_only_its_stage_and_those_below() {
+    let d = Dir::new("rerun");
+    let study = d.study(STUDY);
+    run(&d.store(), &study);
+    let before = plan(&d.store(), &study);
+    // A new motor force for the branches only.
+    let changed = d.study(&STUDY.replace("duration_s = 0.0005\n", "duration_s = 0.0005\nscene = { motor_force_dyne = 3e-12 }\n"));
+    let rows = plan(&d.store(), &changed);
+    let state = |n: &str| rows.iter().find(|r| r.0 == n).unwrap().2.clone();
+    for n in ["filament", "moduli", "warmup", "bent[bend_per_nm=0.002]"] {
+        assert_eq!(state(n), "done", "{n} is upstream of the change");
+    }
+    assert_eq!(state("after[bend_per_nm=0.002]"), "missing");
+    assert_eq!(state("outcome[bend_per_nm=0.005]"), "waiting");
+    assert_eq!(run(&d.store(), &changed), 2 * 100, "only the two branch runs");
+    // Early cutoff: the lattice stage's own stiffness changes its key, but its output holds
+    // geometry only, so its bytes, and everything below, are unchanged.
+    let cutoff = d.study(&STUDY.replace("kind = \"lattice\"\n", "kind = \"lattice\"\nscene = { lattice = { stiffness_dyne_per_cm = 2e-4 } }\n"));
+    let out = whirl(&d.store(), &["run", cutoff.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("whirl run: 0 steps executed, 1 stages computed"), "{text}");
+    let after = plan(&d.store(), &cutoff);
+    assert_ne!(after[0].1, before[0].1, "the lattice's key changed");
+    assert_eq!(after[1..], before[1..], "nothing below it changed");
+}
+
+#[test]
+fn a_flipped_byte_is_detected_and_recomputed_from_the_last_good_checkpoint() {
+    let d = Dir::new("flip");
+    let study = d.study(STUDY);
+    run(&d.store(), &study);
+    let key = key_of(&plan(&d.store(), &study), "warmup");
+    let good = trajectory_at(&d.store(), &key, 200);
+    let chunk = d.store().join("entries").join(key.as_str()).join("checkpoints/000000000200/positions/c/0/0");
+    let mut bytes = std::fs::read(&chunk).unwrap();
+    bytes[100] ^= 0x01;
+    std::fs::write(&chunk, bytes).unwrap();
+    let verify = whirl(&d.store(), &["verify"]);
+    let text = String::from_utf8_lossy(&verify.stdout);
+    assert_eq!(verify.status.code(), Some(2), "{text}");
+    assert!(text.contains("000000000200") && text.contains("positions"), "{text}");
+    // The run recomputes the damaged checkpoint from the one before it (step 150).
+    let executed = run(&d.store(), &study);
+    assert_eq!(executed, 50, "from the last good checkpoint");
+    assert_eq!(trajectory_at(&d.store(), &key, 200), good);
+    assert!(whirl(&d.store(), &["verify"]).status.success());
+}
+
+#[test]
+fn bad_studies_exit_2_and_leave_the_store_untouched() {
+    let d = Dir::new("bad");
+    let study = d.study(STUDY);
+    run(&d.store(), &study);
+    let before = snapshot(&d.store());
+    for (name, text) in [
+        ("unknown key", STUDY.replace("duration_s = 0.0005", "duraton_s = 0.0005")),
+        ("cycle", STUDY.replace("from = \"filament\"\nduration_s", "from = \"after\"\nduration_s")),
+        ("bad value", STUDY.replace("grid = 32", "grid = 31")),
+        ("unknown kind", STUDY.replace("kind = \"analyze\"", "kind = \"analyse\"")),
+    ] {
+        let bad = d.study(&text);
+        let out = whirl(&d.store(), &["run", bad.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains("study.toml:") && !err.contains("panicked"), "{name}: {err}");
+    }
+    assert!(before == snapshot(&d.store()), "the store is unchanged");
+}
+
+#[test]
+fn two_runs_at_once_keep_the_store_consistent() {
+    let d = Dir::new("concurrent");
+    let study = d.study(STUDY);
+    let spawn = || {
+        Command::new(env!("CARGO_BIN_EXE_whirl"))
+            .arg("--store")
+            .arg(d.store())
+            .args(["run", study.to_str().unwrap()])
+            .output()
+    };
+    let (a, b) = std::thread::scope(|s| {
+        let a = s.spawn(spawn);
+        let b = s.spawn(spawn);
+        (a.join().unwrap().unwrap(), b.join().unwrap().unwrap())
+    });
+    for o in [&a, &b] {
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success() || err.contains("lock"), "either finishes or refuses on the lock: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    assert!(a.status.success() || b.status.success(), "one of them finishes");
+    // Whatever happened, finishing the study now gives a verified, complete store.
+    run(&d.store(), &study);
+    assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));
+    assert!(whirl(&d.store(), &["verify"]).status.success());
+}
