@@ -5,20 +5,30 @@ CARGO ?= cargo
 WHIRL := target/release/whirl
 OUT ?= out
 
-.PHONY: build demo test check fmt clippy fig8 clean
+STORE ?= whirl-store
+
+.PHONY: build demo test check fmt clippy fig8 schemas clean
 
 build:
 	$(CARGO) build --release
 
-# The embedded default: the moduli of section 5 beside the paper's, with the Fig. 8 data.
+# The embedded default: the moduli of section 5 beside the paper's (with the Fig. 8 data), then
+# the demo study (a twirl warm-up and two bend branches); a second `make demo` reuses it all.
 demo: build
 	$(WHIRL) moduli --csv $(OUT)/fig8 --png $(OUT)/fig8
+	$(WHIRL) --store $(STORE) run studies/demo.toml
+	$(WHIRL) --store $(STORE) plan studies/demo.toml
+	$(WHIRL) --store $(STORE) show studies/demo.toml outcome
 
 fig8: build
 	$(WHIRL) moduli --csv $(OUT)/fig8 --png $(OUT)/fig8
 
 test:
 	$(CARGO) test
+
+# Regenerates schemas/ from the Rust types (a test fails when they drift).
+schemas: build
+	$(WHIRL) schema --out schemas
 
 fmt:
 	$(CARGO) fmt --check

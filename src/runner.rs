@@ -124,7 +124,9 @@ pub struct Runner<'a> {
 }
 
 fn key_of(value: serde_json::Value) -> Result<Key, Error> {
-    Ok(Key::of(&json!({"whirl": KEY_VERSION, "solver": SOLVER_VERSION, "what": value}))?)
+    Ok(Key::of(
+        &json!({"whirl": KEY_VERSION, "solver": SOLVER_VERSION, "what": value}),
+    )?)
 }
 
 /// The steps at which a run of `steps` steps saves a checkpoint, and must: every
@@ -136,7 +138,13 @@ fn is_checkpoint_step(step: u64, steps: u64, checkpoint_every: u64) -> bool {
 impl<'a> Runner<'a> {
     /// A runner on `store`, reporting to `on_event`.
     pub fn new(store: &'a Store, on_event: &'a mut dyn FnMut(Event)) -> Runner<'a> {
-        Runner { store, on_event, steps_executed: 0, computed: 0, reused: 0 }
+        Runner {
+            store,
+            on_event,
+            steps_executed: 0,
+            computed: 0,
+            reused: 0,
+        }
     }
 
     fn emit(&mut self, e: Event) {
@@ -162,22 +170,33 @@ impl<'a> Runner<'a> {
         match &node.task {
             Task::Lattice => key_of(json!({"kind": "lattice", "lattice": node.scene.lattice})),
             Task::Moduli(p) => key_of(json!({"kind": "moduli", "fit": p, "input": input_digest})),
-            Task::Run { .. } => key_of(json!({"kind": "run", "scene": node.scene, "initial": input_digest})),
-            Task::Perturb { bend_per_nm } => {
-                key_of(json!({"kind": "perturb", "bend_per_nm": bend_per_nm, "scene": node.scene, "input": input_digest}))
+            Task::Run { .. } => {
+                key_of(json!({"kind": "run", "scene": node.scene, "initial": input_digest}))
             }
+            Task::Perturb { bend_per_nm } => key_of(
+                json!({"kind": "perturb", "bend_per_nm": bend_per_nm, "scene": node.scene, "input": input_digest}),
+            ),
             Task::Analyze { window_s } => {
                 let (out, _) = input.expect("analyze has an input");
-                let Task::Run { steps, .. } = study.nodes[node.input.expect("checked").0].task else {
+                let Task::Run { steps, .. } = study.nodes[node.input.expect("checked").0].task
+                else {
                     unreachable!("analyze starts from a run")
                 };
-                key_of(json!({"kind": "analyze", "window_s": window_s, "run": out.key.as_str(), "steps": steps}))
+                key_of(
+                    json!({"kind": "analyze", "window_s": window_s, "run": out.key.as_str(), "steps": steps}),
+                )
             }
         }
     }
 
     /// The digest of node `p`'s output at `at`, computing a run's step if it is not saved.
-    fn input_digest(&mut self, study: &Study, p: usize, at: At, out: &Output) -> Result<String, Error> {
+    fn input_digest(
+        &mut self,
+        study: &Study,
+        p: usize,
+        at: At,
+        out: &Output,
+    ) -> Result<String, Error> {
         match (at, &study.nodes[p].task) {
             (At::Step(s), Task::Run { .. }) => {
                 let cp = self.run_checkpoint(study, p, out, s)?;
@@ -187,7 +206,12 @@ impl<'a> Runner<'a> {
         }
     }
 
-    fn compute(&mut self, study: &Study, i: usize, outputs: &[Option<Output>]) -> Result<Output, Error> {
+    fn compute(
+        &mut self,
+        study: &Study,
+        i: usize,
+        outputs: &[Option<Output>],
+    ) -> Result<Output, Error> {
         let node = &study.nodes[i];
         let input = match node.input {
             Some((p, at)) => {
@@ -198,28 +222,46 @@ impl<'a> Runner<'a> {
             None => None,
         };
         let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
-        if let Task::Run { steps, checkpoint_every } = node.task {
-            let initial = self.input_state(study, node, &input.as_ref().expect("runs have inputs").0)?;
+        if let Task::Run {
+            steps,
+            checkpoint_every,
+        } = node.task
+        {
+            let initial =
+                self.input_state(study, node, &input.as_ref().expect("runs have inputs").0)?;
             let digest = self.advance(node, &key, initial, steps, checkpoint_every)?;
             return Ok(Output { key, digest });
         }
         if let Lookup::Found(cp) = self.store.load_result(&key)? {
             self.reused += 1;
-            self.emit(Event::Reused { node: node.id.clone() });
-            return Ok(Output { key, digest: cp.content_digest() });
+            self.emit(Event::Reused {
+                node: node.id.clone(),
+            });
+            return Ok(Output {
+                key,
+                digest: cp.content_digest(),
+            });
         }
-        self.emit(Event::Computing { node: node.id.clone(), steps: None });
+        self.emit(Event::Computing {
+            node: node.id.clone(),
+            steps: None,
+        });
         let cp = match &node.task {
             Task::Lattice => stages::lattice_output(&node.scene.lattice)?,
             Task::Moduli(p) => stages::moduli_output(&node.scene.lattice, p)?,
             Task::Perturb { bend_per_nm } => {
                 let state = self.input_state(study, node, &input.as_ref().expect("checked").0)?;
                 let model = Model::new(&node.scene)?;
-                stages::state_to_checkpoint(&stages::perturb(&model, &state, *bend_per_nm), json!({"node": node.id}))
+                stages::state_to_checkpoint(
+                    &stages::perturb(&model, &state, *bend_per_nm),
+                    json!({"node": node.id}),
+                )
             }
             Task::Analyze { window_s } => {
                 let (p, _) = node.input.expect("checked");
-                let Task::Run { steps, .. } = study.nodes[p].task else { unreachable!("analyze starts from a run") };
+                let Task::Run { steps, .. } = study.nodes[p].task else {
+                    unreachable!("analyze starts from a run")
+                };
                 let run_key = &input.as_ref().expect("checked").0.key;
                 let series = self.store.trajectory(run_key).series(Some(steps))?;
                 stages::analyze(&series, *window_s)?
@@ -228,13 +270,23 @@ impl<'a> Runner<'a> {
         };
         self.store.write_result(&key, &cp)?;
         self.computed += 1;
-        self.emit(Event::Done { node: node.id.clone() });
-        Ok(Output { key, digest: cp.content_digest() })
+        self.emit(Event::Done {
+            node: node.id.clone(),
+        });
+        Ok(Output {
+            key,
+            digest: cp.content_digest(),
+        })
     }
 
     /// The state node `consumer` starts from: from a lattice, the initial state of the
     /// consumer's own scene (with its initial bend); a perturb's result; or a run's checkpoint.
-    fn input_state(&mut self, study: &Study, consumer: &Node, out: &Output) -> Result<State, Error> {
+    fn input_state(
+        &mut self,
+        study: &Study,
+        consumer: &Node,
+        out: &Output,
+    ) -> Result<State, Error> {
         let (p, at) = consumer.input.expect("a node with a state input");
         let input = &study.nodes[p];
         let model = Model::new(&input.scene)?;
@@ -246,11 +298,23 @@ impl<'a> Runner<'a> {
                     At::Result => *steps,
                 };
                 let cp = self.run_checkpoint(study, p, out, step)?;
-                Ok(stages::checkpoint_to_state(&model, &cp, &format!("checkpoint {step} of `{}`", input.id))?)
+                Ok(stages::checkpoint_to_state(
+                    &model,
+                    &cp,
+                    &format!("checkpoint {step} of `{}`", input.id),
+                )?)
             }
             (Task::Perturb { .. }, _) => match self.store.load_result(&out.key)? {
-                Lookup::Found(cp) => Ok(stages::checkpoint_to_state(&model, &cp, &format!("the state of `{}`", input.id))?),
-                _ => Err(StoreError::BadInput(format!("the output of `{}` vanished from the store", input.id)).into()),
+                Lookup::Found(cp) => Ok(stages::checkpoint_to_state(
+                    &model,
+                    &cp,
+                    &format!("the state of `{}`", input.id),
+                )?),
+                _ => Err(StoreError::BadInput(format!(
+                    "the output of `{}` vanished from the store",
+                    input.id
+                ))
+                .into()),
             },
             _ => unreachable!("validated: states come from lattice, run or perturb stages"),
         }
@@ -258,13 +322,24 @@ impl<'a> Runner<'a> {
 
     /// The checkpoint at `step` of run node `p` (with output `out`), computing it from the
     /// latest verified checkpoint before it if it is not saved.
-    fn run_checkpoint(&mut self, study: &Study, p: usize, out: &Output, step: u64) -> Result<Checkpoint, Error> {
+    fn run_checkpoint(
+        &mut self,
+        study: &Study,
+        p: usize,
+        out: &Output,
+        step: u64,
+    ) -> Result<Checkpoint, Error> {
         let traj = self.store.trajectory(&out.key);
         if let Ok(cp) = traj.load(step) {
             return Ok(cp);
         }
         let node = &study.nodes[p];
-        let Task::Run { checkpoint_every, .. } = node.task else { unreachable!("a run") };
+        let Task::Run {
+            checkpoint_every, ..
+        } = node.task
+        else {
+            unreachable!("a run")
+        };
         let (q, _) = node.input.expect("runs have inputs");
         let q_out = self.output_of(study, q)?;
         let initial = self.input_state(study, node, &q_out)?;
@@ -285,16 +360,34 @@ impl<'a> Runner<'a> {
     /// Brings the trajectory `key` of run `node` to step `target`: resumes from the latest
     /// verified checkpoint at or before it (or from `initial`), integrates, samples the
     /// diagnostics, saves checkpoints; returns the content digest of the checkpoint at `target`.
-    fn advance(&mut self, node: &Node, key: &Key, initial: State, target: u64, checkpoint_every: u64) -> Result<String, Error> {
+    fn advance(
+        &mut self,
+        node: &Node,
+        key: &Key,
+        initial: State,
+        target: u64,
+        checkpoint_every: u64,
+    ) -> Result<String, Error> {
         let traj = self.store.trajectory(key);
         if let Ok(cp) = traj.load(target) {
             self.reused += 1;
-            self.emit(Event::Reused { node: node.id.clone() });
+            self.emit(Event::Reused {
+                node: node.id.clone(),
+            });
             return Ok(cp.content_digest());
         }
-        let mut lock = self.store.lock(key, &LockOptions { break_stale: true, ..LockOptions::default() })?;
+        let mut lock = self.store.lock(
+            key,
+            &LockOptions {
+                break_stale: true,
+                ..LockOptions::default()
+            },
+        )?;
         if let Some((info, why)) = lock.broke() {
-            self.emit(Event::Warning(format!("broke a stale lock on `{}` held by pid {} on {}: {why:?}", node.id, info.pid, info.host)));
+            self.emit(Event::Warning(format!(
+                "broke a stale lock on `{}` held by pid {} on {}: {why:?}",
+                node.id, info.pid, info.host
+            )));
         }
         let resume = traj.resume(&lock, target)?;
         for d in &resume.damaged {
@@ -304,18 +397,34 @@ impl<'a> Runner<'a> {
         let names = stages::series_names();
         let mut rows = TimeSeries::new(names)?;
         let mut state = match &resume.from {
-            Some((step, cp)) => stages::checkpoint_to_state(&model, cp, &format!("checkpoint {step} of `{}`", node.id))?,
+            Some((step, cp)) => stages::checkpoint_to_state(
+                &model,
+                cp,
+                &format!("checkpoint {step} of `{}`", node.id),
+            )?,
             None => {
                 // A fresh trajectory: step 0 is the initial state, sampled and saved.
-                let mut s = State { step: 0, time: 0.0, ..initial };
+                let mut s = State {
+                    step: 0,
+                    time: 0.0,
+                    ..initial
+                };
                 let sample = crate::diagnostics::sample(&model, &mut s);
                 rows.push(0, 0.0, &sample.values()[2..])?;
-                traj.save(&lock, 0, &stages::state_to_checkpoint(&s, self.attrs(node, &s)), &rows)?;
+                traj.save(
+                    &lock,
+                    0,
+                    &stages::state_to_checkpoint(&s, self.attrs(node, &s)),
+                    &rows,
+                )?;
                 rows.clear();
                 s
             }
         };
-        self.emit(Event::Computing { node: node.id.clone(), steps: Some((state.step, target)) });
+        self.emit(Event::Computing {
+            node: node.id.clone(),
+            steps: Some((state.step, target)),
+        });
         let every = node.scene.diagnostics_every as u64;
         let mut last_beat = std::time::Instant::now();
         while state.step < target {
@@ -329,7 +438,12 @@ impl<'a> Runner<'a> {
             if state.step % every == 0 {
                 let sample = crate::diagnostics::sample(&model, &mut state);
                 rows.push(state.step, state.time, &sample.values()[2..])?;
-                self.emit(Event::Progress { node: node.id.clone(), step: state.step, total: target, time: state.time });
+                self.emit(Event::Progress {
+                    node: node.id.clone(),
+                    step: state.step,
+                    total: target,
+                    time: state.time,
+                });
             }
             if is_checkpoint_step(state.step, target, checkpoint_every) {
                 let cp = stages::state_to_checkpoint(&state, self.attrs(node, &state));
@@ -343,7 +457,9 @@ impl<'a> Runner<'a> {
         }
         lock.release()?;
         self.computed += 1;
-        self.emit(Event::Done { node: node.id.clone() });
+        self.emit(Event::Done {
+            node: node.id.clone(),
+        });
         Ok(traj.load(target)?.content_digest())
     }
 
@@ -362,7 +478,12 @@ impl<'a> Runner<'a> {
                     None => None,
                     Some(out) => {
                         let digest = match (at, &study.nodes[p].task) {
-                            (At::Step(s), Task::Run { .. }) => self.store.trajectory(&out.key).load(s).ok().map(|cp| cp.content_digest()),
+                            (At::Step(s), Task::Run { .. }) => self
+                                .store
+                                .trajectory(&out.key)
+                                .load(s)
+                                .ok()
+                                .map(|cp| cp.content_digest()),
                             _ => Some(out.digest.clone()),
                         };
                         digest.map(|d| Some((out.clone(), d)))
@@ -370,7 +491,13 @@ impl<'a> Runner<'a> {
                 },
             };
             let Some(input) = input else {
-                rows.push(PlanRow { node: node.id.clone(), kind: node.kind.name().into(), key: None, state: NodeState::Waiting, why: "waits for its input".into() });
+                rows.push(PlanRow {
+                    node: node.id.clone(),
+                    kind: node.kind.name().into(),
+                    key: None,
+                    state: NodeState::Waiting,
+                    why: "waits for its input".into(),
+                });
                 continue;
             };
             let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
@@ -380,7 +507,13 @@ impl<'a> Runner<'a> {
                     match traj.load(steps) {
                         Ok(cp) => (NodeState::Done, Some(cp.content_digest())),
                         Err(_) => match traj.latest_verified(steps)?.found {
-                            Some((s, _)) => (NodeState::Partial { step: s, total: steps }, None),
+                            Some((s, _)) => (
+                                NodeState::Partial {
+                                    step: s,
+                                    total: steps,
+                                },
+                                None,
+                            ),
                             None => (NodeState::Missing, None),
                         },
                     }
@@ -392,19 +525,34 @@ impl<'a> Runner<'a> {
             };
             let why = match &state {
                 NodeState::Done => "done: reused".to_string(),
-                NodeState::Partial { step, total } => format!("partial: resumes from step {step} to {total}"),
+                NodeState::Partial { step, total } => {
+                    format!("partial: resumes from step {step} to {total}")
+                }
                 _ => "missing: no output with this key in the store".to_string(),
             };
             if let Some(d) = digest {
-                outputs[i] = Some(Output { key: key.clone(), digest: d });
+                outputs[i] = Some(Output {
+                    key: key.clone(),
+                    digest: d,
+                });
             }
-            rows.push(PlanRow { node: node.id.clone(), kind: node.kind.name().into(), key: Some(key.as_str().to_string()), state, why });
+            rows.push(PlanRow {
+                node: node.id.clone(),
+                kind: node.kind.name().into(),
+                key: Some(key.as_str().to_string()),
+                state,
+                why,
+            });
         }
         Ok(rows)
     }
 
     /// The keys of every node whose key can be computed: what `whirl gc` keeps.
     pub fn keys(&mut self, study: &Study) -> Result<HashSet<Key>, Error> {
-        Ok(self.plan(study)?.into_iter().filter_map(|r| r.key.and_then(|k| k.parse().ok())).collect())
+        Ok(self
+            .plan(study)?
+            .into_iter()
+            .filter_map(|r| r.key.and_then(|k| k.parse().ok()))
+            .collect())
     }
 }

@@ -23,7 +23,8 @@ pub fn series_names() -> &'static [&'static str] {
 /// The lattice stage's output: the geometry of the straight lattice.
 pub fn lattice_output(params: &LatticeParams) -> Result<Checkpoint, crate::Error> {
     let lat = Lattice::build(params)?;
-    let column = |f: fn(&crate::lattice::Link) -> u32| ArrayData::u32_1d(lat.links.iter().map(f).collect());
+    let column =
+        |f: fn(&crate::lattice::Link) -> u32| ArrayData::u32_1d(lat.links.iter().map(f).collect());
     Ok(Checkpoint::new(json!({
         "points": lat.point_count(),
         "links": lat.links.len(),
@@ -33,18 +34,43 @@ pub fn lattice_output(params: &LatticeParams) -> Result<Checkpoint, crate::Error
     .with("positions", ArrayData::vec3(&lat.positions))
     .with("link_k1", column(|l| l.k1))
     .with("link_k2", column(|l| l.k2))
-    .with("rest_length", ArrayData::f64_1d(lat.links.iter().map(|l| l.rest_length).collect()))
+    .with(
+        "rest_length",
+        ArrayData::f64_1d(lat.links.iter().map(|l| l.rest_length).collect()),
+    )
     .with("motor_points", ArrayData::u32_1d(lat.motor_points.clone()))
-    .with("axis_points", ArrayData::u32_1d(lat.axis_springs.iter().map(|a| a.point).collect()))
-    .with("axis_anchor", ArrayData::vec3(&lat.axis_springs.iter().map(|a| a.anchor).collect::<Vec<_>>()))
-    .with("axis_rest_length", ArrayData::f64_1d(lat.axis_springs.iter().map(|a| a.rest_length).collect())))
+    .with(
+        "axis_points",
+        ArrayData::u32_1d(lat.axis_springs.iter().map(|a| a.point).collect()),
+    )
+    .with(
+        "axis_anchor",
+        ArrayData::vec3(
+            &lat.axis_springs
+                .iter()
+                .map(|a| a.anchor)
+                .collect::<Vec<_>>(),
+        ),
+    )
+    .with(
+        "axis_rest_length",
+        ArrayData::f64_1d(lat.axis_springs.iter().map(|a| a.rest_length).collect()),
+    ))
 }
 
 /// The moduli stage's output, measured at S0 = 1 so it does not depend on S0.
-pub fn moduli_output(lattice: &LatticeParams, params: &ModuliParams) -> Result<Checkpoint, crate::Error> {
-    let lat = Lattice::build(&LatticeParams { stiffness_dyne_per_cm: 1.0, ..lattice.clone() })?;
+pub fn moduli_output(
+    lattice: &LatticeParams,
+    params: &ModuliParams,
+) -> Result<Checkpoint, crate::Error> {
+    let lat = Lattice::build(&LatticeParams {
+        stiffness_dyne_per_cm: 1.0,
+        ..lattice.clone()
+    })?;
     let m = measure(&lat, params)?;
-    let samples = |f: &crate::elastic::moduli::EnergyFit, i: usize| ArrayData::f64_1d(f.samples.iter().map(|s| s[i]).collect());
+    let samples = |f: &crate::elastic::moduli::EnergyFit, i: usize| {
+        ArrayData::f64_1d(f.samples.iter().map(|s| s[i]).collect())
+    };
     Ok(Checkpoint::new(json!({
         "bend_modulus_per_s0_cm3": m.bend.modulus_per_s0_cm3,
         "twist_modulus_per_s0_cm3": m.twist.modulus_per_s0_cm3,
@@ -68,10 +94,19 @@ pub fn state_to_checkpoint(state: &State, attrs: serde_json::Value) -> Checkpoin
     let mut cp = Checkpoint::new(attrs)
         .with("positions", ArrayData::vec3(&state.positions))
         .with("step", ArrayData::u64_1d(vec![state.step]))
-        .with("scalars", ArrayData::f64_1d(vec![state.time, state.motor_angle, state.tip_azimuth]));
+        .with(
+            "scalars",
+            ArrayData::f64_1d(vec![state.time, state.motor_angle, state.tip_azimuth]),
+        );
     if let Some(u) = &state.velocity {
         let data: Vec<f64> = u.iter().flatten().copied().collect();
-        cp = cp.with("velocity", ArrayData::F64 { shape: vec![3, u[0].len() as u64], data });
+        cp = cp.with(
+            "velocity",
+            ArrayData::F64 {
+                shape: vec![3, u[0].len() as u64],
+                data,
+            },
+        );
     }
     if let Some(m) = &state.markers {
         cp = cp.with("markers", ArrayData::vec3(m));
@@ -80,28 +115,68 @@ pub fn state_to_checkpoint(state: &State, attrs: serde_json::Value) -> Checkpoin
 }
 
 /// The state of a checkpoint, checked against what `model`'s scene needs.
-pub fn checkpoint_to_state(model: &Model, cp: &Checkpoint, what: &str) -> Result<State, StoreError> {
+pub fn checkpoint_to_state(
+    model: &Model,
+    cp: &Checkpoint,
+    what: &str,
+) -> Result<State, StoreError> {
     let bad = |msg: String| StoreError::BadInput(format!("{what}: {msg}"));
-    let positions = cp.array("positions").and_then(|a| a.to_vec3()).ok_or_else(|| bad("no `positions` array of shape [n, 3]".into()))?;
+    let positions = cp
+        .array("positions")
+        .and_then(|a| a.to_vec3())
+        .ok_or_else(|| bad("no `positions` array of shape [n, 3]".into()))?;
     if positions.len() != model.lattice.point_count() {
-        return Err(bad(format!("{} positions, but the scene's lattice has {} points", positions.len(), model.lattice.point_count())));
+        return Err(bad(format!(
+            "{} positions, but the scene's lattice has {} points",
+            positions.len(),
+            model.lattice.point_count()
+        )));
     }
-    let step = cp.array("step").and_then(|a| a.as_u64()).and_then(|s| s.first().copied()).ok_or_else(|| bad("no `step`".into()))?;
-    let scalars = cp.array("scalars").and_then(|a| a.as_f64()).filter(|s| s.len() == 3).ok_or_else(|| bad("no `scalars` [time, motor angle, tip azimuth]".into()))?;
-    let velocity = match (model.scene.inertia, cp.array("velocity").and_then(|a| a.as_f64())) {
+    let step = cp
+        .array("step")
+        .and_then(|a| a.as_u64())
+        .and_then(|s| s.first().copied())
+        .ok_or_else(|| bad("no `step`".into()))?;
+    let scalars = cp
+        .array("scalars")
+        .and_then(|a| a.as_f64())
+        .filter(|s| s.len() == 3)
+        .ok_or_else(|| bad("no `scalars` [time, motor angle, tip azimuth]".into()))?;
+    let velocity = match (
+        model.scene.inertia,
+        cp.array("velocity").and_then(|a| a.as_f64()),
+    ) {
         (false, _) => None,
         (true, Some(v)) if v.len() == 3 * model.grid.len() => {
             let n = model.grid.len();
             Some([v[..n].to_vec(), v[n..2 * n].to_vec(), v[2 * n..].to_vec()])
         }
-        (true, _) => return Err(bad("the scene has inertia but the checkpoint holds no fluid velocity of the scene's grid".into())),
+        (true, _) => return Err(bad(
+            "the scene has inertia but the checkpoint holds no fluid velocity of the scene's grid"
+                .into(),
+        )),
     };
-    let markers = match (&model.scene.markers, cp.array("markers").and_then(|a| a.to_vec3())) {
+    let markers = match (
+        &model.scene.markers,
+        cp.array("markers").and_then(|a| a.to_vec3()),
+    ) {
         (None, _) => None,
         (Some(_), Some(m)) => Some(m),
-        (Some(_), None) => return Err(bad("the scene has markers but the checkpoint holds none".into())),
+        (Some(_), None) => {
+            return Err(bad(
+                "the scene has markers but the checkpoint holds none".into()
+            ))
+        }
     };
-    Ok(State { step, time: scalars[0], positions, velocity, markers, motor_angle: scalars[1], tip_azimuth: scalars[2] })
+    Ok(State {
+        step,
+        time: scalars[0],
+        positions,
+        velocity,
+        markers,
+        motor_angle: scalars[1],
+        tip_azimuth: scalars[2],
+    })
 }
 
 /// Bends the free part of the filament of `state` by curvature `bend_per_nm` (1/nm), with the
@@ -136,7 +211,11 @@ pub enum Outcome {
 
 /// The analysis of a run's time series over a window.
 pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, StoreError> {
-    let col = |name: &str| series.column(name).ok_or_else(|| StoreError::BadInput(format!("the run's time series has no `{name}`")));
+    let col = |name: &str| {
+        series
+            .column(name)
+            .ok_or_else(|| StoreError::BadInput(format!("the run's time series has no `{name}`")))
+    };
     let t = series.times();
     let angle = col("motor_angle_rad")?;
     let azimuth = col("tip_azimuth_rad")?;

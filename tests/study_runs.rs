@@ -62,7 +62,11 @@ struct Dir(PathBuf);
 
 impl Dir {
     fn new(name: &str) -> Dir {
-        let d = std::env::temp_dir().join(format!("whirl-{name}-{}-{:?}", std::process::id(), std::thread::current().id()));
+        let d = std::env::temp_dir().join(format!(
+            "whirl-{name}-{}-{:?}",
+            std::process::id(),
+            std::thread::current().id()
+        ));
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         Dir(d)
@@ -84,32 +88,59 @@ impl Drop for Dir {
 }
 
 fn whirl(store: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_whirl")).arg("--store").arg(store).args(args).output().expect("whirl runs")
+    Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .arg("--store")
+        .arg(store)
+        .args(args)
+        .output()
+        .expect("whirl runs")
 }
 
 /// Runs the study and returns the number of steps executed.
 fn run(store: &Path, study: &Path) -> u64 {
     let out = whirl(store, &["run", study.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
-    let line = text.lines().find(|l| l.starts_with("whirl run:")).expect("a summary line");
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("whirl run:"))
+        .expect("a summary line");
     line.split_whitespace().nth(2).unwrap().parse().unwrap()
 }
 
 /// The plan as (node, key, state) rows.
 fn plan(store: &Path, study: &Path) -> Vec<(String, Option<String>, String)> {
     let out = whirl(store, &["plan", study.to_str().unwrap(), "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     v.as_array()
         .unwrap()
         .iter()
-        .map(|r| (r["node"].as_str().unwrap().to_string(), r["key"].as_str().map(String::from), r["state"].as_str().unwrap().to_string()))
+        .map(|r| {
+            (
+                r["node"].as_str().unwrap().to_string(),
+                r["key"].as_str().map(String::from),
+                r["state"].as_str().unwrap().to_string(),
+            )
+        })
         .collect()
 }
 
 fn key_of(rows: &[(String, Option<String>, String)], node: &str) -> Key {
-    rows.iter().find(|r| r.0 == node).and_then(|r| r.1.clone()).unwrap().parse().unwrap()
+    rows.iter()
+        .find(|r| r.0 == node)
+        .and_then(|r| r.1.clone())
+        .unwrap()
+        .parse()
+        .unwrap()
 }
 
 /// Everything a run's trajectory holds at its last step: the checkpoint's content digest (all
@@ -117,7 +148,10 @@ fn key_of(rows: &[(String, Option<String>, String)], node: &str) -> Key {
 fn trajectory_at(store: &Path, key: &Key, step: u64) -> (String, whirl::store::TimeSeries) {
     let s = Store::open_existing(store).unwrap();
     let t = s.trajectory(key);
-    (t.load(step).unwrap().content_digest(), t.series(Some(step)).unwrap())
+    (
+        t.load(step).unwrap().content_digest(),
+        t.series(Some(step)).unwrap(),
+    )
 }
 
 /// Every file under `dir` with its bytes, for "the store is unchanged".
@@ -125,7 +159,9 @@ fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&d) else { continue };
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
         for e in entries {
             let p = e.unwrap().path();
             if p.is_dir() {
@@ -141,7 +177,10 @@ fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 
 #[test]
 fn a_run_killed_at_random_moments_resumes_bit_for_bit() {
-    let long = STUDY.replace("duration_s = 0.001\ncheckpoint_every_s = 0.00025", "duration_s = 0.003\ncheckpoint_every_s = 0.0002");
+    let long = STUDY.replace(
+        "duration_s = 0.001\ncheckpoint_every_s = 0.00025",
+        "duration_s = 0.003\ncheckpoint_every_s = 0.0002",
+    );
     let straight = Dir::new("straight");
     let study = straight.study(&long);
     let steps = run(&straight.store(), &study);
@@ -176,23 +215,46 @@ fn a_run_killed_at_random_moments_resumes_bit_for_bit() {
     }
     assert!(kills >= 1, "at least one kill landed mid-run");
     let rows = plan(&killed.store(), &study);
-    assert!(rows.iter().any(|r| r.2 != "done"), "the killed run is unfinished: {rows:?}");
+    assert!(
+        rows.iter().any(|r| r.2 != "done"),
+        "the killed run is unfinished: {rows:?}"
+    );
     run(&killed.store(), &study);
-    assert_eq!(trajectory_at(&killed.store(), &key, 600), reference, "resumed trajectory equals the uninterrupted one");
+    assert_eq!(
+        trajectory_at(&killed.store(), &key, 600),
+        reference,
+        "resumed trajectory equals the uninterrupted one"
+    );
     for node in ["after[bend_per_nm=0.002]", "after[bend_per_nm=0.005]"] {
         let k = key_of(&plan(&straight.store(), &study), node);
-        assert_eq!(trajectory_at(&killed.store(), &k, 100), trajectory_at(&straight.store(), &k, 100), "{node}");
+        assert_eq!(
+            trajectory_at(&killed.store(), &k, 100),
+            trajectory_at(&straight.store(), &k, 100),
+            "{node}"
+        );
     }
     let verify = whirl(&killed.store(), &["verify"]);
-    assert!(verify.status.success(), "{}", String::from_utf8_lossy(&verify.stdout));
+    assert!(
+        verify.status.success(),
+        "{}",
+        String::from_utf8_lossy(&verify.stdout)
+    );
 }
 
 #[test]
 fn branches_share_the_warmup_and_lengthening_computes_only_the_added_steps() {
     let d = Dir::new("prefix");
     let study = d.study(STUDY);
-    assert_eq!(run(&d.store(), &study), 200 + 2 * 100, "the warm-up's 200 steps once, 100 per branch");
-    assert_eq!(run(&d.store(), &study), 0, "a finished study executes zero steps");
+    assert_eq!(
+        run(&d.store(), &study),
+        200 + 2 * 100,
+        "the warm-up's 200 steps once, 100 per branch"
+    );
+    assert_eq!(
+        run(&d.store(), &study),
+        0,
+        "a finished study executes zero steps"
+    );
     // Lengthen the warm-up: the branches start from its step 200, which is unchanged.
     let longer = d.study(&STUDY.replace("duration_s = 0.001\n", "duration_s = 0.0015\n"));
     assert_eq!(run(&d.store(), &longer), 100, "only the added steps");
@@ -206,7 +268,10 @@ fn a_changed_parameter_reruns_only_its_stage_and_those_below() {
     run(&d.store(), &study);
     let before = plan(&d.store(), &study);
     // A new motor force for the branches only.
-    let changed = d.study(&STUDY.replace("duration_s = 0.0005\n", "duration_s = 0.0005\nscene = { motor_force_dyne = 3e-12 }\n"));
+    let changed = d.study(&STUDY.replace(
+        "duration_s = 0.0005\n",
+        "duration_s = 0.0005\nscene = { motor_force_dyne = 3e-12 }\n",
+    ));
     let rows = plan(&d.store(), &changed);
     let state = |n: &str| rows.iter().find(|r| r.0 == n).unwrap().2.clone();
     for n in ["filament", "moduli", "warmup", "bent[bend_per_nm=0.002]"] {
@@ -214,13 +279,23 @@ fn a_changed_parameter_reruns_only_its_stage_and_those_below() {
     }
     assert_eq!(state("after[bend_per_nm=0.002]"), "missing");
     assert_eq!(state("outcome[bend_per_nm=0.005]"), "waiting");
-    assert_eq!(run(&d.store(), &changed), 2 * 100, "only the two branch runs");
+    assert_eq!(
+        run(&d.store(), &changed),
+        2 * 100,
+        "only the two branch runs"
+    );
     // Early cutoff: the lattice stage's own stiffness changes its key, but its output holds
     // geometry only, so its bytes, and everything below, are unchanged.
-    let cutoff = d.study(&STUDY.replace("kind = \"lattice\"\n", "kind = \"lattice\"\nscene = { lattice = { stiffness_dyne_per_cm = 2e-4 } }\n"));
+    let cutoff = d.study(&STUDY.replace(
+        "kind = \"lattice\"\n",
+        "kind = \"lattice\"\nscene = { lattice = { stiffness_dyne_per_cm = 2e-4 } }\n",
+    ));
     let out = whirl(&d.store(), &["run", cutoff.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("whirl run: 0 steps executed, 1 stages computed"), "{text}");
+    assert!(
+        text.contains("whirl run: 0 steps executed, 1 stages computed"),
+        "{text}"
+    );
     let after = plan(&d.store(), &cutoff);
     assert_ne!(after[0].1, before[0].1, "the lattice's key changed");
     assert_eq!(after[1..], before[1..], "nothing below it changed");
@@ -233,14 +308,21 @@ fn a_flipped_byte_is_detected_and_recomputed_from_the_last_good_checkpoint() {
     run(&d.store(), &study);
     let key = key_of(&plan(&d.store(), &study), "warmup");
     let good = trajectory_at(&d.store(), &key, 200);
-    let chunk = d.store().join("entries").join(key.as_str()).join("checkpoints/000000000200/positions/c/0/0");
+    let chunk = d
+        .store()
+        .join("entries")
+        .join(key.as_str())
+        .join("checkpoints/000000000200/positions/c/0/0");
     let mut bytes = std::fs::read(&chunk).unwrap();
     bytes[100] ^= 0x01;
     std::fs::write(&chunk, bytes).unwrap();
     let verify = whirl(&d.store(), &["verify"]);
     let text = String::from_utf8_lossy(&verify.stdout);
     assert_eq!(verify.status.code(), Some(2), "{text}");
-    assert!(text.contains("000000000200") && text.contains("positions"), "{text}");
+    assert!(
+        text.contains("000000000200") && text.contains("positions"),
+        "{text}"
+    );
     // The run recomputes the damaged checkpoint from the one before it (step 150).
     let executed = run(&d.store(), &study);
     assert_eq!(executed, 50, "from the last good checkpoint");
@@ -255,16 +337,31 @@ fn bad_studies_exit_2_and_leave_the_store_untouched() {
     run(&d.store(), &study);
     let before = snapshot(&d.store());
     for (name, text) in [
-        ("unknown key", STUDY.replace("duration_s = 0.0005", "duraton_s = 0.0005")),
-        ("cycle", STUDY.replace("from = \"filament\"\nduration_s", "from = \"after\"\nduration_s")),
+        (
+            "unknown key",
+            STUDY.replace("duration_s = 0.0005", "duraton_s = 0.0005"),
+        ),
+        (
+            "cycle",
+            STUDY.replace(
+                "from = \"filament\"\nduration_s",
+                "from = \"after\"\nduration_s",
+            ),
+        ),
         ("bad value", STUDY.replace("grid = 32", "grid = 31")),
-        ("unknown kind", STUDY.replace("kind = \"analyze\"", "kind = \"analyse\"")),
+        (
+            "unknown kind",
+            STUDY.replace("kind = \"analyze\"", "kind = \"analyse\""),
+        ),
     ] {
         let bad = d.study(&text);
         let out = whirl(&d.store(), &["run", bad.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
-        assert!(err.contains("study.toml:") && !err.contains("panicked"), "{name}: {err}");
+        assert!(
+            err.contains("study.toml:") && !err.contains("panicked"),
+            "{name}: {err}"
+        );
     }
     assert!(before == snapshot(&d.store()), "the store is unchanged");
 }
@@ -287,10 +384,16 @@ fn two_runs_at_once_keep_the_store_consistent() {
     });
     for o in [&a, &b] {
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(o.status.success() || err.contains("lock"), "either finishes or refuses on the lock: {err}");
+        assert!(
+            o.status.success() || err.contains("lock"),
+            "either finishes or refuses on the lock: {err}"
+        );
         assert!(!err.contains("panicked"), "{err}");
     }
-    assert!(a.status.success() || b.status.success(), "one of them finishes");
+    assert!(
+        a.status.success() || b.status.success(),
+        "one of them finishes"
+    );
     // Whatever happened, finishing the study now gives a verified, complete store.
     run(&d.store(), &study);
     assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));

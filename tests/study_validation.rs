@@ -178,7 +178,7 @@ fn bad_studies_name_the_line_column_and_fix() {
         (
             "no from",
             GOOD.replace("from = \"bent\"\n", ""),
-            24,
+            25,
             "needs `from`",
         ),
     ];
@@ -188,5 +188,22 @@ fn bad_studies_name_the_line_column_and_fix() {
         assert!(msg.starts_with("studies/t.toml:"), "{name}: {msg}");
         assert!(msg.contains(fragment), "{name}: {msg}");
         assert_eq!(e.line, line, "{name}: {msg}");
+    }
+}
+
+#[test]
+fn the_committed_schema_is_the_generated_one() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/study.schema.json");
+    let committed = std::fs::read_to_string(&path).expect("schemas/study.schema.json exists");
+    assert!(
+        committed == study::schema_text(),
+        "schemas/study.schema.json is out of date: run `whirl schema --out schemas` (make schemas)"
+    );
+    let v: serde_json::Value = serde_json::from_str(&committed).unwrap();
+    for field in ["version", "name", "scene", "stage"] {
+        assert!(
+            v["properties"].get(field).is_some(),
+            "the schema describes `{field}`"
+        );
     }
 }

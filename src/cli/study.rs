@@ -15,7 +15,12 @@ use crate::Error;
 #[derive(Debug, Args)]
 pub struct StoreArgs {
     /// The store folder.
-    #[arg(long, env = "WHIRL_STORE", default_value = "whirl-store", global = true)]
+    #[arg(
+        long,
+        env = "WHIRL_STORE",
+        default_value = "whirl-store",
+        global = true
+    )]
     pub store: PathBuf,
 }
 
@@ -65,7 +70,7 @@ pub struct GcArgs {
 /// `whirl schema`.
 #[derive(Debug, Args)]
 pub struct SchemaArgs {
-    /// Write `study.schema.json` and `store.schema.json` into DIR instead of printing the study schema.
+    /// Write `study.schema.json` into DIR instead of printing it.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -79,7 +84,11 @@ fn stage_nodes(study: &Study, stage: &str) -> Result<Vec<usize>, Error> {
     if nodes.is_empty() {
         let mut ids: Vec<&str> = study.nodes.iter().map(|n| n.stage.as_str()).collect();
         ids.dedup();
-        return Err(Error::Input(format!("{}: no stage `{stage}`; the stages are: {}", study.path.display(), ids.join(", "))));
+        return Err(Error::Input(format!(
+            "{}: no stage `{stage}`; the stages are: {}",
+            study.path.display(),
+            ids.join(", ")
+        )));
     }
     Ok(nodes)
 }
@@ -95,7 +104,10 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
     let mut bar: Option<Progress> = None;
     let mut on_event = |e: Event| match e {
         Event::Reused { node } => println!("{node}: done, reused"),
-        Event::Computing { node, steps: Some((from, to)) } => {
+        Event::Computing {
+            node,
+            steps: Some((from, to)),
+        } => {
             println!("{node}: running steps {from}..{to}");
             bar = Some(Progress::new(&node, from, to));
         }
@@ -129,10 +141,16 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
     let mut ignore = |_: Event| {};
     let rows = Runner::new(&store, &mut ignore).plan(&study)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows).expect("rows serialise"));
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&rows).expect("rows serialise")
+        );
         return Ok(());
     }
-    println!("{:<40} {:<8} {:<18} {:<26} why", "stage", "kind", "key", "state");
+    println!(
+        "{:<40} {:<8} {:<18} {:<26} why",
+        "stage", "kind", "key", "state"
+    );
     for r in rows {
         let state = match r.state {
             NodeState::Done => "done".to_string(),
@@ -140,8 +158,14 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
             NodeState::Missing => "missing".to_string(),
             NodeState::Waiting => "waiting".to_string(),
         };
-        let key = r.key.as_deref().map_or("-".to_string(), |k| k[..16].to_string());
-        println!("{:<40} {:<8} {:<18} {:<26} {}", r.node, r.kind, key, state, r.why);
+        let key = r
+            .key
+            .as_deref()
+            .map_or("-".to_string(), |k| k[..16].to_string());
+        println!(
+            "{:<40} {:<8} {:<18} {:<26} {}",
+            r.node, r.kind, key, state, r.why
+        );
     }
     Ok(())
 }
@@ -159,7 +183,9 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
         let row = &rows[i];
         let mut v = serde_json::json!({"node": node.id, "kind": node.kind.name(), "key": row.key, "state": row.state});
         if let (Some(key), NodeState::Done) = (&row.key, &row.state) {
-            let key = key.parse().map_err(|e: crate::store::StoreError| Error::Store(e))?;
+            let key = key
+                .parse()
+                .map_err(|e: crate::store::StoreError| Error::Store(e))?;
             match node.task {
                 Task::Run { steps, .. } => {
                     let traj = store.trajectory(&key);
@@ -167,7 +193,12 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
                     let last: serde_json::Map<String, serde_json::Value> = series
                         .names()
                         .iter()
-                        .map(|n| (n.clone(), serde_json::json!(series.column(n).and_then(|c| c.last()))))
+                        .map(|n| {
+                            (
+                                n.clone(),
+                                serde_json::json!(series.column(n).and_then(|c| c.last())),
+                            )
+                        })
                         .collect();
                     v["steps"] = steps.into();
                     v["checkpoints"] = serde_json::json!(traj.steps()?);
@@ -190,7 +221,10 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
         out.push(v);
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&out).expect("serialises"));
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&out).expect("serialises")
+        );
     } else {
         for v in out {
             println!("{}", serde_json::to_string_pretty(&v).expect("serialises"));
@@ -207,7 +241,11 @@ pub fn verify(store: &StoreArgs) -> Result<(), Error> {
     for d in &damaged {
         println!("damaged: {d}");
     }
-    println!("whirl verify: {} entries checked, {} damaged groups", report.entries.len(), damaged.len());
+    println!(
+        "whirl verify: {} entries checked, {} damaged groups",
+        report.entries.len(),
+        damaged.len()
+    );
     if damaged.is_empty() {
         Ok(())
     } else {
@@ -228,25 +266,32 @@ pub fn gc(args: GcArgs, store: &StoreArgs) -> Result<(), Error> {
         let mut ignore = |_: Event| {};
         keep.extend(Runner::new(&store, &mut ignore).keys(&study)?);
     }
-    let report = store.gc_with(&keep, &crate::store::GcOptions { dry_run: args.dry_run, ..Default::default() })?;
+    let report = store.gc_with(
+        &keep,
+        &crate::store::GcOptions {
+            dry_run: args.dry_run,
+            ..Default::default()
+        },
+    )?;
     println!("{report:#?}");
     Ok(())
 }
 
-/// The JSON Schema of study files.
-pub fn study_schema() -> serde_json::Value {
-    serde_json::to_value(schemars::schema_for!(crate::study::file::StudyFile)).expect("a schema is JSON")
-}
-
 /// Runs `whirl schema`.
 pub fn schema(args: SchemaArgs) -> Result<(), Error> {
-    let study = serde_json::to_string_pretty(&study_schema()).expect("serialises") + "\n";
+    let study = crate::study::schema_text();
     match args.out {
         None => print!("{study}"),
         Some(dir) => {
-            std::fs::create_dir_all(&dir).map_err(|source| Error::Io { context: format!("creating {}", dir.display()), source })?;
+            std::fs::create_dir_all(&dir).map_err(|source| Error::Io {
+                context: format!("creating {}", dir.display()),
+                source,
+            })?;
             let path = dir.join("study.schema.json");
-            std::fs::write(&path, study).map_err(|source| Error::Io { context: format!("writing {}", path.display()), source })?;
+            std::fs::write(&path, study).map_err(|source| Error::Io {
+                context: format!("writing {}", path.display()),
+                source,
+            })?;
         }
     }
     Ok(())

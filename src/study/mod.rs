@@ -203,6 +203,13 @@ fn set_path(table: &mut toml::Table, path: &str, value: toml::Value) {
 /// The stage fields that a sweep may vary, besides `scene.*`.
 const SWEEPABLE: [&str; 3] = ["bend_per_nm", "duration_s", "checkpoint_every_s"];
 
+/// The JSON Schema of study files, generated from [`file::StudyFile`], as written to
+/// `schemas/study.schema.json` (a test keeps the two in sync).
+pub fn schema_text() -> String {
+    let schema = schemars::schema_for!(file::StudyFile);
+    serde_json::to_string_pretty(&schema).expect("a schema is JSON") + "\n"
+}
+
 /// Reads, validates and expands the study file at `path`.
 pub fn load(path: &Path) -> Result<Study, StudyError> {
     let text = std::fs::read_to_string(path).map_err(|e| StudyError {
