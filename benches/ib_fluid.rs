@@ -1,14 +1,19 @@
 //! Timings of one IB step's parts at the paper's resolution: 64^3 grid, 460 nm box, the 1178
 //! points of the default lattice (radius 11.5 nm) on the box's centre line. Prints the median
-//! of 50 repetitions of each part in ms. Run with `cargo bench --bench ib_fluid`.
+//! of 50 repetitions of each part in ms, then the median of whole model steps (paper scheme with
+//! inertia and advection, Stokes, Stokes at 128^3) on 1 and 2 threads, and their ratio to the
+//! 3-component r2c + c2r round trip measured in the same run. Run with
+//! `cargo bench --bench ib_fluid`.
 
 use std::hint::black_box;
 use std::time::Instant;
 
 use rustfft::num_complex::Complex;
 use whirl::fluid::{Fft3, FluidParams, FluidSolver};
-use whirl::ib::{Grid, Stencils};
+use whirl::ib::{Footprint, Grid, Stencils};
 use whirl::lattice::{Lattice, LatticeParams};
+use whirl::model::Model;
+use whirl::scene::Scene;
 use whirl::units::nm;
 
 const REPETITIONS: usize = 50;
@@ -83,18 +88,54 @@ fn main() {
         "inertia + advection solve",
         median_ms(|| navier_stokes.solve(black_box(&f), &mut u)),
     );
+    let mut footprint = Footprint::empty(&grid);
+    stencils.add_to_footprint(&mut footprint);
+    footprint.finish();
+    report(
+        "Stokes solve on the footprint",
+        median_ms(|| stokes.solve_on(black_box(&f), &footprint, &mut u)),
+    );
     report(
         "interpolate (4.13)",
         median_ms(|| stencils.interpolate(black_box(&u), &mut velocities)),
     );
-    report(
-        "3-component r2c + c2r FFT round trip",
-        median_ms(|| {
-            for (component, back) in u.iter().zip(f.iter_mut()) {
-                fft.forward(component, &mut spectrum);
-                fft.inverse(&mut spectrum, back);
-            }
-        }),
-    );
+    let round_trip = median_ms(|| {
+        for (component, back) in u.iter().zip(f.iter_mut()) {
+            fft.forward(component, &mut spectrum);
+            fft.inverse(&mut spectrum, back);
+        }
+    });
+    report("3-component r2c + c2r FFT round trip", round_trip);
     black_box(&velocities);
+
+    println!(
+        "whole model steps (paper's lattice, initial bend 8.6e-4 /nm), median of {REPETITIONS}"
+    );
+    let scenes = [
+        ("paper scheme (inertia + advection) 64^3", Scene::default()),
+        ("Stokes 64^3", Scene::stokes()),
+        (
+            "Stokes 128^3",
+            Scene {
+                grid: 128,
+                ..Scene::stokes()
+            },
+        ),
+    ];
+    for (name, scene) in scenes {
+        let scene = Scene {
+            initial_bend_per_nm: 8.6e-4,
+            ..scene
+        };
+        for threads in [1, 2] {
+            let mut model = Model::with_threads(&scene, threads).expect("valid scene");
+            let mut state = model.initial_state();
+            let ms = median_ms(|| model.step(&mut state).expect("stable step"));
+            println!(
+                "{:<40} {ms:9.3} ms  ({:.3} x round trip)",
+                format!("{name}, {threads} thread(s)"),
+                ms / round_trip
+            );
+        }
+    }
 }

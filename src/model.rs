@@ -8,7 +8,7 @@ use thiserror::Error;
 use crate::elastic::{add_elastic_forces, SpringError, SpringLaw};
 use crate::error::ParamError;
 use crate::fluid::{FluidParams, FluidSolver};
-use crate::ib::{Grid, Stencils};
+use crate::ib::{Footprint, Grid, Stencils};
 use crate::lattice::{AxisSpring, Lattice, Link};
 use crate::scene::Scene;
 use crate::units::nm;
@@ -105,8 +105,14 @@ pub struct Model {
     point_velocity: Vec<[f64; 3]>,
     marker_velocity: Vec<[f64; 3]>,
     new_positions: Vec<[f64; 3]>,
+    /// The spread force; zero outside `spread_footprint`.
     force_field: [Vec<f64>; 3],
-    /// u^{n+1} when the state carries no velocity (Stokes scenes).
+    /// The z lines on which `force_field` may be nonzero.
+    spread_footprint: Footprint,
+    /// The z lines the Stokes step computes: those of the point and marker stencils.
+    footprint: Footprint,
+    /// u^{n+1}; swapped into the state when a step with inertia is accepted. In Stokes scenes
+    /// it is valid on `footprint` only.
     velocity_scratch: [Vec<f64>; 3],
     /// Energy and largest point speed of the last step.
     last: StepSummary,
@@ -126,6 +132,12 @@ impl Model {
     /// through the box's centre in x and y and its centre at the box's centre in z, moved by the
     /// scene's offset, and makes the FFT plans and all scratch.
     pub fn new(scene: &Scene) -> Result<Model, ParamError> {
+        Model::with_threads(scene, crate::fluid::default_threads())
+    }
+
+    /// Like [`Model::new`], with the fluid solve on `threads` threads (1 or 2). The thread count
+    /// is not physics: results are bitwise the same for any count.
+    pub fn with_threads(scene: &Scene, threads: usize) -> Result<Model, ParamError> {
         scene.validate()?;
         let grid = Grid::new(scene.grid, nm(scene.box_nm))?;
         let lattice = Lattice::build(&scene.lattice)?;
@@ -145,7 +157,7 @@ impl Model {
                 ..*a
             })
             .collect();
-        let fluid = FluidSolver::new(
+        let fluid = FluidSolver::with_threads(
             grid,
             FluidParams {
                 mu: scene.viscosity_poise,
@@ -154,6 +166,7 @@ impl Model {
                 inertia: scene.inertia,
                 advection: scene.advection,
             },
+            threads,
         )?;
         let motor_reference = lattice
             .motor_points
@@ -196,11 +209,9 @@ impl Model {
             marker_velocity: vec![[0.0; 3]; markers],
             new_positions: vec![[0.0; 3]; n],
             force_field: field(),
-            velocity_scratch: if scene.inertia {
-                [Vec::new(), Vec::new(), Vec::new()]
-            } else {
-                field()
-            },
+            spread_footprint: Footprint::empty(&grid),
+            footprint: Footprint::empty(&grid),
+            velocity_scratch: field(),
             lattice,
             last: StepSummary::default(),
         })
@@ -361,25 +372,39 @@ impl Model {
                 limit: self.energy_limit,
             }));
         }
-        // 2. spread
+        // 2. spread, clearing only the lines the last step's force occupied
+        self.spread_footprint.zero(&mut self.force_field);
+        self.spread_footprint.clear();
         self.stencils.update(&state.positions);
-        self.stencils.spread(&self.forces, &mut self.force_field);
-        // 3. fluid solve: u^n -> u^{n+1}, into a copy-free slot. With inertia the state's own
-        //    field is overwritten only after the guard passes, so it is solved into scratch.
-        let velocity = match &state.velocity {
+        self.stencils.add_to_footprint(&mut self.spread_footprint);
+        self.spread_footprint.finish();
+        self.stencils
+            .spread_add(&self.forces, &mut self.force_field);
+        if let Some(markers) = &state.markers {
+            self.marker_stencils.update(markers);
+        }
+        // 3. fluid solve: u^n -> u^{n+1} into scratch; with inertia the state's own field is
+        //    replaced only after the guard passes. The Stokes step needs u^{n+1} only on the
+        //    z lines that the point and marker stencils read.
+        match &state.velocity {
             Some(u) => {
-                if self.velocity_scratch[0].len() != u[0].len() {
-                    self.velocity_scratch = u.clone();
-                } else {
-                    for (s, c) in self.velocity_scratch.iter_mut().zip(u) {
-                        s.copy_from_slice(c);
-                    }
-                }
-                &mut self.velocity_scratch
+                self.fluid
+                    .solve_into(&self.force_field, Some(u), &mut self.velocity_scratch)
             }
-            None => &mut self.velocity_scratch,
-        };
-        self.fluid.solve(&self.force_field, velocity);
+            None => {
+                self.footprint.clear();
+                self.stencils.add_to_footprint(&mut self.footprint);
+                if state.markers.is_some() {
+                    self.marker_stencils.add_to_footprint(&mut self.footprint);
+                }
+                self.footprint.finish();
+                self.fluid.solve_on(
+                    &self.force_field,
+                    &self.footprint,
+                    &mut self.velocity_scratch,
+                );
+            }
+        }
         // 4. interpolate and move
         self.stencils
             .interpolate(&self.velocity_scratch, &mut self.point_velocity);
@@ -413,7 +438,6 @@ impl Model {
             }));
         }
         if let Some(markers) = &mut state.markers {
-            self.marker_stencils.update(markers);
             self.marker_stencils
                 .interpolate(&self.velocity_scratch, &mut self.marker_velocity);
             for (x, u) in markers.iter_mut().zip(&self.marker_velocity) {

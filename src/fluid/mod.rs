@@ -6,8 +6,10 @@
 
 pub mod difference;
 pub mod fft;
+pub mod pool;
 pub mod solver;
 
 pub use difference::{divergence, upwind_advection};
 pub use fft::Fft3;
+pub use pool::default_threads;
 pub use solver::{FluidParams, FluidSolver};

@@ -17,12 +17,19 @@
 //! mean velocity is therefore held at zero: u^(0) = 0, which is equivalent to a uniform pressure
 //! gradient that balances the net force.
 
-use rustfft::num_complex::Complex;
+use std::sync::{Arc, Mutex};
 
-use super::difference::upwind_advection;
-use super::fft::Fft3;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftPlanner};
+
+use super::pool::{default_threads, part, Pool, SharedSlice};
 use crate::error::{require_positive, ParamError};
-use crate::ib::Grid;
+use crate::ib::{Footprint, Grid};
+
+/// Lines of x per work unit of the x transforms: the unit gathers `TILE` x lines of each
+/// component (kz and TILE consecutive ky), transforms, projects and transforms them back.
+const TILE: usize = 8;
 
 /// Physical and numerical parameters of the fluid step, CGS.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,27 +48,88 @@ pub struct FluidParams {
     pub advection: bool,
 }
 
+/// The 1-D plans of length m.
+struct Plans {
+    r2c: Arc<dyn RealToComplex<f64>>,
+    c2r: Arc<dyn ComplexToReal<f64>>,
+    forward: Arc<dyn Fft<f64>>,
+    inverse: Arc<dyn Fft<f64>>,
+}
+
+/// One thread's scratch.
+#[derive(Debug)]
+struct Scratch {
+    /// One real z line per component.
+    lines: [Vec<f64>; 3],
+    /// One transformed z line, m/2 + 1 values.
+    z_line: Vec<Complex<f64>>,
+    /// The 1-D transforms' scratch.
+    fft: Vec<Complex<f64>>,
+    /// TILE x lines per component.
+    tile: [Vec<Complex<f64>>; 3],
+}
+
+/// What the forward transform transforms: the force itself (Stokes), or the right-hand side w
+/// of (4.11), assembled one z line at a time.
+#[derive(Clone, Copy)]
+enum Source<'a> {
+    Force(&'a [Vec<f64>; 3]),
+    Inertial {
+        force: &'a [Vec<f64>; 3],
+        previous: &'a [Vec<f64>; 3],
+    },
+}
+
 /// The FFT solver of (4.11)-(4.12) on one grid, with its plans and all scratch: a
 /// [`FluidSolver::solve`] allocates nothing.
-#[derive(Debug)]
+///
+/// The 3-D transforms are done in three passes, each split over the solver's threads (1 or 2):
+/// real-to-complex along z and complex along y, per x slab; complex along x, the projection and
+/// the inverse along x, per (kz, ky) tile; inverse along y and complex-to-real along z, per x
+/// slab. Every value is computed by the same code whatever the thread count, so the result is
+/// bitwise independent of it. [`FluidSolver::solve_on`] skips the z lines a footprint excludes.
 pub struct FluidSolver {
     grid: Grid,
     params: FluidParams,
-    fft: Fft3,
+    plans: Plans,
     /// s(k) = sin(2 pi k / m) / h for k in 0..m, exactly odd in k and exactly 0 at k = 0, m/2.
     sine: Vec<f64>,
     /// 4 sin^2(pi k / m) / h^2 for k in 0..m, exactly even in k.
     laplacian: Vec<f64>,
-    /// The three components of w^ and then u^, in the layout of [`Fft3`].
-    spectrum: [Vec<Complex<f64>>; 3],
-    /// The right-hand side w in real space (inertia only; empty otherwise).
-    rhs: [Vec<f64>; 3],
+    /// The half-transformed components, y contiguous: index (x * (m/2 + 1) + kz) * m + y.
+    half: [Vec<Complex<f64>>; 3],
+    /// One per thread.
+    scratch: Vec<Mutex<Scratch>>,
+    /// Every column.
+    full: Footprint,
+    pool: Pool,
+}
+
+impl std::fmt::Debug for FluidSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FluidSolver")
+            .field("grid", &self.grid)
+            .field("params", &self.params)
+            .field("threads", &self.pool.threads())
+            .finish_non_exhaustive()
+    }
 }
 
 impl FluidSolver {
-    /// A solver for `grid` with `params`. mu must be > 0; with inertia, rho and dt must be > 0;
-    /// advection requires inertia.
+    /// A solver for `grid` with `params`, on the default number of threads (the available
+    /// parallelism, at most 2). mu must be > 0; with inertia, rho and dt must be > 0; advection
+    /// requires inertia.
     pub fn new(grid: Grid, params: FluidParams) -> Result<FluidSolver, ParamError> {
+        FluidSolver::with_threads(grid, params, default_threads())
+    }
+
+    /// A solver on `threads` threads (1 or 2; 0 is taken as 1, more as 2). The result of a solve
+    /// does not depend on the thread count, bit for bit.
+    pub fn with_threads(
+        grid: Grid,
+        params: FluidParams,
+        threads: usize,
+    ) -> Result<FluidSolver, ParamError> {
         require_positive("viscosity_poise", params.mu)?;
         if params.inertia {
             require_positive("density_g_per_cm3", params.rho)?;
@@ -74,6 +142,7 @@ impl FluidSolver {
             ));
         }
         let m = grid.m;
+        let nz = m / 2 + 1;
         let tau = 2.0 * std::f64::consts::PI;
         let signed = |k: usize| k as f64 - if 2 * k > m { m as f64 } else { 0.0 };
         let sine = (0..m)
@@ -91,23 +160,44 @@ impl FluidSolver {
                 4.0 * half * half / (grid.h * grid.h)
             })
             .collect();
-        let fft = Fft3::new(m);
-        let spectrum = std::array::from_fn(|_| vec![Complex::default(); fft.spectrum_len()]);
-        let rhs = std::array::from_fn(|_| {
-            if params.inertia {
-                vec![0.0; grid.len()]
-            } else {
-                Vec::new()
-            }
-        });
+        let mut real_planner = RealFftPlanner::<f64>::new();
+        let mut planner = FftPlanner::<f64>::new();
+        let plans = Plans {
+            r2c: real_planner.plan_fft_forward(m),
+            c2r: real_planner.plan_fft_inverse(m),
+            forward: planner.plan_fft_forward(m),
+            inverse: planner.plan_fft_inverse(m),
+        };
+        let scratch_len = [
+            plans.r2c.get_scratch_len(),
+            plans.c2r.get_scratch_len(),
+            plans.forward.get_inplace_scratch_len(),
+            plans.inverse.get_inplace_scratch_len(),
+        ]
+        .into_iter()
+        .max()
+        .unwrap_or(0);
+        let pool = Pool::new(threads);
+        let scratch = (0..pool.threads())
+            .map(|_| {
+                Mutex::new(Scratch {
+                    lines: std::array::from_fn(|_| vec![0.0; m]),
+                    z_line: vec![Complex::default(); nz],
+                    fft: vec![Complex::default(); scratch_len],
+                    tile: std::array::from_fn(|_| vec![Complex::default(); TILE * m]),
+                })
+            })
+            .collect();
         Ok(FluidSolver {
             grid,
             params,
-            fft,
+            plans,
             sine,
             laplacian,
-            spectrum,
-            rhs,
+            half: std::array::from_fn(|_| vec![Complex::default(); m * nz * m]),
+            scratch,
+            full: Footprint::full(&grid),
+            pool,
         })
     }
 
@@ -121,78 +211,340 @@ impl FluidSolver {
         &self.params
     }
 
+    /// The number of threads, 1 or 2.
+    pub fn threads(&self) -> usize {
+        self.pool.threads()
+    }
+
     /// One fluid step (4.11)-(4.12): from the force density `force` f^n (dyne/cm^3) and, with
     /// inertia, the velocity u^n (cm/s) held in `velocity` on entry, writes u^{n+1} (cm/s,
     /// discretely divergence free, zero mean) into `velocity`. Without inertia the entry value
     /// of `velocity` is ignored. All fields are one `Vec` of length m^3 per component.
     pub fn solve(&mut self, force: &[Vec<f64>; 3], velocity: &mut [Vec<f64>; 3]) {
-        for component in force.iter().chain(velocity.iter()) {
+        self.check(force.iter().chain(velocity.iter()));
+        let source = if self.params.inertia {
+            Source::Inertial {
+                force,
+                previous: velocity,
+            }
+        } else {
+            Source::Force(force)
+        };
+        let full = std::mem::replace(&mut self.full, Footprint::empty(&Grid { m: 0, h: 1.0 }));
+        self.forward(source, &full);
+        self.middle(&full);
+        self.backward(&full, velocity);
+        self.full = full;
+    }
+
+    /// One fluid step like [`FluidSolver::solve`], from u^n in `previous` (required with
+    /// inertia, `None` without) into `out`, which need not hold anything on entry.
+    pub fn solve_into(
+        &mut self,
+        force: &[Vec<f64>; 3],
+        previous: Option<&[Vec<f64>; 3]>,
+        out: &mut [Vec<f64>; 3],
+    ) {
+        assert_eq!(
+            previous.is_some(),
+            self.params.inertia,
+            "u^n is needed exactly with inertia"
+        );
+        self.check(
+            force
+                .iter()
+                .chain(out.iter())
+                .chain(previous.into_iter().flatten()),
+        );
+        let source = match previous {
+            Some(previous) => Source::Inertial { force, previous },
+            None => Source::Force(force),
+        };
+        let full = std::mem::replace(&mut self.full, Footprint::empty(&Grid { m: 0, h: 1.0 }));
+        self.forward(source, &full);
+        self.middle(&full);
+        self.backward(&full, out);
+        self.full = full;
+    }
+
+    /// The steady Stokes step (no inertia only) on a footprint: `force` must vanish outside the
+    /// z lines of `footprint`, and u^{n+1} is written into `out` on those lines only (elsewhere
+    /// `out` is left as it was). On the footprint the values are bitwise those of
+    /// [`FluidSolver::solve`]; the transforms skip the lines that are zero on input or not
+    /// needed on output.
+    pub fn solve_on(
+        &mut self,
+        force: &[Vec<f64>; 3],
+        footprint: &Footprint,
+        out: &mut [Vec<f64>; 3],
+    ) {
+        assert!(!self.params.inertia, "solve_on is the steady Stokes step");
+        assert_eq!(footprint.m(), self.grid.m, "footprint of another grid");
+        self.check(force.iter().chain(out.iter()));
+        self.forward(Source::Force(force), footprint);
+        self.middle(footprint);
+        self.backward(footprint, out);
+    }
+
+    fn check<'a>(&self, fields: impl Iterator<Item = &'a Vec<f64>>) {
+        for component in fields {
             assert_eq!(component.len(), self.grid.len(), "field is not m^3");
         }
-        let source = if self.params.inertia {
-            self.inertial_rhs(force, velocity);
-            &self.rhs
-        } else {
-            force
-        };
-        for (field, spectrum) in source.iter().zip(self.spectrum.iter_mut()) {
-            self.fft.forward(field, spectrum);
-        }
-        self.project_and_invert();
-        for (spectrum, field) in self.spectrum.iter_mut().zip(velocity.iter_mut()) {
-            self.fft.inverse(spectrum, field);
-        }
     }
 
-    /// w = rho u^n / dt - rho (upwind advection of u^n, if on) + f^n into `self.rhs`.
-    fn inertial_rhs(&mut self, force: &[Vec<f64>; 3], velocity: &[Vec<f64>; 3]) {
-        let FluidParams { rho, dt, .. } = self.params;
-        if self.params.advection {
-            upwind_advection(&self.grid, velocity, &mut self.rhs);
-        } else {
-            for component in self.rhs.iter_mut() {
-                component.fill(0.0);
+    /// Real-to-complex along z of the source on the footprint's lines, then complex along y,
+    /// into `self.half`; x slabs without lines are left out (they stay zero for
+    /// [`FluidSolver::middle`], which reads only the footprint's x).
+    fn forward(&mut self, source: Source<'_>, footprint: &Footprint) {
+        let (grid, params) = (self.grid, self.params);
+        let (m, nz) = (grid.m, grid.m / 2 + 1);
+        let FluidSolver {
+            plans,
+            half,
+            scratch,
+            pool,
+            ..
+        } = self;
+        let threads = pool.threads();
+        let halves = half.each_mut().map(|h| SharedSlice::new(h));
+        let xs = footprint.xs();
+        pool.run(&|t| {
+            let mut guard = scratch[t].lock().unwrap_or_else(|e| e.into_inner());
+            let s = &mut *guard;
+            for &x in &xs[part(xs.len(), t, threads)] {
+                // SAFETY: each x slab belongs to one thread.
+                let mut slabs = halves
+                    .each_ref()
+                    .map(|h| unsafe { h.slice(x * nz * m..(x + 1) * nz * m) });
+                if !footprint.is_full_at(x) {
+                    for slab in &mut slabs {
+                        slab.fill(Complex::default());
+                    }
+                }
+                for y in (0..m).filter(|&y| footprint.contains(x, y)) {
+                    source.column(&grid, &params, x, y, &mut s.lines);
+                    for (line, slab) in s.lines.iter_mut().zip(&mut slabs) {
+                        plans
+                            .r2c
+                            .process_with_scratch(line, &mut s.z_line, &mut s.fft)
+                            .expect("buffer lengths are fixed at construction");
+                        for (kz, &value) in s.z_line.iter().enumerate() {
+                            slab[kz * m + y] = value;
+                        }
+                    }
+                }
+                for slab in slabs {
+                    plans.forward.process_with_scratch(slab, &mut s.fft);
+                }
             }
-        }
-        for ((w, u), f) in self.rhs.iter_mut().zip(velocity).zip(force) {
-            for ((w, &u), &f) in w.iter_mut().zip(u).zip(f) {
-                *w = rho / dt * u - rho * *w + f;
-            }
-        }
+        });
     }
 
-    /// Replaces w^ in `self.spectrum` by u^ = (w^ - s (s . w^) / |s|^2) / a, divided by m^3 for
-    /// the unnormalised inverse FFT; u^(0) = 0.
-    fn project_and_invert(&mut self) {
+    /// Per (kz, ky) tile: the forward transform along x (inputs outside the footprint's x are
+    /// zero), the projection, and the inverse along x, written back on the footprint's x.
+    fn middle(&mut self, footprint: &Footprint) {
         let m = self.grid.m;
         let nz = m / 2 + 1;
         let FluidParams { mu, rho, dt, .. } = self.params;
         let a0 = if self.params.inertia { rho / dt } else { 0.0 };
         let normalisation = 1.0 / (m * m * m) as f64;
-        let [wx, wy, wz] = &mut self.spectrum;
-        let mut p = 0;
-        for kz in 0..nz {
-            for ky in 0..m {
-                for kx in 0..m {
-                    let s = [self.sine[kx], self.sine[ky], self.sine[kz]];
-                    let l = self.laplacian[kx] + self.laplacian[ky] + self.laplacian[kz];
-                    let w = [wx[p], wy[p], wz[p]];
-                    let u = if p == 0 {
-                        [Complex::default(); 3]
-                    } else {
-                        let scale = normalisation / (a0 + mu * l);
-                        let s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
-                        if s2 > 0.0 {
-                            let sw = (w[0] * s[0] + w[1] * s[1] + w[2] * s[2]) / s2;
-                            std::array::from_fn(|c| (w[c] - sw * s[c]) * scale)
-                        } else {
-                            w.map(|wc| wc * scale)
+        let FluidSolver {
+            plans,
+            half,
+            scratch,
+            pool,
+            sine,
+            laplacian,
+            ..
+        } = self;
+        let threads = pool.threads();
+        let halves = half.each_mut().map(|h| SharedSlice::new(h));
+        let xs = footprint.xs();
+        let dense = xs.len() == m;
+        let blocks = m.div_ceil(TILE);
+        let tiles = nz * blocks;
+        pool.run(&|t| {
+            let mut guard = scratch[t].lock().unwrap_or_else(|e| e.into_inner());
+            let s = &mut *guard;
+            for tile in part(tiles, t, threads) {
+                let kz = tile / blocks;
+                let ky0 = (tile % blocks) * TILE;
+                let rows = TILE.min(m - ky0);
+                for (buffer, half) in s.tile.iter_mut().zip(&halves) {
+                    let buffer = &mut buffer[..rows * m];
+                    if !dense {
+                        buffer.fill(Complex::default());
+                    }
+                    for &x in xs {
+                        let base = (x * nz + kz) * m + ky0;
+                        // SAFETY: the (kz, ky0..ky0 + rows) entries belong to this tile.
+                        let from = unsafe { half.slice(base..base + rows) };
+                        for (r, &value) in from.iter().enumerate() {
+                            buffer[r * m + x] = value;
                         }
-                    };
-                    [wx[p], wy[p], wz[p]] = u;
-                    p += 1;
+                    }
+                    plans.forward.process_with_scratch(buffer, &mut s.fft);
+                }
+                let [wx, wy, wz] = &mut s.tile;
+                for r in 0..rows {
+                    let ky = ky0 + r;
+                    for kx in 0..m {
+                        let q = r * m + kx;
+                        let sv = [sine[kx], sine[ky], sine[kz]];
+                        let l = laplacian[kx] + laplacian[ky] + laplacian[kz];
+                        let w = [wx[q], wy[q], wz[q]];
+                        let u = if kx == 0 && ky == 0 && kz == 0 {
+                            [Complex::default(); 3]
+                        } else {
+                            let scale = normalisation / (a0 + mu * l);
+                            let s2 = sv[0] * sv[0] + sv[1] * sv[1] + sv[2] * sv[2];
+                            if s2 > 0.0 {
+                                let sw = (w[0] * sv[0] + w[1] * sv[1] + w[2] * sv[2]) / s2;
+                                std::array::from_fn(|c| (w[c] - sw * sv[c]) * scale)
+                            } else {
+                                w.map(|wc| wc * scale)
+                            }
+                        };
+                        [wx[q], wy[q], wz[q]] = u;
+                    }
+                }
+                for (buffer, half) in s.tile.iter_mut().zip(&halves) {
+                    let buffer = &mut buffer[..rows * m];
+                    plans.inverse.process_with_scratch(buffer, &mut s.fft);
+                    for &x in xs {
+                        let base = (x * nz + kz) * m + ky0;
+                        // SAFETY: as above.
+                        let to = unsafe { half.slice(base..base + rows) };
+                        for (r, value) in to.iter_mut().enumerate() {
+                            *value = buffer[r * m + x];
+                        }
+                    }
                 }
             }
+        });
+    }
+
+    /// Inverse along y and complex-to-real along z, on the footprint's lines, into `out`.
+    fn backward(&mut self, footprint: &Footprint, out: &mut [Vec<f64>; 3]) {
+        let m = self.grid.m;
+        let nz = m / 2 + 1;
+        let FluidSolver {
+            plans,
+            half,
+            scratch,
+            pool,
+            ..
+        } = self;
+        let threads = pool.threads();
+        let halves = half.each_mut().map(|h| SharedSlice::new(h));
+        let outs = out.each_mut().map(|o| SharedSlice::new(o));
+        let xs = footprint.xs();
+        pool.run(&|t| {
+            let mut guard = scratch[t].lock().unwrap_or_else(|e| e.into_inner());
+            let s = &mut *guard;
+            for &x in &xs[part(xs.len(), t, threads)] {
+                // SAFETY: each x slab, of `half` and of `out`, belongs to one thread.
+                let slabs = halves
+                    .each_ref()
+                    .map(|h| unsafe { h.slice(x * nz * m..(x + 1) * nz * m) });
+                for (slab, field) in slabs.into_iter().zip(&outs) {
+                    plans.inverse.process_with_scratch(slab, &mut s.fft);
+                    for y in (0..m).filter(|&y| footprint.contains(x, y)) {
+                        for (kz, value) in s.z_line.iter_mut().enumerate() {
+                            *value = slab[kz * m + y];
+                        }
+                        s.z_line[0].im = 0.0;
+                        s.z_line[nz - 1].im = 0.0;
+                        let p = (x * m + y) * m;
+                        let line = unsafe { field.slice(p..p + m) };
+                        plans
+                            .c2r
+                            .process_with_scratch(&mut s.z_line, line, &mut s.fft)
+                            .expect("buffer lengths are fixed at construction");
+                    }
+                }
+            }
+        });
+    }
+}
+
+impl Source<'_> {
+    /// The source's z line at (x, y), per component, into `lines`.
+    #[inline]
+    fn column(
+        &self,
+        grid: &Grid,
+        params: &FluidParams,
+        x: usize,
+        y: usize,
+        lines: &mut [Vec<f64>; 3],
+    ) {
+        let m = grid.m;
+        let p = (x * m + y) * m;
+        match *self {
+            Source::Force(force) => {
+                for (line, f) in lines.iter_mut().zip(force) {
+                    line.copy_from_slice(&f[p..p + m]);
+                }
+            }
+            Source::Inertial { force, previous } => {
+                inertial_column(grid, params, force, previous, x, y, lines);
+            }
+        }
+    }
+}
+
+/// w = rho u^n / dt - rho (upwind advection of u^n, if on) + f^n on the z line (x, y): the
+/// arithmetic of [`super::upwind_advection`] followed by the sum, one line at a time.
+#[inline]
+fn inertial_column(
+    grid: &Grid,
+    params: &FluidParams,
+    force: &[Vec<f64>; 3],
+    u: &[Vec<f64>; 3],
+    x: usize,
+    y: usize,
+    lines: &mut [Vec<f64>; 3],
+) {
+    let FluidParams { rho, dt, .. } = *params;
+    let m = grid.m;
+    let p = (x * m + y) * m;
+    if !params.advection {
+        for ((line, f), c) in lines.iter_mut().zip(force).zip(u) {
+            for ((w, &f), &u) in line.iter_mut().zip(&f[p..p + m]).zip(&c[p..p + m]) {
+                *w = rho / dt * u - rho * 0.0 + f;
+            }
+        }
+        return;
+    }
+    let inv_h = 1.0 / grid.h;
+    let column = |i: usize, j: usize| (i * m + j) * m;
+    let (x_up, x_down) = (column((x + 1) % m, y), column((x + m - 1) % m, y));
+    let (y_up, y_down) = (column(x, (y + 1) % m), column(x, (y + m - 1) % m));
+    for k in 0..m {
+        let (k_up, k_down) = (
+            if k + 1 == m { 0 } else { k + 1 },
+            if k == 0 { m - 1 } else { k - 1 },
+        );
+        let fwd = [x_up + k, y_up + k, p + k_up];
+        let bwd = [x_down + k, y_down + k, p + k_down];
+        let velocity = [u[0][p + k], u[1][p + k], u[2][p + k]];
+        for ((line, component), f) in lines.iter_mut().zip(u).zip(force) {
+            let here = component[p + k];
+            let sum: f64 = (0..3)
+                .map(|a| {
+                    let v = velocity[a];
+                    if v < 0.0 {
+                        v * (component[fwd[a]] - here)
+                    } else if v > 0.0 {
+                        v * (here - component[bwd[a]])
+                    } else {
+                        0.0
+                    }
+                })
+                .sum();
+            let advection = sum * inv_h;
+            line[k] = rho / dt * here - rho * advection + f[p + k];
         }
     }
 }

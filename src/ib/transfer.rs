@@ -5,7 +5,7 @@
 //! [`Stencils::interpolate`].
 
 use super::kernel::Stencil;
-use super::Grid;
+use super::{Footprint, Grid};
 
 /// The stencils of all IB points at one configuration X^n, and the grid they live on.
 ///
@@ -60,10 +60,35 @@ impl Stencils {
     /// sum_x x × f h^3 = sum_k X_k × F_k when no stencil crosses the periodic seam.
     pub fn spread(&self, forces: &[[f64; 3]], field: &mut [Vec<f64>; 3]) {
         assert_eq!(forces.len(), self.stencils.len(), "one force per IB point");
-        let m = self.grid.m;
         for component in field.iter_mut() {
             assert_eq!(component.len(), self.grid.len(), "field is not m^3");
             component.fill(0.0);
+        }
+        self.spread_add(forces, field);
+    }
+
+    /// Adds the columns (x, y) that the stencils touch to `footprint`: the support of a spread
+    /// force, and every grid value an interpolation reads, lies on these z lines.
+    pub fn add_to_footprint(&self, footprint: &mut Footprint) {
+        assert_eq!(footprint.m(), self.grid.m, "footprint of another grid");
+        for s in &self.stencils {
+            for &i in &s.index[0] {
+                for &j in &s.index[1] {
+                    footprint.insert(i, j);
+                }
+            }
+        }
+    }
+
+    /// Like [`Stencils::spread`], but adds the force density to `field` instead of zeroing it
+    /// first. Spreading onto a field that is zero on the stencils' footprint
+    /// ([`Stencils::add_to_footprint`], cleared by [`Footprint::zero`]) and everywhere else
+    /// gives the same field as [`Stencils::spread`].
+    pub fn spread_add(&self, forces: &[[f64; 3]], field: &mut [Vec<f64>; 3]) {
+        assert_eq!(forces.len(), self.stencils.len(), "one force per IB point");
+        let m = self.grid.m;
+        for component in field.iter() {
+            assert_eq!(component.len(), self.grid.len(), "field is not m^3");
         }
         let inv_h3 = 1.0 / (self.grid.h * self.grid.h * self.grid.h);
         for (s, force) in self.stencils.iter().zip(forces) {
