@@ -130,11 +130,34 @@ fn main() {
         for threads in [1, 2] {
             let mut model = Model::with_threads(&scene, threads).expect("valid scene");
             let mut state = model.initial_state();
-            let ms = median_ms(|| model.step(&mut state).expect("stable step"));
+            model.step(&mut state).expect("stable step");
+            // Step and round trip interleaved, so that both see the same load on a shared
+            // machine; the ratio is the median of the per-repetition ratios.
+            let (mut steps, mut trips, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+            for _ in 0..REPETITIONS {
+                let start = Instant::now();
+                model.step(&mut state).expect("stable step");
+                let step = start.elapsed().as_secs_f64() * 1e3;
+                let start = Instant::now();
+                for (component, back) in u.iter().zip(f.iter_mut()) {
+                    fft.forward(component, &mut spectrum);
+                    fft.inverse(&mut spectrum, back);
+                }
+                let trip = start.elapsed().as_secs_f64() * 1e3;
+                steps.push(step);
+                trips.push(trip);
+                ratios.push(step / trip);
+            }
+            let median = |v: &mut Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
             println!(
-                "{:<40} {ms:9.3} ms  ({:.3} x round trip)",
+                "{:<44} {:9.3} ms  round trip {:7.3} ms  ratio {:.3}",
                 format!("{name}, {threads} thread(s)"),
-                ms / round_trip
+                median(&mut steps),
+                median(&mut trips),
+                median(&mut ratios)
             );
         }
     }

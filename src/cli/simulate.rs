@@ -48,6 +48,10 @@ pub struct SimulateArgs {
     /// Run even if dt exceeds the stability estimate.
     #[arg(long)]
     force: bool,
+    /// Threads of the fluid solve (1 or 2; default the available parallelism, at most 2). The
+    /// results do not depend on it, bit for bit.
+    #[arg(long, env = "WHIRL_THREADS")]
+    threads: Option<usize>,
 }
 
 fn scene(args: &SimulateArgs) -> Result<Scene, Error> {
@@ -90,10 +94,18 @@ fn write_csv(path: &PathBuf, samples: &[Sample]) -> Result<(), Error> {
     })
 }
 
+fn whirl_default_threads() -> usize {
+    crate::fluid::default_threads()
+}
+
 /// Runs `whirl simulate`.
 pub fn run(args: SimulateArgs) -> Result<(), Error> {
     let scene = scene(&args)?;
-    let mut model = Model::new(&scene)?;
+    let threads = args
+        .threads
+        .unwrap_or_else(whirl_default_threads)
+        .clamp(1, 2);
+    let mut model = Model::with_threads(&scene, threads)?;
     let steps = match (args.steps, args.duration_s) {
         (Some(n), _) => n,
         (None, Some(t)) if t.is_finite() && t > 0.0 => (t / scene.dt_s).round() as u64,

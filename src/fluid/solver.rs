@@ -67,6 +67,11 @@ struct Scratch {
     fft: Vec<Complex<f64>>,
     /// TILE x lines per component.
     tile: [Vec<Complex<f64>>; 3],
+    /// One z line padded by its periodic neighbours, m + 2 values.
+    pad: Vec<f64>,
+    /// |s|^2 and normalisation / a along one x line.
+    s2: Vec<f64>,
+    scale: Vec<f64>,
 }
 
 /// What the forward transform transforms: the force itself (Stokes), or the right-hand side w
@@ -185,6 +190,9 @@ impl FluidSolver {
                     z_line: vec![Complex::default(); nz],
                     fft: vec![Complex::default(); scratch_len],
                     tile: std::array::from_fn(|_| vec![Complex::default(); TILE * m]),
+                    pad: vec![0.0; m + 2],
+                    s2: vec![0.0; m],
+                    scale: vec![0.0; m],
                 })
             })
             .collect();
@@ -322,7 +330,7 @@ impl FluidSolver {
                     }
                 }
                 for y in (0..m).filter(|&y| footprint.contains(x, y)) {
-                    source.column(&grid, &params, x, y, &mut s.lines);
+                    source.column(&grid, &params, x, y, &mut s.lines, &mut s.pad);
                     for (line, slab) in s.lines.iter_mut().zip(&mut slabs) {
                         plans
                             .r2c
@@ -388,24 +396,40 @@ impl FluidSolver {
                 let [wx, wy, wz] = &mut s.tile;
                 for r in 0..rows {
                     let ky = ky0 + r;
-                    for kx in 0..m {
-                        let q = r * m + kx;
-                        let sv = [sine[kx], sine[ky], sine[kz]];
-                        let l = laplacian[kx] + laplacian[ky] + laplacian[kz];
-                        let w = [wx[q], wy[q], wz[q]];
-                        let u = if kx == 0 && ky == 0 && kz == 0 {
-                            [Complex::default(); 3]
+                    // The symbols along the row, in a loop the compiler vectorises: the
+                    // arithmetic of u^ = (w^ - s (s . w^) / |s|^2) / a term by term. Where
+                    // |s| = 0 the projection term is exactly zero; the mean mode has scale 0.
+                    {
+                        let (s2, scale) = (&mut s.s2[..m], &mut s.scale[..m]);
+                        let (sine_x, laplacian_x) = (&sine[..m], &laplacian[..m]);
+                        let (syy, szz) = (sine[ky] * sine[ky], sine[kz] * sine[kz]);
+                        let (ly, lz) = (laplacian[ky], laplacian[kz]);
+                        for kx in 0..m {
+                            s2[kx] = sine_x[kx] * sine_x[kx] + syy + szz;
+                            scale[kx] = normalisation / (a0 + mu * (laplacian_x[kx] + ly + lz));
+                        }
+                    }
+                    if ky == 0 && kz == 0 {
+                        s.scale[0] = 0.0;
+                    }
+                    let row = r * m..(r + 1) * m;
+                    let (sy, sz) = (sine[ky], sine[kz]);
+                    for ((((wx, wy), wz), (&s2, &scale)), &sx) in wx[row.clone()]
+                        .iter_mut()
+                        .zip(&mut wy[row.clone()])
+                        .zip(&mut wz[row])
+                        .zip(s.s2.iter().zip(&s.scale))
+                        .zip(sine.iter())
+                    {
+                        let dot = *wx * sx + *wy * sy + *wz * sz;
+                        let sw = if s2 > 0.0 {
+                            dot / s2
                         } else {
-                            let scale = normalisation / (a0 + mu * l);
-                            let s2 = sv[0] * sv[0] + sv[1] * sv[1] + sv[2] * sv[2];
-                            if s2 > 0.0 {
-                                let sw = (w[0] * sv[0] + w[1] * sv[1] + w[2] * sv[2]) / s2;
-                                std::array::from_fn(|c| (w[c] - sw * sv[c]) * scale)
-                            } else {
-                                w.map(|wc| wc * scale)
-                            }
+                            Complex::default()
                         };
-                        [wx[q], wy[q], wz[q]] = u;
+                        *wx = (*wx - sw * sx) * scale;
+                        *wy = (*wy - sw * sy) * scale;
+                        *wz = (*wz - sw * sz) * scale;
                     }
                 }
                 for (buffer, half) in s.tile.iter_mut().zip(&halves) {
@@ -478,6 +502,7 @@ impl Source<'_> {
         x: usize,
         y: usize,
         lines: &mut [Vec<f64>; 3],
+        pad: &mut [f64],
     ) {
         let m = grid.m;
         let p = (x * m + y) * m;
@@ -488,7 +513,7 @@ impl Source<'_> {
                 }
             }
             Source::Inertial { force, previous } => {
-                inertial_column(grid, params, force, previous, x, y, lines);
+                inertial_column(grid, params, force, previous, [x, y], lines, pad);
             }
         }
     }
@@ -502,9 +527,9 @@ fn inertial_column(
     params: &FluidParams,
     force: &[Vec<f64>; 3],
     u: &[Vec<f64>; 3],
-    x: usize,
-    y: usize,
+    [x, y]: [usize; 2],
     lines: &mut [Vec<f64>; 3],
+    pad: &mut [f64],
 ) {
     let FluidParams { rho, dt, .. } = *params;
     let m = grid.m;
@@ -512,39 +537,48 @@ fn inertial_column(
     if !params.advection {
         for ((line, f), c) in lines.iter_mut().zip(force).zip(u) {
             for ((w, &f), &u) in line.iter_mut().zip(&f[p..p + m]).zip(&c[p..p + m]) {
-                *w = rho / dt * u - rho * 0.0 + f;
+                *w = rho / dt * u + f;
             }
         }
         return;
     }
     let inv_h = 1.0 / grid.h;
+    let rho_dt = rho / dt;
     let column = |i: usize, j: usize| (i * m + j) * m;
     let (x_up, x_down) = (column((x + 1) % m, y), column((x + m - 1) % m, y));
     let (y_up, y_down) = (column(x, (y + 1) % m), column(x, (y + m - 1) % m));
-    for k in 0..m {
-        let (k_up, k_down) = (
-            if k + 1 == m { 0 } else { k + 1 },
-            if k == 0 { m - 1 } else { k - 1 },
-        );
-        let fwd = [x_up + k, y_up + k, p + k_up];
-        let bwd = [x_down + k, y_down + k, p + k_down];
-        let velocity = [u[0][p + k], u[1][p + k], u[2][p + k]];
-        for ((line, component), f) in lines.iter_mut().zip(u).zip(force) {
-            let here = component[p + k];
-            let sum: f64 = (0..3)
-                .map(|a| {
-                    let v = velocity[a];
-                    if v < 0.0 {
-                        v * (component[fwd[a]] - here)
-                    } else if v > 0.0 {
-                        v * (here - component[bwd[a]])
-                    } else {
-                        0.0
-                    }
-                })
-                .sum();
-            let advection = sum * inv_h;
-            line[k] = rho / dt * here - rho * advection + f[p + k];
+    let [vx, vy, vz] = u.each_ref().map(|c| &c[p..p + m]);
+    // One upwind term v D^± of (4.11), branch free so that the line loop vectorises; the value
+    // is the selected branch's, bit for bit.
+    #[inline(always)]
+    fn upwind(v: f64, forward: f64, here: f64, backward: f64) -> f64 {
+        let downwind = v * (forward - here);
+        let upwind = v * (here - backward);
+        if v < 0.0 {
+            downwind
+        } else if v > 0.0 {
+            upwind
+        } else {
+            0.0
+        }
+    }
+    for ((line, component), f) in lines.iter_mut().zip(u).zip(force) {
+        // z neighbours from a periodically padded copy of the line.
+        pad[1..m + 1].copy_from_slice(&component[p..p + m]);
+        pad[0] = pad[m];
+        pad[m + 1] = pad[1];
+        let here = &pad[1..m + 1];
+        let (zu, zd) = (&pad[2..m + 2], &pad[..m]);
+        let (xu, xd) = (&component[x_up..x_up + m], &component[x_down..x_down + m]);
+        let (yu, yd) = (&component[y_up..y_up + m], &component[y_down..y_down + m]);
+        let f = &f[p..p + m];
+        let line = &mut line[..m];
+        for k in 0..m {
+            let h = here[k];
+            let sum = upwind(vx[k], xu[k], h, xd[k])
+                + upwind(vy[k], yu[k], h, yd[k])
+                + upwind(vz[k], zu[k], h, zd[k]);
+            line[k] = rho_dt * h - rho * (sum * inv_h) + f[k];
         }
     }
 }
