@@ -82,6 +82,8 @@ enum Source<'a> {
     Inertial {
         force: &'a [Vec<f64>; 3],
         previous: &'a [Vec<f64>; 3],
+        /// Run the AVX2 build of the line loop.
+        avx2: bool,
     },
 }
 
@@ -108,6 +110,8 @@ pub struct FluidSolver {
     /// Every column.
     full: Footprint,
     pool: Pool,
+    /// The CPU has AVX2: the hot loops run their AVX2 build (bitwise the same results).
+    avx2: bool,
 }
 
 impl std::fmt::Debug for FluidSolver {
@@ -206,6 +210,7 @@ impl FluidSolver {
             scratch,
             full: Footprint::full(&grid),
             pool,
+            avx2: has_avx2(),
         })
     }
 
@@ -234,6 +239,7 @@ impl FluidSolver {
             Source::Inertial {
                 force,
                 previous: velocity,
+                avx2: self.avx2,
             }
         } else {
             Source::Force(force)
@@ -265,7 +271,11 @@ impl FluidSolver {
                 .chain(previous.into_iter().flatten()),
         );
         let source = match previous {
-            Some(previous) => Source::Inertial { force, previous },
+            Some(previous) => Source::Inertial {
+                force,
+                previous,
+                avx2: self.avx2,
+            },
             None => Source::Force(force),
         };
         let full = std::mem::replace(&mut self.full, Footprint::empty(&Grid { m: 0, h: 1.0 }));
@@ -363,12 +373,21 @@ impl FluidSolver {
             pool,
             sine,
             laplacian,
+            avx2,
             ..
         } = self;
         let threads = pool.threads();
         let halves = half.each_mut().map(|h| SharedSlice::new(h));
         let xs = footprint.xs();
         let dense = xs.len() == m;
+        let avx2 = *avx2;
+        let symbols = Symbols {
+            sine,
+            laplacian,
+            a0,
+            mu,
+            normalisation,
+        };
         let blocks = m.div_ceil(TILE);
         let tiles = nz * blocks;
         pool.run(&|t| {
@@ -393,45 +412,14 @@ impl FluidSolver {
                     }
                     plans.forward.process_with_scratch(buffer, &mut s.fft);
                 }
-                let [wx, wy, wz] = &mut s.tile;
-                for r in 0..rows {
-                    let ky = ky0 + r;
-                    // The symbols along the row, in a loop the compiler vectorises: the
-                    // arithmetic of u^ = (w^ - s (s . w^) / |s|^2) / a term by term. Where
-                    // |s| = 0 the projection term is exactly zero; the mean mode has scale 0.
-                    {
-                        let (s2, scale) = (&mut s.s2[..m], &mut s.scale[..m]);
-                        let (sine_x, laplacian_x) = (&sine[..m], &laplacian[..m]);
-                        let (syy, szz) = (sine[ky] * sine[ky], sine[kz] * sine[kz]);
-                        let (ly, lz) = (laplacian[ky], laplacian[kz]);
-                        for kx in 0..m {
-                            s2[kx] = sine_x[kx] * sine_x[kx] + syy + szz;
-                            scale[kx] = normalisation / (a0 + mu * (laplacian_x[kx] + ly + lz));
-                        }
-                    }
-                    if ky == 0 && kz == 0 {
-                        s.scale[0] = 0.0;
-                    }
-                    let row = r * m..(r + 1) * m;
-                    let (sy, sz) = (sine[ky], sine[kz]);
-                    for ((((wx, wy), wz), (&s2, &scale)), &sx) in wx[row.clone()]
-                        .iter_mut()
-                        .zip(&mut wy[row.clone()])
-                        .zip(&mut wz[row])
-                        .zip(s.s2.iter().zip(&s.scale))
-                        .zip(sine.iter())
-                    {
-                        let dot = *wx * sx + *wy * sy + *wz * sz;
-                        let sw = if s2 > 0.0 {
-                            dot / s2
-                        } else {
-                            Complex::default()
-                        };
-                        *wx = (*wx - sw * sx) * scale;
-                        *wy = (*wy - sw * sy) * scale;
-                        *wz = (*wz - sw * sz) * scale;
-                    }
-                }
+                project_tile(
+                    avx2,
+                    &symbols,
+                    [kz, ky0, rows],
+                    &mut s.tile,
+                    &mut s.s2,
+                    &mut s.scale,
+                );
                 for (buffer, half) in s.tile.iter_mut().zip(&halves) {
                     let buffer = &mut buffer[..rows * m];
                     plans.inverse.process_with_scratch(buffer, &mut s.fft);
@@ -492,6 +480,118 @@ impl FluidSolver {
     }
 }
 
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The symbols of (4.11)-(4.12) that the projection needs.
+struct Symbols<'a> {
+    sine: &'a [f64],
+    laplacian: &'a [f64],
+    /// rho / dt with inertia, else 0.
+    a0: f64,
+    mu: f64,
+    /// 1 / m^3, for the unnormalised inverse transform.
+    normalisation: f64,
+}
+
+/// Replaces w^ by u^ = (w^ - s (s . w^) / |s|^2) / a (divided by m^3) on the x lines of one
+/// tile, `[kz, ky0, rows]`; u^(0) = 0. With `avx2` the same code compiled for AVX2: the same
+/// IEEE operations in the same order (no contraction), so bitwise the same result.
+fn project_tile(
+    avx2: bool,
+    symbols: &Symbols<'_>,
+    at: [usize; 3],
+    tile: &mut [Vec<Complex<f64>>; 3],
+    s2_row: &mut [f64],
+    scale_row: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: `avx2` is set only where the CPU has AVX2.
+        unsafe { project_tile_avx2(symbols, at, tile, s2_row, scale_row) };
+        return;
+    }
+    let _ = avx2;
+    project_tile_body(symbols, at, tile, s2_row, scale_row);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn project_tile_avx2(
+    symbols: &Symbols<'_>,
+    at: [usize; 3],
+    tile: &mut [Vec<Complex<f64>>; 3],
+    s2_row: &mut [f64],
+    scale_row: &mut [f64],
+) {
+    project_tile_body(symbols, at, tile, s2_row, scale_row);
+}
+
+#[inline(always)]
+fn project_tile_body(
+    symbols: &Symbols<'_>,
+    [kz, ky0, rows]: [usize; 3],
+    tile: &mut [Vec<Complex<f64>>; 3],
+    s2_row: &mut [f64],
+    scale_row: &mut [f64],
+) {
+    let Symbols {
+        sine,
+        laplacian,
+        a0,
+        mu,
+        normalisation,
+    } = *symbols;
+    let m = sine.len();
+    let [wx, wy, wz] = tile;
+    for r in 0..rows {
+        let ky = ky0 + r;
+        // The symbols along the row, in a loop the compiler vectorises: the
+        // arithmetic of u^ = (w^ - s (s . w^) / |s|^2) / a term by term. Where
+        // |s| = 0 the projection term is exactly zero; the mean mode has scale 0.
+        {
+            let (s2, scale) = (&mut s2_row[..m], &mut scale_row[..m]);
+            let (sine_x, laplacian_x) = (&sine[..m], &laplacian[..m]);
+            let (syy, szz) = (sine[ky] * sine[ky], sine[kz] * sine[kz]);
+            let (ly, lz) = (laplacian[ky], laplacian[kz]);
+            for kx in 0..m {
+                s2[kx] = sine_x[kx] * sine_x[kx] + syy + szz;
+                scale[kx] = normalisation / (a0 + mu * (laplacian_x[kx] + ly + lz));
+            }
+        }
+        if ky == 0 && kz == 0 {
+            scale_row[0] = 0.0;
+        }
+        let row = r * m..(r + 1) * m;
+        let (sy, sz) = (sine[ky], sine[kz]);
+        for ((((wx, wy), wz), (&s2, &scale)), &sx) in wx[row.clone()]
+            .iter_mut()
+            .zip(&mut wy[row.clone()])
+            .zip(&mut wz[row])
+            .zip(s2_row.iter().zip(scale_row.iter()))
+            .zip(sine.iter())
+        {
+            let dot = *wx * sx + *wy * sy + *wz * sz;
+            let sw = if s2 > 0.0 {
+                dot / s2
+            } else {
+                Complex::default()
+            };
+            *wx = (*wx - sw * sx) * scale;
+            *wy = (*wy - sw * sy) * scale;
+            *wz = (*wz - sw * sz) * scale;
+        }
+    }
+}
+
 impl Source<'_> {
     /// The source's z line at (x, y), per component, into `lines`.
     #[inline]
@@ -512,16 +612,44 @@ impl Source<'_> {
                     line.copy_from_slice(&f[p..p + m]);
                 }
             }
-            Source::Inertial { force, previous } => {
+            Source::Inertial {
+                force,
+                previous,
+                avx2,
+            } => {
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: `avx2` is set only where the CPU has AVX2.
+                    unsafe {
+                        inertial_column_avx2(grid, params, force, previous, [x, y], lines, pad)
+                    };
+                    return;
+                }
+                let _ = avx2;
                 inertial_column(grid, params, force, previous, [x, y], lines, pad);
             }
         }
     }
 }
 
+/// [`inertial_column`] compiled for AVX2: bitwise the same result.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn inertial_column_avx2(
+    grid: &Grid,
+    params: &FluidParams,
+    force: &[Vec<f64>; 3],
+    u: &[Vec<f64>; 3],
+    at: [usize; 2],
+    lines: &mut [Vec<f64>; 3],
+    pad: &mut [f64],
+) {
+    inertial_column(grid, params, force, u, at, lines, pad);
+}
+
 /// w = rho u^n / dt - rho (upwind advection of u^n, if on) + f^n on the z line (x, y): the
 /// arithmetic of [`super::upwind_advection`] followed by the sum, one line at a time.
-#[inline]
+#[inline(always)]
 fn inertial_column(
     grid: &Grid,
     params: &FluidParams,
