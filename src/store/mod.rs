@@ -229,11 +229,13 @@ impl Store {
             if marker.exists() {
                 store.check_marker()?;
             } else {
-                let non_empty = fs::read_dir(&root)
+                // A store being created by another process holds only its own folders until
+                // its store.json lands: that is not "non-empty".
+                let foreign = fs::read_dir(&root)
                     .map_err(io_err("cannot list folder", &root))?
-                    .next()
-                    .is_some();
-                if non_empty {
+                    .filter_map(|e| e.ok())
+                    .any(|e| !matches!(e.file_name().to_str(), Some("entries" | "tmp" | "locks")));
+                if foreign {
                     return Err(StoreError::NotAStore {
                         path: root,
                         reason: "the folder is not empty and has no store.json; pick a new or \
