@@ -252,10 +252,13 @@ impl<'a> Runner<'a> {
             Task::Perturb { bend_per_nm } => {
                 let state = self.input_state(study, node, &input.as_ref().expect("checked").0)?;
                 let model = Model::new(&node.scene)?;
-                stages::state_to_checkpoint(
-                    &stages::perturb(&model, &state, *bend_per_nm),
-                    json!({"node": node.id}),
-                )
+                {
+                    let bent = stages::perturb(&model, &state, *bend_per_nm);
+                    stages::state_to_checkpoint(
+                        &bent,
+                        &stages::StateAttrs::new(&node.id, &node.scene, &bent),
+                    )
+                }
             }
             Task::Analyze { window_s } => {
                 let (p, _) = node.input.expect("checked");
@@ -414,7 +417,7 @@ impl<'a> Runner<'a> {
                 traj.save(
                     &lock,
                     0,
-                    &stages::state_to_checkpoint(&s, self.attrs(node, &s)),
+                    &stages::state_to_checkpoint(&s, &self.attrs(node, &s)),
                     &rows,
                 )?;
                 rows.clear();
@@ -430,7 +433,7 @@ impl<'a> Runner<'a> {
         while state.step < target {
             if let Err(e) = model.step(&mut state) {
                 // Keep what was computed: the series up to the failure and the last good state.
-                let cp = stages::state_to_checkpoint(&state, self.attrs(node, &state));
+                let cp = stages::state_to_checkpoint(&state, &self.attrs(node, &state));
                 traj.save(&lock, state.step, &cp, &rows)?;
                 return Err(e.into());
             }
@@ -446,7 +449,7 @@ impl<'a> Runner<'a> {
                 });
             }
             if is_checkpoint_step(state.step, target, checkpoint_every) {
-                let cp = stages::state_to_checkpoint(&state, self.attrs(node, &state));
+                let cp = stages::state_to_checkpoint(&state, &self.attrs(node, &state));
                 traj.save(&lock, state.step, &cp, &rows)?;
                 rows.clear();
             }
@@ -463,8 +466,8 @@ impl<'a> Runner<'a> {
         Ok(traj.load(target)?.content_digest())
     }
 
-    fn attrs(&self, node: &Node, state: &State) -> serde_json::Value {
-        json!({"node": node.id, "step": state.step, "time_s": state.time, "scene": node.scene, "units": {"positions": "cm", "velocity": "cm/s", "markers": "cm", "scalars": ["time s", "motor angle rad", "tip azimuth rad"]}})
+    fn attrs(&self, node: &Node, state: &State) -> stages::StateAttrs {
+        stages::StateAttrs::new(&node.id, &node.scene, state)
     }
 
     /// Each node's key (where its inputs are done) and state, without computing anything.

@@ -7,6 +7,10 @@
 //! stores A / S0 and C / S0 measured at S0 = 1, so a change of S0 reruns the (cheap) lattice
 //! stage, finds the same bytes, and reuses the moduli (early cutoff).
 
+use std::collections::BTreeMap;
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::diagnostics;
@@ -87,11 +91,100 @@ pub fn moduli_output(
     .with("twist_energy_per_s0", samples(&m.twist, 1)))
 }
 
+/// The units of a run checkpoint's arrays.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct StateUnits {
+    /// `positions` [points, 3].
+    pub positions: String,
+    /// `velocity` [3, m^3], the fluid velocity on the grid (with inertia only).
+    pub velocity: String,
+    /// `markers` [markers, 3] (with markers only).
+    pub markers: String,
+    /// `scalars`: [time, unwrapped motor angle, unwrapped tip azimuth].
+    pub scalars: Vec<String>,
+}
+
+/// The attributes whirl gives a run checkpoint (beside the store's `whirl` and `digests`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct StateAttrs {
+    /// The study node that wrote it, e.g. `warmup` or `after[bend_per_nm=0.002]`.
+    pub node: String,
+    /// The step.
+    pub step: u64,
+    /// The simulated time (s) since the start of the run.
+    pub time_s: f64,
+    /// The run's scene.
+    pub scene: crate::scene::Scene,
+    /// The units of the arrays.
+    pub units: StateUnits,
+}
+
+impl StateAttrs {
+    /// The attributes of `state`'s checkpoint in the run of `node` with `scene`.
+    pub fn new(node: &str, scene: &crate::scene::Scene, state: &State) -> StateAttrs {
+        StateAttrs {
+            node: node.to_string(),
+            step: state.step,
+            time_s: state.time,
+            scene: scene.clone(),
+            units: StateUnits {
+                positions: "cm".into(),
+                velocity: "cm/s".into(),
+                markers: "cm".into(),
+                scalars: vec!["s".into(), "rad".into(), "rad".into()],
+            },
+        }
+    }
+}
+
+/// The store's tag of every group: its format and kind.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct GroupTag {
+    /// The group format (1).
+    pub format: u32,
+    /// `checkpoint`, `result`, `series-segment`, `trajectory`, ...
+    pub kind: String,
+}
+
+/// The digest record of one array.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DigestRecord {
+    /// blake3 of the array's raw little-endian C-order bytes (hex).
+    pub blake3: String,
+    /// `float64`, `uint32`, `uint64`, `int64` or `uint8`.
+    pub dtype: String,
+    /// The array's shape.
+    pub shape: Vec<u64>,
+}
+
+/// The `attributes` of a run checkpoint's `zarr.json`: the layout `schemas/checkpoint.schema.json`
+/// describes (generated from this type; a test reads a real checkpoint back through it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct CheckpointAttributes {
+    /// The group's format and kind.
+    pub whirl: GroupTag,
+    /// One digest record per array: `positions`, `step`, `scalars`, and `velocity` / `markers`
+    /// where the scene has them.
+    pub digests: BTreeMap<String, DigestRecord>,
+    /// whirl's own attributes.
+    #[serde(flatten)]
+    pub state: StateAttrs,
+}
+
+/// The JSON Schema of a run checkpoint's attributes, as written to `schemas/checkpoint.schema.json`.
+pub fn checkpoint_schema_text() -> String {
+    serde_json::to_string_pretty(&schemars::schema_for!(CheckpointAttributes))
+        .expect("a schema is JSON")
+        + "\n"
+}
+
 /// A model state as a checkpoint: positions always; the fluid velocity only with inertia;
 /// markers only with markers; and the scalars later steps depend on (time, the unwrapped motor
 /// angle and tip azimuth).
-pub fn state_to_checkpoint(state: &State, attrs: serde_json::Value) -> Checkpoint {
-    let mut cp = Checkpoint::new(attrs)
+pub fn state_to_checkpoint(state: &State, attrs: &StateAttrs) -> Checkpoint {
+    let mut cp = Checkpoint::new(serde_json::to_value(attrs).expect("attributes are JSON"))
         .with("positions", ArrayData::vec3(&state.positions))
         .with("step", ArrayData::u64_1d(vec![state.step]))
         .with(

@@ -399,3 +399,49 @@ fn two_runs_at_once_keep_the_store_consistent() {
     assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));
     assert!(whirl(&d.store(), &["verify"]).status.success());
 }
+
+#[test]
+fn checkpoints_match_the_committed_layout_schema() {
+    let committed = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/checkpoint.schema.json"),
+    )
+    .unwrap();
+    assert!(
+        committed == whirl::stages::checkpoint_schema_text(),
+        "schemas/checkpoint.schema.json is out of date: run `make schemas`"
+    );
+    let d = Dir::new("layout");
+    let study = d.study(STUDY);
+    let out = whirl(
+        &d.store(),
+        &["run", study.to_str().unwrap(), "--stage", "warmup"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let key = key_of(&plan(&d.store(), &study), "warmup");
+    let meta = d
+        .store()
+        .join("entries")
+        .join(key.as_str())
+        .join("checkpoints/000000000200/zarr.json");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(meta).unwrap()).unwrap();
+    let attrs = &json["attributes"];
+    let parsed: whirl::stages::CheckpointAttributes =
+        serde_json::from_value(attrs.clone()).expect("the attributes follow the schema's type");
+    assert_eq!(
+        &serde_json::to_value(&parsed).unwrap(),
+        attrs,
+        "no attribute outside the schema"
+    );
+    assert_eq!(parsed.state.step, 200);
+    let arrays: Vec<&str> = parsed.digests.keys().map(String::as_str).collect();
+    assert_eq!(
+        arrays,
+        ["positions", "scalars", "step", "velocity"],
+        "inertia: the velocity is saved; no markers"
+    );
+}

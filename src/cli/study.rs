@@ -70,7 +70,7 @@ pub struct GcArgs {
 /// `whirl schema`.
 #[derive(Debug, Args)]
 pub struct SchemaArgs {
-    /// Write `study.schema.json` into DIR instead of printing it.
+    /// Write `study.schema.json` and `checkpoint.schema.json` into DIR instead of printing the study schema.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -287,11 +287,19 @@ pub fn schema(args: SchemaArgs) -> Result<(), Error> {
                 context: format!("creating {}", dir.display()),
                 source,
             })?;
-            let path = dir.join("study.schema.json");
-            std::fs::write(&path, study).map_err(|source| Error::Io {
-                context: format!("writing {}", path.display()),
-                source,
-            })?;
+            for (name, text) in [
+                ("study.schema.json", study),
+                (
+                    "checkpoint.schema.json",
+                    crate::stages::checkpoint_schema_text(),
+                ),
+            ] {
+                let path = dir.join(name);
+                std::fs::write(&path, text).map_err(|source| Error::Io {
+                    context: format!("writing {}", path.display()),
+                    source,
+                })?;
+            }
         }
     }
     Ok(())
