@@ -95,6 +95,11 @@ fn main() {
         "Stokes solve on the footprint",
         median_ms(|| stokes.solve_on(black_box(&f), &footprint, &mut u)),
     );
+    let mut stokes_1 = FluidSolver::with_threads(grid, params(false), 1).expect("valid parameters");
+    report(
+        "Stokes solve on the footprint, 1 thread",
+        median_ms(|| stokes_1.solve_on(black_box(&f), &footprint, &mut u)),
+    );
     report(
         "interpolate (4.13)",
         median_ms(|| stencils.interpolate(black_box(&u), &mut velocities)),

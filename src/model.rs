@@ -379,7 +379,7 @@ impl Model {
         self.stencils.add_to_footprint(&mut self.spread_footprint);
         self.spread_footprint.finish();
         self.stencils
-            .spread_add(&self.forces, &mut self.force_field);
+            .spread_add_on(self.fluid.pool(), &self.forces, &mut self.force_field);
         if let Some(markers) = &state.markers {
             self.marker_stencils.update(markers);
         }
@@ -392,8 +392,7 @@ impl Model {
                     .solve_into(&self.force_field, Some(u), &mut self.velocity_scratch)
             }
             None => {
-                self.footprint.clear();
-                self.stencils.add_to_footprint(&mut self.footprint);
+                self.footprint.copy_from(&self.spread_footprint);
                 if state.markers.is_some() {
                     self.marker_stencils.add_to_footprint(&mut self.footprint);
                 }
@@ -406,8 +405,11 @@ impl Model {
             }
         }
         // 4. interpolate and move
-        self.stencils
-            .interpolate(&self.velocity_scratch, &mut self.point_velocity);
+        self.stencils.interpolate_on(
+            self.fluid.pool(),
+            &self.velocity_scratch,
+            &mut self.point_velocity,
+        );
         let dt = self.scene.dt_s;
         let limit_h = self.scene.max_step_fraction_of_h;
         let mut max_speed = 0.0f64;
@@ -438,8 +440,11 @@ impl Model {
             }));
         }
         if let Some(markers) = &mut state.markers {
-            self.marker_stencils
-                .interpolate(&self.velocity_scratch, &mut self.marker_velocity);
+            self.marker_stencils.interpolate_on(
+                self.fluid.pool(),
+                &self.velocity_scratch,
+                &mut self.marker_velocity,
+            );
             for (x, u) in markers.iter_mut().zip(&self.marker_velocity) {
                 *x = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
             }

@@ -8,6 +8,7 @@
 //! whatever the thread count, so results are bitwise identical for one and two threads.
 
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 
@@ -36,6 +37,24 @@ struct Slot {
 struct Shared {
     slot: Mutex<Slot>,
     wake: Condvar,
+    /// Jobs posted and jobs finished, changed under the lock and mirrored here so that a thread
+    /// can spin on them briefly before it sleeps (a solve runs a few short jobs back to back).
+    posted: AtomicUsize,
+    finished: AtomicUsize,
+}
+
+/// Spin iterations before sleeping on the condition variable (some tens of microseconds).
+const SPINS: usize = 1 << 14;
+
+/// Spins until `ready()` or `SPINS` iterations; true if ready.
+fn spin(ready: impl Fn() -> bool) -> bool {
+    for _ in 0..SPINS {
+        if ready() {
+            return true;
+        }
+        std::hint::spin_loop();
+    }
+    ready()
 }
 
 impl Shared {
@@ -66,6 +85,8 @@ impl Pool {
         let shared = Arc::new(Shared {
             slot: Mutex::new(Slot::default()),
             wake: Condvar::new(),
+            posted: AtomicUsize::new(0),
+            finished: AtomicUsize::new(0),
         });
         let theirs = Arc::clone(&shared);
         let handle = std::thread::Builder::new()
@@ -104,13 +125,15 @@ impl Pool {
                 *const (dyn Fn(usize) + Sync + 'static),
             >(job)
         };
-        {
+        let target = {
             let mut slot = shared.lock();
             slot.job = Some(Job(erased));
             slot.done = false;
-        }
+            shared.posted.fetch_add(1, Ordering::Release) + 1
+        };
         shared.wake.notify_all();
         let local = catch_unwind(AssertUnwindSafe(|| job(0)));
+        spin(|| shared.finished.load(Ordering::Acquire) == target);
         let mut slot = shared.lock();
         while !slot.done {
             slot = shared.wake.wait(slot).unwrap_or_else(|e| e.into_inner());
@@ -125,22 +148,29 @@ impl Pool {
 }
 
 fn worker(shared: &Shared) {
-    let mut slot = shared.lock();
+    let mut seen = 0;
     loop {
-        if slot.quit {
-            return;
-        }
-        if let Some(job) = slot.job.take() {
-            drop(slot);
-            // SAFETY: `Pool::run` keeps the job alive until `done` is set below.
-            let result = catch_unwind(AssertUnwindSafe(|| unsafe { (*job.0)(1) }));
-            slot = shared.lock();
-            slot.done = true;
-            slot.panicked = result.is_err();
-            shared.wake.notify_all();
-        } else {
+        spin(|| shared.posted.load(Ordering::Acquire) != seen);
+        let mut slot = shared.lock();
+        let job = loop {
+            if slot.quit {
+                return;
+            }
+            if let Some(job) = slot.job.take() {
+                break job;
+            }
             slot = shared.wake.wait(slot).unwrap_or_else(|e| e.into_inner());
-        }
+        };
+        seen = shared.posted.load(Ordering::Acquire);
+        drop(slot);
+        // SAFETY: `Pool::run` keeps the job alive until `done` is set below.
+        let result = catch_unwind(AssertUnwindSafe(|| unsafe { (*job.0)(1) }));
+        let mut slot = shared.lock();
+        slot.done = true;
+        slot.panicked = result.is_err();
+        shared.finished.store(seen, Ordering::Release);
+        drop(slot);
+        shared.wake.notify_all();
     }
 }
 

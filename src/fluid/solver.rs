@@ -229,6 +229,11 @@ impl FluidSolver {
         self.pool.threads()
     }
 
+    /// The solver's threads, for the transfers of the same step.
+    pub fn pool(&self) -> &Pool {
+        &self.pool
+    }
+
     /// One fluid step (4.11)-(4.12): from the force density `force` f^n (dyne/cm^3) and, with
     /// inertia, the velocity u^n (cm/s) held in `velocity` on entry, writes u^{n+1} (cm/s,
     /// discretely divergence free, zero mean) into `velocity`. Without inertia the entry value

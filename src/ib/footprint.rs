@@ -46,6 +46,16 @@ impl Footprint {
         self.m
     }
 
+    /// Makes this set a copy of `other` (of the same grid) without allocating.
+    pub fn copy_from(&mut self, other: &Footprint) {
+        assert_eq!(self.m, other.m, "footprint of another grid");
+        self.clear();
+        self.column.copy_from_slice(&other.column);
+        self.has_x.copy_from_slice(&other.has_x);
+        self.xs.extend_from_slice(&other.xs);
+        self.full = other.full;
+    }
+
     /// Removes every column.
     pub fn clear(&mut self) {
         for &x in &self.xs {

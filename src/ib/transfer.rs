@@ -6,6 +6,7 @@
 
 use super::kernel::Stencil;
 use super::{Footprint, Grid};
+use crate::fluid::pool::{part, Pool, SharedSlice};
 
 /// The stencils of all IB points at one configuration X^n, and the grid they live on.
 ///
@@ -108,6 +109,60 @@ impl Stencils {
         }
     }
 
+    /// [`Stencils::spread_add`] on the threads of `pool`: thread t writes the grid planes x with
+    /// x mod threads = t, adding the points in their order, so every grid value is the same sum
+    /// in the same order as on one thread, bit for bit.
+    pub fn spread_add_on(&self, pool: &Pool, forces: &[[f64; 3]], field: &mut [Vec<f64>; 3]) {
+        assert_eq!(forces.len(), self.stencils.len(), "one force per IB point");
+        let m = self.grid.m;
+        for component in field.iter() {
+            assert_eq!(component.len(), self.grid.len(), "field is not m^3");
+        }
+        let threads = pool.threads();
+        let inv_h3 = 1.0 / (self.grid.h * self.grid.h * self.grid.h);
+        let fields = field.each_mut().map(|c| SharedSlice::new(c));
+        pool.run(&|t| {
+            for (s, force) in self.stencils.iter().zip(forces) {
+                let scaled = force.map(|f| f * inv_h3);
+                for (&i, &wx) in s.index[0].iter().zip(&s.weight[0]) {
+                    if i % threads != t {
+                        continue;
+                    }
+                    for (&j, &wy) in s.index[1].iter().zip(&s.weight[1]) {
+                        let row = (i * m + j) * m;
+                        let wxy = wx * wy;
+                        for (component, f) in fields.iter().zip(scaled) {
+                            // SAFETY: plane x = i belongs to thread t alone.
+                            let line = unsafe { component.slice(row..row + m) };
+                            for (&k, &wz) in s.index[2].iter().zip(&s.weight[2]) {
+                                line[k] += wxy * wz * f;
+                            }
+                        }
+                    }
+                }
+            }
+        });
+    }
+
+    /// [`Stencils::interpolate`] on the threads of `pool`, the points split between them: bitwise
+    /// the same velocities.
+    pub fn interpolate_on(&self, pool: &Pool, field: &[Vec<f64>; 3], velocities: &mut [[f64; 3]]) {
+        assert_eq!(
+            velocities.len(),
+            self.stencils.len(),
+            "one velocity per IB point"
+        );
+        let threads = pool.threads();
+        let n = velocities.len();
+        let shared = SharedSlice::new(velocities);
+        pool.run(&|t| {
+            let range = part(n, t, threads);
+            // SAFETY: the parts are disjoint.
+            let out = unsafe { shared.slice(range.clone()) };
+            self.interpolate_range(range.start, field, out);
+        });
+    }
+
     /// Interpolation (4.13): U_k = sum_x u(x) delta_h(x - X_k) h^3, the velocity of each point
     /// (cm/s) from the grid velocity `field` (cm/s). Writes one vector per point into
     /// `velocities`, in the order of the positions of the last update.
@@ -119,11 +174,17 @@ impl Stencils {
             self.stencils.len(),
             "one velocity per IB point"
         );
+        self.interpolate_range(0, field, velocities);
+    }
+
+    /// Interpolation at the points first.. first + velocities.len().
+    fn interpolate_range(&self, first: usize, field: &[Vec<f64>; 3], velocities: &mut [[f64; 3]]) {
         let m = self.grid.m;
         for component in field {
             assert_eq!(component.len(), self.grid.len(), "field is not m^3");
         }
-        for (s, velocity) in self.stencils.iter().zip(velocities.iter_mut()) {
+        let stencils = &self.stencils[first..first + velocities.len()];
+        for (s, velocity) in stencils.iter().zip(velocities.iter_mut()) {
             let mut sum = [0.0; 3];
             for (&i, &wx) in s.index[0].iter().zip(&s.weight[0]) {
                 for (&j, &wy) in s.index[1].iter().zip(&s.weight[1]) {
