@@ -387,10 +387,12 @@ impl Model {
         //    replaced only after the guard passes. The Stokes step needs u^{n+1} only on the
         //    z lines that the point and marker stencils read.
         match &state.velocity {
-            Some(u) => {
-                self.fluid
-                    .solve_into(&self.force_field, Some(u), &mut self.velocity_scratch)
-            }
+            Some(u) => self.fluid.solve_into(
+                &self.force_field,
+                Some(&self.spread_footprint),
+                Some(u),
+                &mut self.velocity_scratch,
+            ),
             None => {
                 self.footprint.copy_from(&self.spread_footprint);
                 if state.markers.is_some() {

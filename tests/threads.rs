@@ -108,6 +108,17 @@ fn solves_are_bitwise_independent_of_threads_and_footprint() {
         for (a, b) in one.iter().zip(&two) {
             assert_eq!(bits(a), bits(b), "inertia {inertia}, advection {advection}");
         }
+        if inertia {
+            // From u^n into a separate buffer, reading the force on its support only.
+            let mut solver = FluidSolver::with_threads(grid, params, 2).unwrap();
+            let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);
+            solver.solve(&f, &mut u);
+            let mut out: [Vec<f64>; 3] = std::array::from_fn(|_| vec![f64::NAN; grid.len()]);
+            solver.solve_into(&f, Some(&footprint), Some(&u), &mut out);
+            for (a, b) in one.iter().zip(&out) {
+                assert_eq!(bits(a), bits(b), "solve_into, advection {advection}");
+            }
+        }
         if !inertia {
             let mut solver = FluidSolver::with_threads(grid, params, 2).unwrap();
             let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![f64::NAN; grid.len()]);

@@ -43,18 +43,23 @@ struct Shared {
     finished: AtomicUsize,
 }
 
-/// Spin iterations before sleeping on the condition variable (some tens of microseconds).
-const SPINS: usize = 1 << 14;
+/// How long a thread spins before it sleeps on the condition variable.
+const SPIN: std::time::Duration = std::time::Duration::from_micros(20);
 
-/// Spins until `ready()` or `SPINS` iterations; true if ready.
+/// Spins until `ready()` or for `SPIN`; true if ready.
 fn spin(ready: impl Fn() -> bool) -> bool {
-    for _ in 0..SPINS {
-        if ready() {
-            return true;
+    let start = std::time::Instant::now();
+    loop {
+        for _ in 0..32 {
+            if ready() {
+                return true;
+            }
+            std::hint::spin_loop();
         }
-        std::hint::spin_loop();
+        if start.elapsed() > SPIN {
+            return ready();
+        }
     }
-    ready()
 }
 
 impl Shared {

@@ -67,7 +67,7 @@ struct Scratch {
     fft: Vec<Complex<f64>>,
     /// TILE x lines per component.
     tile: [Vec<Complex<f64>>; 3],
-    /// One z line padded by its periodic neighbours, m + 2 values.
+    /// One z line padded by its periodic neighbours, m + 2 values, then m zeros.
     pad: Vec<f64>,
     /// |s|^2 and normalisation / a along one x line.
     s2: Vec<f64>,
@@ -82,6 +82,9 @@ enum Source<'a> {
     Inertial {
         force: &'a [Vec<f64>; 3],
         previous: &'a [Vec<f64>; 3],
+        /// The z lines outside which the force vanishes (all if `None`): elsewhere the force is
+        /// not read (saving a pass over memory) and taken as +0.0, its exact value there.
+        support: Option<&'a Footprint>,
         /// Run the AVX2 build of the line loop.
         avx2: bool,
     },
@@ -194,7 +197,7 @@ impl FluidSolver {
                     z_line: vec![Complex::default(); nz],
                     fft: vec![Complex::default(); scratch_len],
                     tile: std::array::from_fn(|_| vec![Complex::default(); TILE * m]),
-                    pad: vec![0.0; m + 2],
+                    pad: vec![0.0; 2 * m + 2],
                     s2: vec![0.0; m],
                     scale: vec![0.0; m],
                 })
@@ -244,6 +247,7 @@ impl FluidSolver {
             Source::Inertial {
                 force,
                 previous: velocity,
+                support: None,
                 avx2: self.avx2,
             }
         } else {
@@ -257,10 +261,12 @@ impl FluidSolver {
     }
 
     /// One fluid step like [`FluidSolver::solve`], from u^n in `previous` (required with
-    /// inertia, `None` without) into `out`, which need not hold anything on entry.
+    /// inertia, `None` without) into `out`, which need not hold anything on entry. If `support`
+    /// is given, `force` must vanish outside its z lines, and is read only on them.
     pub fn solve_into(
         &mut self,
         force: &[Vec<f64>; 3],
+        support: Option<&Footprint>,
         previous: Option<&[Vec<f64>; 3]>,
         out: &mut [Vec<f64>; 3],
     ) {
@@ -279,6 +285,7 @@ impl FluidSolver {
             Some(previous) => Source::Inertial {
                 force,
                 previous,
+                support,
                 avx2: self.avx2,
             },
             None => Source::Force(force),
@@ -620,8 +627,10 @@ impl Source<'_> {
             Source::Inertial {
                 force,
                 previous,
+                support,
                 avx2,
             } => {
+                let force = support.is_none_or(|s| s.contains(x, y)).then_some(force);
                 #[cfg(target_arch = "x86_64")]
                 if avx2 {
                     // SAFETY: `avx2` is set only where the CPU has AVX2.
@@ -643,7 +652,7 @@ impl Source<'_> {
 unsafe fn inertial_column_avx2(
     grid: &Grid,
     params: &FluidParams,
-    force: &[Vec<f64>; 3],
+    force: Option<&[Vec<f64>; 3]>,
     u: &[Vec<f64>; 3],
     at: [usize; 2],
     lines: &mut [Vec<f64>; 3],
@@ -658,7 +667,7 @@ unsafe fn inertial_column_avx2(
 fn inertial_column(
     grid: &Grid,
     params: &FluidParams,
-    force: &[Vec<f64>; 3],
+    force: Option<&[Vec<f64>; 3]>,
     u: &[Vec<f64>; 3],
     [x, y]: [usize; 2],
     lines: &mut [Vec<f64>; 3],
@@ -667,9 +676,13 @@ fn inertial_column(
     let FluidParams { rho, dt, .. } = *params;
     let m = grid.m;
     let p = (x * m + y) * m;
+    // pad[m + 2..] holds m zeros: the force's exact value off its support.
+    let (pad, zeros) = pad.split_at_mut(m + 2);
+    let zeros = &zeros[..m];
+    let force_line = |c: usize| force.map_or(&*zeros, |f| &f[c][p..p + m]);
     if !params.advection {
-        for ((line, f), c) in lines.iter_mut().zip(force).zip(u) {
-            for ((w, &f), &u) in line.iter_mut().zip(&f[p..p + m]).zip(&c[p..p + m]) {
+        for (c, (line, u)) in lines.iter_mut().zip(u).enumerate() {
+            for ((w, &f), &u) in line.iter_mut().zip(force_line(c)).zip(&u[p..p + m]) {
                 *w = rho / dt * u + f;
             }
         }
@@ -695,7 +708,7 @@ fn inertial_column(
             0.0
         }
     }
-    for ((line, component), f) in lines.iter_mut().zip(u).zip(force) {
+    for (c, (line, component)) in lines.iter_mut().zip(u).enumerate() {
         // z neighbours from a periodically padded copy of the line.
         pad[1..m + 1].copy_from_slice(&component[p..p + m]);
         pad[0] = pad[m];
@@ -704,7 +717,7 @@ fn inertial_column(
         let (zu, zd) = (&pad[2..m + 2], &pad[..m]);
         let (xu, xd) = (&component[x_up..x_up + m], &component[x_down..x_down + m]);
         let (yu, yd) = (&component[y_up..y_up + m], &component[y_down..y_down + m]);
-        let f = &f[p..p + m];
+        let f = force_line(c);
         let line = &mut line[..m];
         for k in 0..m {
             let h = here[k];
