@@ -1,7 +1,9 @@
 //! The fluid solve (4.11)-(4.12) by FFT on the periodic grid.
 //!
 //! - [`FluidSolver`]: one step of (4.11)-(4.12), with or without inertia and upwind advection.
-//! - [`Fft3`]: the 3-D real-to-complex FFT it uses.
+//! - [`Fft3`]: a plain 3-D real-to-complex FFT (the reference the solver's fused, pruned and
+//!   threaded transforms are benchmarked against).
+//! - [`pool`]: the solver's one or two threads.
 //! - [`divergence`], [`upwind_advection`]: the real-space difference operators.
 
 pub mod difference;
