@@ -69,7 +69,7 @@ struct Scratch {
     tile: [Vec<Complex<f64>>; 3],
     /// One z line padded by its periodic neighbours, m + 2 values, then m zeros.
     pad: Vec<f64>,
-    /// |s|^2 and normalisation / a along one x line.
+    /// 1 / |s|^2 (0 where s = 0) and normalisation / a along one x line.
     s2: Vec<f64>,
     scale: Vec<f64>,
 }
@@ -566,16 +566,17 @@ fn project_tile_body(
     let [wx, wy, wz] = tile;
     for r in 0..rows {
         let ky = ky0 + r;
-        // The symbols along the row, in a loop the compiler vectorises: the
-        // arithmetic of u^ = (w^ - s (s . w^) / |s|^2) / a term by term. Where
-        // |s| = 0 the projection term is exactly zero; the mean mode has scale 0.
+        // The symbols along the row, in a loop the compiler vectorises: 1 / |s|^2 (0 where
+        // |s| = 0, so that the projection term vanishes there) and 1 / (m^3 a); the mean
+        // mode has scale 0.
         {
             let (s2, scale) = (&mut s2_row[..m], &mut scale_row[..m]);
             let (sine_x, laplacian_x) = (&sine[..m], &laplacian[..m]);
             let (syy, szz) = (sine[ky] * sine[ky], sine[kz] * sine[kz]);
             let (ly, lz) = (laplacian[ky], laplacian[kz]);
             for kx in 0..m {
-                s2[kx] = sine_x[kx] * sine_x[kx] + syy + szz;
+                let s2_kx = sine_x[kx] * sine_x[kx] + syy + szz;
+                s2[kx] = if s2_kx > 0.0 { 1.0 / s2_kx } else { 0.0 };
                 scale[kx] = normalisation / (a0 + mu * (laplacian_x[kx] + ly + lz));
             }
         }
@@ -584,7 +585,7 @@ fn project_tile_body(
         }
         let row = r * m..(r + 1) * m;
         let (sy, sz) = (sine[ky], sine[kz]);
-        for ((((wx, wy), wz), (&s2, &scale)), &sx) in wx[row.clone()]
+        for ((((wx, wy), wz), (&inv_s2, &scale)), &sx) in wx[row.clone()]
             .iter_mut()
             .zip(&mut wy[row.clone()])
             .zip(&mut wz[row])
@@ -592,11 +593,7 @@ fn project_tile_body(
             .zip(sine.iter())
         {
             let dot = *wx * sx + *wy * sy + *wz * sz;
-            let sw = if s2 > 0.0 {
-                dot / s2
-            } else {
-                Complex::default()
-            };
+            let sw = dot * inv_s2;
             *wx = (*wx - sw * sx) * scale;
             *wy = (*wy - sw * sy) * scale;
             *wz = (*wz - sw * sz) * scale;
