@@ -67,9 +67,9 @@ struct Scratch {
     fft: Vec<Complex<f64>>,
     /// TILE x lines per component.
     tile: [Vec<Complex<f64>>; 3],
-    /// One z line padded by its periodic neighbours, m + 2 values.
+    /// One z line padded by its periodic neighbours, m + 2 values, then m zeros.
     pad: Vec<f64>,
-    /// |s|^2 and normalisation / a along one x line.
+    /// 1 / |s|^2 (0 where s = 0) and normalisation / a along one x line.
     s2: Vec<f64>,
     scale: Vec<f64>,
 }
@@ -82,6 +82,9 @@ enum Source<'a> {
     Inertial {
         force: &'a [Vec<f64>; 3],
         previous: &'a [Vec<f64>; 3],
+        /// The z lines outside which the force vanishes (all if `None`): elsewhere the force is
+        /// not read (saving a pass over memory) and taken as +0.0, its exact value there.
+        support: Option<&'a Footprint>,
         /// Run the AVX2 build of the line loop.
         avx2: bool,
     },
@@ -194,7 +197,7 @@ impl FluidSolver {
                     z_line: vec![Complex::default(); nz],
                     fft: vec![Complex::default(); scratch_len],
                     tile: std::array::from_fn(|_| vec![Complex::default(); TILE * m]),
-                    pad: vec![0.0; m + 2],
+                    pad: vec![0.0; 2 * m + 2],
                     s2: vec![0.0; m],
                     scale: vec![0.0; m],
                 })
@@ -229,6 +232,11 @@ impl FluidSolver {
         self.pool.threads()
     }
 
+    /// The solver's threads, for the transfers of the same step.
+    pub fn pool(&self) -> &Pool {
+        &self.pool
+    }
+
     /// One fluid step (4.11)-(4.12): from the force density `force` f^n (dyne/cm^3) and, with
     /// inertia, the velocity u^n (cm/s) held in `velocity` on entry, writes u^{n+1} (cm/s,
     /// discretely divergence free, zero mean) into `velocity`. Without inertia the entry value
@@ -239,6 +247,7 @@ impl FluidSolver {
             Source::Inertial {
                 force,
                 previous: velocity,
+                support: None,
                 avx2: self.avx2,
             }
         } else {
@@ -252,10 +261,12 @@ impl FluidSolver {
     }
 
     /// One fluid step like [`FluidSolver::solve`], from u^n in `previous` (required with
-    /// inertia, `None` without) into `out`, which need not hold anything on entry.
+    /// inertia, `None` without) into `out`, which need not hold anything on entry. If `support`
+    /// is given, `force` must vanish outside its z lines, and is read only on them.
     pub fn solve_into(
         &mut self,
         force: &[Vec<f64>; 3],
+        support: Option<&Footprint>,
         previous: Option<&[Vec<f64>; 3]>,
         out: &mut [Vec<f64>; 3],
     ) {
@@ -274,6 +285,7 @@ impl FluidSolver {
             Some(previous) => Source::Inertial {
                 force,
                 previous,
+                support,
                 avx2: self.avx2,
             },
             None => Source::Force(force),
@@ -554,16 +566,17 @@ fn project_tile_body(
     let [wx, wy, wz] = tile;
     for r in 0..rows {
         let ky = ky0 + r;
-        // The symbols along the row, in a loop the compiler vectorises: the
-        // arithmetic of u^ = (w^ - s (s . w^) / |s|^2) / a term by term. Where
-        // |s| = 0 the projection term is exactly zero; the mean mode has scale 0.
+        // The symbols along the row, in a loop the compiler vectorises: 1 / |s|^2 (0 where
+        // |s| = 0, so that the projection term vanishes there) and 1 / (m^3 a); the mean
+        // mode has scale 0.
         {
             let (s2, scale) = (&mut s2_row[..m], &mut scale_row[..m]);
             let (sine_x, laplacian_x) = (&sine[..m], &laplacian[..m]);
             let (syy, szz) = (sine[ky] * sine[ky], sine[kz] * sine[kz]);
             let (ly, lz) = (laplacian[ky], laplacian[kz]);
             for kx in 0..m {
-                s2[kx] = sine_x[kx] * sine_x[kx] + syy + szz;
+                let s2_kx = sine_x[kx] * sine_x[kx] + syy + szz;
+                s2[kx] = if s2_kx > 0.0 { 1.0 / s2_kx } else { 0.0 };
                 scale[kx] = normalisation / (a0 + mu * (laplacian_x[kx] + ly + lz));
             }
         }
@@ -572,7 +585,7 @@ fn project_tile_body(
         }
         let row = r * m..(r + 1) * m;
         let (sy, sz) = (sine[ky], sine[kz]);
-        for ((((wx, wy), wz), (&s2, &scale)), &sx) in wx[row.clone()]
+        for ((((wx, wy), wz), (&inv_s2, &scale)), &sx) in wx[row.clone()]
             .iter_mut()
             .zip(&mut wy[row.clone()])
             .zip(&mut wz[row])
@@ -580,11 +593,7 @@ fn project_tile_body(
             .zip(sine.iter())
         {
             let dot = *wx * sx + *wy * sy + *wz * sz;
-            let sw = if s2 > 0.0 {
-                dot / s2
-            } else {
-                Complex::default()
-            };
+            let sw = dot * inv_s2;
             *wx = (*wx - sw * sx) * scale;
             *wy = (*wy - sw * sy) * scale;
             *wz = (*wz - sw * sz) * scale;
@@ -615,8 +624,10 @@ impl Source<'_> {
             Source::Inertial {
                 force,
                 previous,
+                support,
                 avx2,
             } => {
+                let force = support.is_none_or(|s| s.contains(x, y)).then_some(force);
                 #[cfg(target_arch = "x86_64")]
                 if avx2 {
                     // SAFETY: `avx2` is set only where the CPU has AVX2.
@@ -638,7 +649,7 @@ impl Source<'_> {
 unsafe fn inertial_column_avx2(
     grid: &Grid,
     params: &FluidParams,
-    force: &[Vec<f64>; 3],
+    force: Option<&[Vec<f64>; 3]>,
     u: &[Vec<f64>; 3],
     at: [usize; 2],
     lines: &mut [Vec<f64>; 3],
@@ -653,7 +664,7 @@ unsafe fn inertial_column_avx2(
 fn inertial_column(
     grid: &Grid,
     params: &FluidParams,
-    force: &[Vec<f64>; 3],
+    force: Option<&[Vec<f64>; 3]>,
     u: &[Vec<f64>; 3],
     [x, y]: [usize; 2],
     lines: &mut [Vec<f64>; 3],
@@ -662,9 +673,13 @@ fn inertial_column(
     let FluidParams { rho, dt, .. } = *params;
     let m = grid.m;
     let p = (x * m + y) * m;
+    // pad[m + 2..] holds m zeros: the force's exact value off its support.
+    let (pad, zeros) = pad.split_at_mut(m + 2);
+    let zeros = &zeros[..m];
+    let force_line = |c: usize| force.map_or(&*zeros, |f| &f[c][p..p + m]);
     if !params.advection {
-        for ((line, f), c) in lines.iter_mut().zip(force).zip(u) {
-            for ((w, &f), &u) in line.iter_mut().zip(&f[p..p + m]).zip(&c[p..p + m]) {
+        for (c, (line, u)) in lines.iter_mut().zip(u).enumerate() {
+            for ((w, &f), &u) in line.iter_mut().zip(force_line(c)).zip(&u[p..p + m]) {
                 *w = rho / dt * u + f;
             }
         }
@@ -690,7 +705,7 @@ fn inertial_column(
             0.0
         }
     }
-    for ((line, component), f) in lines.iter_mut().zip(u).zip(force) {
+    for (c, (line, component)) in lines.iter_mut().zip(u).enumerate() {
         // z neighbours from a periodically padded copy of the line.
         pad[1..m + 1].copy_from_slice(&component[p..p + m]);
         pad[0] = pad[m];
@@ -699,7 +714,7 @@ fn inertial_column(
         let (zu, zd) = (&pad[2..m + 2], &pad[..m]);
         let (xu, xd) = (&component[x_up..x_up + m], &component[x_down..x_down + m]);
         let (yu, yd) = (&component[y_up..y_up + m], &component[y_down..y_down + m]);
-        let f = &f[p..p + m];
+        let f = force_line(c);
         let line = &mut line[..m];
         for k in 0..m {
             let h = here[k];
