@@ -1,12 +1,16 @@
-//! A whole IB step's transfer and fluid solve allocates nothing once the buffers exist: the
-//! stencil update, spreading (4.9), the fluid step (4.11)-(4.12) and interpolation (4.13).
-//! This file holds a single test so that the counting allocator sees no other test's work.
+//! A step allocates nothing once its buffers exist: the stencil update, spreading (4.9), the
+//! fluid step (4.11)-(4.12) and interpolation (4.13) alone, and a whole model step with markers
+//! and the guard, in every scheme. This file holds a single test (running both checks in turn)
+//! so that the counting allocator sees no other test's work.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+mod support;
+
 use whirl::fluid::{FluidParams, FluidSolver};
 use whirl::ib::{Grid, Stencils};
+use whirl::model::Model;
 
 struct Counting;
 
@@ -31,8 +35,8 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
-fn a_step_allocates_nothing() {
+/// The transfer and the fluid solve alone.
+fn transfer_and_solve_allocate_nothing() {
     let h = 460e-7 / 64.0;
     let grid = Grid::new(16, 16.0 * h).unwrap();
     let positions: Vec<[f64; 3]> = (0..50)
@@ -77,4 +81,31 @@ fn a_step_allocates_nothing() {
         );
         assert!(velocities.iter().flatten().any(|&v| v != 0.0));
     }
+}
+
+/// A whole model step (forces, spreading, fluid solve, interpolation, markers, guard).
+fn model_step_allocates_nothing() {
+    for (inertia, advection) in [(false, false), (true, false), (true, true)] {
+        let scene = support::tiny_scene(inertia, advection);
+        let mut model = Model::new(&scene).unwrap();
+        let mut state = model.initial_state();
+        model.step(&mut state).unwrap();
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        for _ in 0..3 {
+            model.step(&mut state).unwrap();
+        }
+        let after = ALLOCATIONS.load(Ordering::Relaxed);
+        assert_eq!(
+            after - before,
+            0,
+            "inertia {inertia}, advection {advection}"
+        );
+        assert_eq!(state.step, 4);
+    }
+}
+
+#[test]
+fn a_step_allocates_nothing() {
+    transfer_and_solve_allocate_nothing();
+    model_step_allocates_nothing();
 }

@@ -1,11 +1,11 @@
 //! The thread count is not physics: one and two threads give bitwise the same fluid solve and
 //! the same model run, in every scheme.
 
+mod support;
+
 use whirl::fluid::{FluidParams, FluidSolver};
 use whirl::ib::{Footprint, Grid, Stencils};
-use whirl::lattice::LatticeParams;
 use whirl::model::Model;
-use whirl::scene::{MarkerParams, Scene};
 
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
@@ -14,24 +14,7 @@ fn bits(v: &[f64]) -> Vec<u64> {
 #[test]
 fn model_runs_are_bitwise_independent_of_the_thread_count() {
     for (inertia, advection) in [(false, false), (true, false), (true, true)] {
-        let scene = Scene {
-            grid: 16,
-            box_nm: 115.0,
-            inertia,
-            advection,
-            initial_bend_per_nm: 2e-3,
-            lattice: LatticeParams {
-                subunits_per_layer: 60,
-                motor_subunits: 24,
-                ..Default::default()
-            },
-            markers: Some(MarkerParams {
-                radius_nm: 20.0,
-                around: 4,
-                along: 2,
-            }),
-            ..Scene::default()
-        };
+        let scene = support::tiny_scene(inertia, advection);
         let run = |threads: usize| {
             let mut model = Model::with_threads(&scene, threads).unwrap();
             let mut state = model.initial_state();
