@@ -160,3 +160,17 @@ fn bad_scene_input_exits_2_naming_the_problem() {
         std::fs::remove_file(scene).unwrap();
     }
 }
+
+#[test]
+fn bench_prints_both_schemes_against_the_fft_floor() {
+    let out = whirl(&["bench", "--grid", "32", "--repetitions", "3"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("FFT floor"), "{text}");
+    assert_eq!(text.matches("ms per step").count(), 2, "{text}");
+    assert_eq!(text.matches("3e6 steps").count(), 2, "{text}");
+}

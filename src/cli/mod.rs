@@ -1,6 +1,7 @@
 //! The command line: the only terminal-aware code. Each subcommand parses its arguments, calls
 //! the library, and prints; errors carry their exit code ([`crate::Error::exit_code`]).
 
+mod bench;
 mod moduli;
 mod progress;
 mod simulate;
@@ -49,6 +50,8 @@ pub enum Command {
     Gc(study::GcArgs),
     /// Print (or write) the JSON Schema of study files.
     Schema(study::SchemaArgs),
+    /// Measure what a step of the paper's scene costs on this machine, in both schemes.
+    Bench(bench::BenchArgs),
 }
 
 /// Runs the parsed command line.
@@ -62,5 +65,6 @@ pub fn run(cli: Cli) -> Result<(), crate::Error> {
         Command::Verify => study::verify(&cli.store),
         Command::Gc(args) => study::gc(args, &cli.store),
         Command::Schema(args) => study::schema(args),
+        Command::Bench(args) => bench::run(args),
     }
 }

@@ -1,0 +1,145 @@
+//! `whirl bench`: what a step of the paper's scene costs on this machine, in both schemes:
+//! median step time, a breakdown by phase, the ratio to a full FFT round trip (the "FFT floor":
+//! 3 forward and 3 inverse real 3-D transforms of the grid), steps per second, and the time a
+//! paper-length run of 3e6 steps would take. Medians, because machines are noisy.
+
+use std::time::Instant;
+
+use clap::Args;
+use rustfft::num_complex::Complex;
+
+use crate::fluid::{Fft3, FluidParams, FluidSolver};
+use crate::ib::Stencils;
+use crate::model::Model;
+use crate::scene::Scene;
+use crate::Error;
+
+/// Arguments of `whirl bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Grid cells per side (the paper's box and filament).
+    #[arg(long, default_value_t = 64)]
+    grid: usize,
+    /// Timed repetitions of each measurement (the median is printed).
+    #[arg(long, default_value_t = 30)]
+    repetitions: usize,
+    /// Worker threads (default: the machine's, at most 2).
+    #[arg(long, env = "WHIRL_THREADS")]
+    threads: Option<usize>,
+}
+
+/// The median (ms) of `n` timed calls of `f`, after one untimed call.
+fn median_ms(n: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    let mut t: Vec<f64> = (0..n.max(1))
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+/// Runs `whirl bench`.
+pub fn run(args: BenchArgs) -> Result<(), Error> {
+    let n = args.repetitions;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |p| p.get().min(2)));
+    let grid_len = {
+        let scene = Scene {
+            grid: args.grid,
+            ..Scene::default()
+        };
+        scene.validate()?;
+        args.grid.pow(3)
+    };
+    let mut fft = Fft3::new(args.grid);
+    let field: Vec<f64> = (0..grid_len).map(|i| (i as f64 * 0.37).sin()).collect();
+    let mut spectrum = vec![Complex::default(); fft.spectrum_len()];
+    let mut back = vec![0.0; grid_len];
+    let floor = median_ms(n, || {
+        for _ in 0..3 {
+            fft.forward(&field, &mut spectrum);
+            fft.inverse(&mut spectrum, &mut back);
+        }
+    });
+    println!("whirl bench: {}^3 grid, the paper's filament (1178 points, 9921 springs), {threads} thread(s), median of {n}", args.grid);
+    println!("FFT floor (3 r2c + 3 c2r, one thread): {floor:.3} ms");
+    for (name, scene) in [
+        (
+            "Stokes (inertia and advection off)",
+            Scene {
+                grid: args.grid,
+                initial_bend_per_nm: 8.6e-4,
+                ..Scene::stokes()
+            },
+        ),
+        (
+            "paper's scheme (inertia and advection)",
+            Scene {
+                grid: args.grid,
+                initial_bend_per_nm: 8.6e-4,
+                ..Scene::default()
+            },
+        ),
+    ] {
+        let mut model = Model::with_threads(&scene, threads)?;
+        let mut state = model.initial_state();
+        model.step(&mut state)?;
+        // The scene was stable for its first step; a later failure would stop the count early,
+        // so it is checked once more after the timing.
+        let mut failed = None;
+        let step = median_ms(n, || {
+            if let Err(e) = model.step(&mut state) {
+                failed.get_or_insert(e);
+            }
+        });
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        // The phases, each timed alone on the same configuration.
+        let mut forces = vec![[0.0; 3]; state.positions.len()];
+        let force_ms = median_ms(n, || {
+            model
+                .total_force(&state.positions, &mut forces)
+                .expect("linear springs");
+        });
+        let mut stencils = Stencils::new(model.grid);
+        let mut f: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid_len]);
+        let spread_ms = median_ms(n, || {
+            stencils.update(&state.positions);
+            stencils.spread(&forces, &mut f);
+        });
+        let mut solver = FluidSolver::with_threads(
+            model.grid,
+            FluidParams {
+                mu: scene.viscosity_poise,
+                rho: scene.density_g_per_cm3,
+                dt: scene.dt_s,
+                inertia: scene.inertia,
+                advection: scene.advection,
+            },
+            threads,
+        )?;
+        let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid_len]);
+        let solve_ms = median_ms(n, || solver.solve(&f, &mut u));
+        let mut velocities = vec![[0.0; 3]; state.positions.len()];
+        let interp_ms = median_ms(n, || stencils.interpolate(&u, &mut velocities));
+        println!();
+        println!(
+            "{name}: {step:.3} ms per step ({:.0} steps/s), {:.2} x the FFT floor",
+            1e3 / step,
+            step / floor
+        );
+        println!("  phases alone: forces {force_ms:.3} ms, spread {spread_ms:.3} ms, full fluid solve {solve_ms:.3} ms, interpolate {interp_ms:.3} ms");
+        println!("  the step prunes the solve to the filament's footprint where the scheme allows (Stokes)");
+        println!(
+            "  3e6 steps (15 s simulated, a paper-length run): {:.1} h",
+            3e6 * step / 3.6e6
+        );
+    }
+    Ok(())
+}
