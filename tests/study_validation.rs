@@ -182,6 +182,16 @@ fn bad_studies_name_the_line_column_and_fix() {
             "needs `from`",
         ),
     ];
+    let geometry = GOOD.replace(
+        "kind = \"lattice\"\n",
+        "kind = \"lattice\"\nscene = { lattice = { inner_radius_nm = 4.5 } }\n",
+    );
+    let cases = cases.into_iter().chain([(
+        "other lattice geometry",
+        geometry,
+        11,
+        "changes the scene's `lattice`",
+    )]);
     for (name, text, line, fragment) in cases {
         let e = parse(&text).expect_err(name);
         let msg = e.to_string();

@@ -73,6 +73,16 @@ impl Default for LatticeParams {
 const FAMILY_OFFSETS: [usize; 4] = [1, 5, 6, 11];
 
 impl LatticeParams {
+    /// The parameters that determine the lattice's geometry (positions, links, rest lengths):
+    /// these with the stiffnesses set to zero.
+    pub fn geometry(&self) -> LatticeParams {
+        LatticeParams {
+            stiffness_dyne_per_cm: 0.0,
+            axis_stiffness_per_s0: 0.0,
+            ..self.clone()
+        }
+    }
+
     /// Checks every parameter; the error names the parameter and the allowed range.
     pub fn validate(&self) -> Result<(), ParamError> {
         require_positive("outer_radius_nm", self.outer_radius_nm)?;

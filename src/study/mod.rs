@@ -671,34 +671,38 @@ fn at_step(
 }
 
 /// A state can only continue under a scene of the same shape: grid, box, lattice, placement,
-/// inertia and markers.
+/// inertia and markers. A stage that starts from a lattice stage must use the same lattice
+/// geometry (its stiffness may differ: the lattice stage stores geometry only).
 fn check_compatible(
     src: &Source,
     spec: &StageSpec,
     scene: &Scene,
     input: &Node,
 ) -> Result<(), StudyError> {
-    if !matches!(spec.kind, StageKind::Run | StageKind::Perturb)
-        || input.kind == StageKind::Lattice && spec.kind == StageKind::Perturb
-    {
+    if !matches!(spec.kind, StageKind::Run | StageKind::Perturb) {
         return Ok(());
     }
     let a = &input.scene;
-    let differs = [
-        ("grid", a.grid != scene.grid),
-        ("box_nm", a.box_nm != scene.box_nm),
-        ("lattice", a.lattice != scene.lattice),
-        ("offset_nm", a.offset_nm != scene.offset_nm),
-        ("inertia", a.inertia != scene.inertia),
-        ("markers", a.markers != scene.markers),
-    ];
-    if input.kind == StageKind::Lattice {
-        return Ok(());
-    }
+    let differs: Vec<(&str, bool)> = if input.kind == StageKind::Lattice {
+        vec![("lattice", a.lattice.geometry() != scene.lattice.geometry())]
+    } else {
+        vec![
+            ("grid", a.grid != scene.grid),
+            ("box_nm", a.box_nm != scene.box_nm),
+            ("lattice", a.lattice != scene.lattice),
+            ("offset_nm", a.offset_nm != scene.offset_nm),
+            ("inertia", a.inertia != scene.inertia),
+            ("markers", a.markers != scene.markers),
+        ]
+    };
     if let Some((name, _)) = differs.iter().find(|d| d.1) {
         return Err(src.error(
             src.key_in_block(spec.id.span().start, name),
-            format!("stage `{}` continues the state of `{}` but changes the scene's `{name}`, which changes what the state is; only physics such as motor_force_dyne, spring, dt_s may change", spec.id.get_ref(), input.stage),
+            format!(
+                "stage `{}` starts from the state of `{}` but changes the scene's `{name}`, which changes what the state is; only physics such as motor_force_dyne, spring, dt_s may change",
+                spec.id.get_ref(),
+                input.stage
+            ),
         ));
     }
     Ok(())
