@@ -69,9 +69,6 @@ struct Scratch {
     tile: [Vec<Complex<f64>>; 3],
     /// One z line padded by its periodic neighbours, m + 2 values, then m zeros.
     pad: Vec<f64>,
-    /// 1 / |s|^2 (0 where s = 0) and normalisation / a along one x line.
-    s2: Vec<f64>,
-    scale: Vec<f64>,
 }
 
 /// What the forward transform transforms: the force itself (Stokes), or the right-hand side w
@@ -104,8 +101,9 @@ pub struct FluidSolver {
     plans: Plans,
     /// s(k) = sin(2 pi k / m) / h for k in 0..m, exactly odd in k and exactly 0 at k = 0, m/2.
     sine: Vec<f64>,
-    /// 4 sin^2(pi k / m) / h^2 for k in 0..m, exactly even in k.
-    laplacian: Vec<f64>,
+    /// The projection's per-mode factors, tabulated once from s and from the symbol
+    /// 4 sin^2(pi k / m) / h^2 of the Laplacian along each axis: [`Table`].
+    table: Table,
     /// The half-transformed components, y contiguous: index (x * (m/2 + 1) + kz) * m + y.
     half: [Vec<Complex<f64>>; 3],
     /// One per thread.
@@ -156,22 +154,36 @@ impl FluidSolver {
         let m = grid.m;
         let nz = m / 2 + 1;
         let tau = 2.0 * std::f64::consts::PI;
-        let signed = |k: usize| k as f64 - if 2 * k > m { m as f64 } else { 0.0 };
-        let sine = (0..m)
+        // Computed for 0 <= k <= m/2 and mirrored, so that the symmetries are exact by
+        // construction (the tabulated projection factors rely on them).
+        let fold = |k: usize| k.min(m - k);
+        let sine: Vec<f64> = (0..m)
             .map(|k| {
-                if k == 0 || 2 * k == m {
+                let q = fold(k);
+                if q == 0 || 2 * q == m {
                     0.0
                 } else {
-                    (tau * signed(k) / m as f64).sin() / grid.h
+                    let value = (tau * q as f64 / m as f64).sin() / grid.h;
+                    if q == k {
+                        value
+                    } else {
+                        -value
+                    }
                 }
             })
             .collect();
-        let laplacian = (0..m)
+        let laplacian: Vec<f64> = (0..m)
             .map(|k| {
-                let half = (0.5 * tau * signed(k) / m as f64).sin();
+                let half = (0.5 * tau * fold(k) as f64 / m as f64).sin();
                 4.0 * half * half / (grid.h * grid.h)
             })
             .collect();
+        let a0 = if params.inertia {
+            params.rho / params.dt
+        } else {
+            0.0
+        };
+        let table = Table::new(&sine, &laplacian, a0, params.mu);
         let mut real_planner = RealFftPlanner::<f64>::new();
         let mut planner = FftPlanner::<f64>::new();
         let plans = Plans {
@@ -198,8 +210,6 @@ impl FluidSolver {
                     fft: vec![Complex::default(); scratch_len],
                     tile: std::array::from_fn(|_| vec![Complex::default(); TILE * m]),
                     pad: vec![0.0; 2 * m + 2],
-                    s2: vec![0.0; m],
-                    scale: vec![0.0; m],
                 })
             })
             .collect();
@@ -208,7 +218,7 @@ impl FluidSolver {
             params,
             plans,
             sine,
-            laplacian,
+            table,
             half: std::array::from_fn(|_| vec![Complex::default(); m * nz * m]),
             scratch,
             full: Footprint::full(&grid),
@@ -375,16 +385,13 @@ impl FluidSolver {
     fn middle(&mut self, footprint: &Footprint) {
         let m = self.grid.m;
         let nz = m / 2 + 1;
-        let FluidParams { mu, rho, dt, .. } = self.params;
-        let a0 = if self.params.inertia { rho / dt } else { 0.0 };
-        let normalisation = 1.0 / (m * m * m) as f64;
         let FluidSolver {
             plans,
             half,
             scratch,
             pool,
             sine,
-            laplacian,
+            table,
             avx2,
             ..
         } = self;
@@ -393,13 +400,7 @@ impl FluidSolver {
         let xs = footprint.xs();
         let dense = xs.len() == m;
         let avx2 = *avx2;
-        let symbols = Symbols {
-            sine,
-            laplacian,
-            a0,
-            mu,
-            normalisation,
-        };
+        let symbols = Symbols { sine, table };
         let blocks = m.div_ceil(TILE);
         let tiles = nz * blocks;
         pool.run(&|t| {
@@ -424,14 +425,7 @@ impl FluidSolver {
                     }
                     plans.forward.process_with_scratch(buffer, &mut s.fft);
                 }
-                project_tile(
-                    avx2,
-                    &symbols,
-                    [kz, ky0, rows],
-                    &mut s.tile,
-                    &mut s.s2,
-                    &mut s.scale,
-                );
+                project_tile(avx2, &symbols, [kz, ky0, rows], &mut s.tile);
                 for (buffer, half) in s.tile.iter_mut().zip(&halves) {
                     let buffer = &mut buffer[..rows * m];
                     plans.inverse.process_with_scratch(buffer, &mut s.fft);
@@ -503,15 +497,57 @@ fn has_avx2() -> bool {
     }
 }
 
-/// The symbols of (4.11)-(4.12) that the projection needs.
+/// The projection's factors per mode, computed once per solver: 1 / |s|^2 (0 where |s| = 0, so
+/// that the projection term vanishes there) and 1 / (m^3 a) (0 at the mean mode). Both depend
+/// on ky and kx only through |ky| and |kx| (s^2 and l are exactly even), so rows are kept for
+/// ky in 0..=m/2: index ((kz * (m/2 + 1)) + min(ky, m - ky)) * m + kx.
+struct Table {
+    m: usize,
+    inv_s2: Vec<f64>,
+    scale: Vec<f64>,
+}
+
+impl Table {
+    /// The factors for a = a0 + mu l; the same IEEE operations, in the same order, as the
+    /// per-row computation this table replaces.
+    fn new(sine: &[f64], laplacian: &[f64], a0: f64, mu: f64) -> Table {
+        let m = sine.len();
+        let half = m / 2 + 1;
+        let normalisation = 1.0 / (m * m * m) as f64;
+        let mut inv_s2 = Vec::with_capacity(half * half * m);
+        let mut scale = Vec::with_capacity(half * half * m);
+        for kz in 0..half {
+            for ky in 0..half {
+                let (syy, szz) = (sine[ky] * sine[ky], sine[kz] * sine[kz]);
+                let (ly, lz) = (laplacian[ky], laplacian[kz]);
+                for kx in 0..m {
+                    let s2 = sine[kx] * sine[kx] + syy + szz;
+                    inv_s2.push(if s2 > 0.0 { 1.0 / s2 } else { 0.0 });
+                    let mean = kx == 0 && ky == 0 && kz == 0;
+                    scale.push(if mean {
+                        0.0
+                    } else {
+                        normalisation / (a0 + mu * (laplacian[kx] + ly + lz))
+                    });
+                }
+            }
+        }
+        Table { m, inv_s2, scale }
+    }
+
+    /// The row (kz, ky) along kx: (1 / |s|^2, 1 / (m^3 a)).
+    #[inline(always)]
+    fn row(&self, kz: usize, ky: usize) -> (&[f64], &[f64]) {
+        let m = self.m;
+        let p = (kz * (m / 2 + 1) + ky.min(m - ky)) * m;
+        (&self.inv_s2[p..p + m], &self.scale[p..p + m])
+    }
+}
+
+/// What the projection needs.
 struct Symbols<'a> {
     sine: &'a [f64],
-    laplacian: &'a [f64],
-    /// rho / dt with inertia, else 0.
-    a0: f64,
-    mu: f64,
-    /// 1 / m^3, for the unnormalised inverse transform.
-    normalisation: f64,
+    table: &'a Table,
 }
 
 /// Replaces w^ by u^ = (w^ - s (s . w^) / |s|^2) / a (divided by m^3) on the x lines of one
@@ -522,17 +558,15 @@ fn project_tile(
     symbols: &Symbols<'_>,
     at: [usize; 3],
     tile: &mut [Vec<Complex<f64>>; 3],
-    s2_row: &mut [f64],
-    scale_row: &mut [f64],
 ) {
     #[cfg(target_arch = "x86_64")]
     if avx2 {
         // SAFETY: `avx2` is set only where the CPU has AVX2.
-        unsafe { project_tile_avx2(symbols, at, tile, s2_row, scale_row) };
+        unsafe { project_tile_avx2(symbols, at, tile) };
         return;
     }
     let _ = avx2;
-    project_tile_body(symbols, at, tile, s2_row, scale_row);
+    project_tile_body(symbols, at, tile);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -541,10 +575,8 @@ unsafe fn project_tile_avx2(
     symbols: &Symbols<'_>,
     at: [usize; 3],
     tile: &mut [Vec<Complex<f64>>; 3],
-    s2_row: &mut [f64],
-    scale_row: &mut [f64],
 ) {
-    project_tile_body(symbols, at, tile, s2_row, scale_row);
+    project_tile_body(symbols, at, tile);
 }
 
 #[inline(always)]
@@ -552,45 +584,21 @@ fn project_tile_body(
     symbols: &Symbols<'_>,
     [kz, ky0, rows]: [usize; 3],
     tile: &mut [Vec<Complex<f64>>; 3],
-    s2_row: &mut [f64],
-    scale_row: &mut [f64],
 ) {
-    let Symbols {
-        sine,
-        laplacian,
-        a0,
-        mu,
-        normalisation,
-    } = *symbols;
+    let Symbols { sine, table } = *symbols;
     let m = sine.len();
     let [wx, wy, wz] = tile;
     for r in 0..rows {
         let ky = ky0 + r;
-        // The symbols along the row, in a loop the compiler vectorises: 1 / |s|^2 (0 where
-        // |s| = 0, so that the projection term vanishes there) and 1 / (m^3 a); the mean
-        // mode has scale 0.
-        {
-            let (s2, scale) = (&mut s2_row[..m], &mut scale_row[..m]);
-            let (sine_x, laplacian_x) = (&sine[..m], &laplacian[..m]);
-            let (syy, szz) = (sine[ky] * sine[ky], sine[kz] * sine[kz]);
-            let (ly, lz) = (laplacian[ky], laplacian[kz]);
-            for kx in 0..m {
-                let s2_kx = sine_x[kx] * sine_x[kx] + syy + szz;
-                s2[kx] = if s2_kx > 0.0 { 1.0 / s2_kx } else { 0.0 };
-                scale[kx] = normalisation / (a0 + mu * (laplacian_x[kx] + ly + lz));
-            }
-        }
-        if ky == 0 && kz == 0 {
-            scale_row[0] = 0.0;
-        }
+        let (inv_s2_row, scale_row) = table.row(kz, ky);
         let row = r * m..(r + 1) * m;
         let (sy, sz) = (sine[ky], sine[kz]);
         for ((((wx, wy), wz), (&inv_s2, &scale)), &sx) in wx[row.clone()]
             .iter_mut()
             .zip(&mut wy[row.clone()])
             .zip(&mut wz[row])
-            .zip(s2_row.iter().zip(scale_row.iter()))
-            .zip(sine.iter())
+            .zip(inv_s2_row.iter().zip(scale_row))
+            .zip(&sine[..m])
         {
             let dot = *wx * sx + *wy * sy + *wz * sz;
             let sw = dot * inv_s2;
