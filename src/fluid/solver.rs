@@ -500,11 +500,15 @@ fn has_avx2() -> bool {
 /// The projection's factors per mode, computed once per solver: 1 / |s|^2 (0 where |s| = 0, so
 /// that the projection term vanishes there) and 1 / (m^3 a) (0 at the mean mode). Both depend
 /// on ky and kx only through |ky| and |kx| (s^2 and l are exactly even), so rows are kept for
-/// ky in 0..=m/2: index ((kz * (m/2 + 1)) + min(ky, m - ky)) * m + kx.
+/// ky in 0..=m/2: index ((kz * (m/2 + 1)) + min(ky, m - ky)) * m + kx. Every value is stored
+/// twice, once for the real and once for the imaginary part of the mode, so that the
+/// projection runs over the spectrum as plain f64 (no shuffles).
 struct Table {
     m: usize,
     inv_s2: Vec<f64>,
     scale: Vec<f64>,
+    /// s(kx), each twice.
+    sine: Vec<f64>,
 }
 
 impl Table {
@@ -514,33 +518,41 @@ impl Table {
         let m = sine.len();
         let half = m / 2 + 1;
         let normalisation = 1.0 / (m * m * m) as f64;
-        let mut inv_s2 = Vec::with_capacity(half * half * m);
-        let mut scale = Vec::with_capacity(half * half * m);
+        let mut inv_s2 = Vec::with_capacity(2 * half * half * m);
+        let mut scale = Vec::with_capacity(2 * half * half * m);
         for kz in 0..half {
             for ky in 0..half {
                 let (syy, szz) = (sine[ky] * sine[ky], sine[kz] * sine[kz]);
                 let (ly, lz) = (laplacian[ky], laplacian[kz]);
                 for kx in 0..m {
                     let s2 = sine[kx] * sine[kx] + syy + szz;
-                    inv_s2.push(if s2 > 0.0 { 1.0 / s2 } else { 0.0 });
+                    let inverse = if s2 > 0.0 { 1.0 / s2 } else { 0.0 };
                     let mean = kx == 0 && ky == 0 && kz == 0;
-                    scale.push(if mean {
+                    let factor = if mean {
                         0.0
                     } else {
                         normalisation / (a0 + mu * (laplacian[kx] + ly + lz))
-                    });
+                    };
+                    inv_s2.extend([inverse; 2]);
+                    scale.extend([factor; 2]);
                 }
             }
         }
-        Table { m, inv_s2, scale }
+        let sine = sine.iter().flat_map(|&s| [s; 2]).collect();
+        Table {
+            m,
+            inv_s2,
+            scale,
+            sine,
+        }
     }
 
-    /// The row (kz, ky) along kx: (1 / |s|^2, 1 / (m^3 a)).
+    /// The row (kz, ky) along kx, each value twice: (1 / |s|^2, 1 / (m^3 a)).
     #[inline(always)]
     fn row(&self, kz: usize, ky: usize) -> (&[f64], &[f64]) {
         let m = self.m;
-        let p = (kz * (m / 2 + 1) + ky.min(m - ky)) * m;
-        (&self.inv_s2[p..p + m], &self.scale[p..p + m])
+        let p = 2 * (kz * (m / 2 + 1) + ky.min(m - ky)) * m;
+        (&self.inv_s2[p..p + 2 * m], &self.scale[p..p + 2 * m])
     }
 }
 
@@ -587,18 +599,22 @@ fn project_tile_body(
 ) {
     let Symbols { sine, table } = *symbols;
     let m = sine.len();
-    let [wx, wy, wz] = tile;
+    // The complex operations of the projection (complex times real, sums and differences)
+    // act on the real and imaginary parts alike: the same IEEE operations on the spectrum as
+    // plain f64, real and imaginary parts interleaved.
+    let [wx, wy, wz] = tile.each_mut().map(|w| as_reals(&mut w[..rows * m]));
+    let sine_x = &table.sine[..2 * m];
     for r in 0..rows {
         let ky = ky0 + r;
         let (inv_s2_row, scale_row) = table.row(kz, ky);
-        let row = r * m..(r + 1) * m;
+        let row = 2 * r * m..2 * (r + 1) * m;
         let (sy, sz) = (sine[ky], sine[kz]);
         for ((((wx, wy), wz), (&inv_s2, &scale)), &sx) in wx[row.clone()]
             .iter_mut()
             .zip(&mut wy[row.clone()])
             .zip(&mut wz[row])
             .zip(inv_s2_row.iter().zip(scale_row))
-            .zip(&sine[..m])
+            .zip(sine_x)
         {
             let dot = *wx * sx + *wy * sy + *wz * sz;
             let sw = dot * inv_s2;
@@ -607,6 +623,15 @@ fn project_tile_body(
             *wz = (*wz - sw * sz) * scale;
         }
     }
+}
+
+/// The real and imaginary parts of `values`, interleaved.
+#[inline(always)]
+fn as_reals(values: &mut [Complex<f64>]) -> &mut [f64] {
+    let len = 2 * values.len();
+    // SAFETY: `Complex<f64>` is `repr(C)` with fields re, im: two f64 without padding, with
+    // the alignment of f64; the borrow of `values` is handed on.
+    unsafe { std::slice::from_raw_parts_mut(values.as_mut_ptr().cast::<f64>(), len) }
 }
 
 impl Source<'_> {
