@@ -29,7 +29,7 @@ use crate::ib::{Footprint, Grid};
 
 /// Lines of x per work unit of the x transforms: the unit gathers `TILE` x lines of each
 /// component (kz and TILE consecutive ky), transforms, projects and transforms them back.
-const TILE: usize = 8;
+const TILE: usize = 16;
 
 /// Physical and numerical parameters of the fluid step, CGS.
 #[derive(Debug, Clone, Copy, PartialEq)]
