@@ -33,6 +33,11 @@ pub struct State {
     pub tip_azimuth: f64,
 }
 
+/// The guard's limit on the advective CFL number max |u| dt / h of the fluid (with advection):
+/// the explicit upwind advection of (4.11) is stable up to 1. The points' own limit, the scene's
+/// `max_step_fraction_of_h`, is checked first.
+pub const MAX_CFL: f64 = 1.0;
+
 /// What stopped a run: the guard's checks, with the worst point.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum Tripped {
@@ -52,6 +57,17 @@ pub enum Tripped {
         /// The guard's limit, in mesh widths.
         limit_h: f64,
     },
+    /// The fluid moved too far in one step for the explicit upwind advection (4.11): an
+    /// advective CFL number max |u| dt / h beyond the guard's limit. Only with advection.
+    #[error("the fluid at grid cell {cell:?} moved {cfl:.3} h in one step (advective CFL number), more than the guard's {limit_h} h")]
+    FastFluid {
+        /// The cell (i, j, k) of the largest |u^{n+1}|.
+        cell: [usize; 3],
+        /// max |u| dt / h.
+        cfl: f64,
+        /// The guard's limit, [`MAX_CFL`].
+        limit_h: f64,
+    },
     /// The elastic energy ran away.
     #[error("elastic energy {energy:.3e} erg exceeds {limit:.3e} erg, the energy of every link strained by 50 %")]
     RunawayEnergy {
@@ -65,10 +81,25 @@ pub enum Tripped {
     Spring(#[from] SpringError),
 }
 
+impl Tripped {
+    /// What to change, for the message.
+    pub fn fix(&self) -> &'static str {
+        match self {
+            Tripped::Spring(_) => {
+                "reduce dt_s or motor_force_dyne, or use a larger lambda_nm or the exp law"
+            }
+            Tripped::FastFluid { .. } => {
+                "reduce dt_s, density_g_per_cm3 or motor_force_dyne, or set advection = false"
+            }
+            _ => "reduce dt_s or the stiffness (see `whirl plan` for the stability estimate)",
+        }
+    }
+}
+
 /// A run stopped by the guard, at a step and time, with the check that tripped. The state is
 /// left at the last good step.
 #[derive(Debug, Clone, PartialEq, Error)]
-#[error("step {step} (t = {time:.6e} s): {tripped}; the state is kept at step {step}; reduce dt_s or the stiffness (see `whirl plan` for the stability estimate)")]
+#[error("step {step} (t = {time:.6e} s): {tripped}; the state is kept at step {step}; {}", tripped.fix())]
 pub struct StepError {
     /// The last good step.
     pub step: u64,
@@ -350,7 +381,8 @@ impl Model {
     ///    fluid markers move the same way.
     ///
     /// The guard checks the new state before it is accepted: on a non-finite value, a point
-    /// moving more than the scene's fraction of h, runaway energy, or a spring outside its law's
+    /// moving more than the scene's fraction of h, the fluid moving more than [`MAX_CFL`] h
+    /// (with advection), runaway energy, or a spring outside its law's
     /// domain, the step fails and `state` is left at step n. (With inertia, `state.velocity` is
     /// u^{n+1} only when the step succeeds.)
     pub fn step(&mut self, state: &mut State) -> Result<(), StepError> {
@@ -406,14 +438,14 @@ impl Model {
                 );
             }
         }
+        let dt = self.scene.dt_s;
+        let limit_h = self.scene.max_step_fraction_of_h;
         // 4. interpolate and move
         self.stencils.interpolate_on(
             self.fluid.pool(),
             &self.velocity_scratch,
             &mut self.point_velocity,
         );
-        let dt = self.scene.dt_s;
-        let limit_h = self.scene.max_step_fraction_of_h;
         let mut max_speed = 0.0f64;
         let mut worst = (0usize, 0.0f64);
         for (k, ((x, u), new)) in state
@@ -441,6 +473,30 @@ impl Model {
                 limit_h,
             }));
         }
+        // The tan law's domain at X^{n+1}, so that a failing step keeps a state inside it (the
+        // force scratch is refilled at the next step).
+        if matches!(self.scene.spring, SpringLaw::Tan { .. }) {
+            add_elastic_forces(
+                &self.scene.spring,
+                &self.links,
+                &self.axis_springs,
+                &self.new_positions,
+                &mut self.forces,
+            )
+            .map_err(|e| fail(e.into()))?;
+        }
+        // The advective CFL check on u^{n+1}: the check above sees only the points.
+        if self.scene.advection {
+            let (cell, speed) = max_speed_cell(&self.velocity_scratch, self.grid.m);
+            let cfl = speed * dt / self.grid.h;
+            if cfl > MAX_CFL || cfl.is_nan() {
+                return Err(fail(Tripped::FastFluid {
+                    cell,
+                    cfl,
+                    limit_h: MAX_CFL,
+                }));
+            }
+        }
         if let Some(markers) = &mut state.markers {
             self.marker_stencils.interpolate_on(
                 self.fluid.pool(),
@@ -464,4 +520,21 @@ impl Model {
         };
         Ok(())
     }
+}
+
+/// The cell (i, j, k) of the largest |u| on an m^3 grid (index (i * m + j) * m + k), and |u|;
+/// a non-finite |u| wins.
+fn max_speed_cell(u: &[Vec<f64>; 3], m: usize) -> ([usize; 3], f64) {
+    let mut worst = (0usize, 0.0f64);
+    for (n, ((a, b), c)) in u[0].iter().zip(&u[1]).zip(&u[2]).enumerate() {
+        let s2 = a * a + b * b + c * c;
+        if s2 > worst.1 || s2.is_nan() {
+            worst = (n, s2);
+            if !s2.is_finite() {
+                break;
+            }
+        }
+    }
+    let n = worst.0;
+    ([n / (m * m), (n / m) % m, n % m], worst.1.sqrt())
 }

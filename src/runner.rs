@@ -17,16 +17,22 @@
 //! digest of their bytes, not by their keys, so a recomputed input with identical bytes changes
 //! nothing downstream (early cutoff).
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
 use serde::Serialize;
 use serde_json::json;
 
 use crate::model::{Model, State};
+use crate::scene::Scene;
+use crate::stability::{self, StabilityEstimate};
 use crate::stages;
 use crate::store::{Checkpoint, Key, LockOptions, Lookup, Store, StoreError, TimeSeries};
 use crate::study::{At, Node, Study, Task};
 use crate::Error;
+
+/// Power iterations of the stability estimates of `whirl plan` and `whirl run`: the value
+/// converges long before the vector (see [`stability::estimate`]).
+pub const STABILITY_ITERATIONS: usize = 40;
 
 /// The key format version: bumped when what goes into keys changes.
 pub const KEY_VERSION: u32 = 1;
@@ -101,6 +107,92 @@ pub struct PlanRow {
     pub state: NodeState,
     /// Why it would run (or not).
     pub why: String,
+    /// For run stages in [`Runner::plan_with_stability`]: the scene's warnings.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
+    /// For run stages in [`Runner::plan_with_stability`]: the stability estimate.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub stability: Option<PlanStability>,
+}
+
+/// The stability estimate of one run stage, as `whirl plan` reports it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanStability {
+    /// The largest stable dt (s), 2 / lambda_max(M K).
+    pub max_stable_dt_s: f64,
+    /// The scene's dt over it: above 1, `whirl run` refuses the stage unless the scene sets
+    /// `allow_unstable_dt`.
+    pub dt_ratio: f64,
+    /// lambda_max(M K) (1/s).
+    pub lambda_max_per_s: f64,
+    /// The springs carrying most of the fastest mode's energy, largest first, with their share.
+    pub stiffest_springs: Vec<String>,
+    /// Where it was estimated: `start_state` (the state the run starts from) or
+    /// `scene_initial_state` (its input is not computed yet, so at the scene's own straight or
+    /// bent lattice).
+    pub stability_at: String,
+    /// The scene allows a dt beyond the estimate.
+    pub allow_unstable_dt: bool,
+}
+
+impl PlanStability {
+    fn new(est: &StabilityEstimate, at: &str, scene: &Scene) -> PlanStability {
+        PlanStability {
+            max_stable_dt_s: est.max_stable_dt_s,
+            dt_ratio: est.dt_ratio,
+            lambda_max_per_s: est.lambda_max_per_s,
+            stiffest_springs: est
+                .stiffest
+                .iter()
+                .take(3)
+                .map(|s| format!("{} {:.0} %", s.description, 100.0 * s.energy_share))
+                .collect(),
+            stability_at: at.to_string(),
+            allow_unstable_dt: scene.allow_unstable_dt,
+        }
+    }
+}
+
+/// The warnings of run node `node`'s scene, if wanted.
+fn run_warnings(node: &Node, wanted: bool) -> Vec<String> {
+    if wanted && matches!(node.task, Task::Run { .. }) {
+        node.scene.warnings()
+    } else {
+        Vec::new()
+    }
+}
+
+/// The scene as it enters keys and checkpoints: without the switches that are not physics.
+fn key_scene(scene: &Scene) -> Scene {
+    Scene {
+        allow_unstable_dt: false,
+        ..scene.clone()
+    }
+}
+
+/// Refuses (bad input, exit code 2) a run whose dt exceeds the stability estimate at its start
+/// state, unless its scene allows it; the message names the stage, the estimate, the stiffest
+/// springs and the fix.
+fn check_stable_dt(node: &Node, est: &StabilityEstimate, step: u64) -> Result<(), Error> {
+    if est.dt_ratio <= 1.0 || node.scene.allow_unstable_dt {
+        return Ok(());
+    }
+    let names: Vec<String> = est
+        .stiffest
+        .iter()
+        .take(3)
+        .map(|s| format!("{} ({:.0} %)", s.description, 100.0 * s.energy_share))
+        .collect();
+    Err(Error::Input(format!(
+        "run stage `{}`: dt_s = {:e} s is {:.2} times the estimated largest stable dt {:.3e} s (lambda_max {:.3e} /s at step {step}); the stiffest springs: {}; lower dt_s below {:.3e} s or the stiffness (lattice.axis_stiffness_per_s0, lattice.stiffness_dyne_per_cm), or set allow_unstable_dt = true in the stage's scene to run it anyway (see `whirl plan`)",
+        node.id,
+        node.scene.dt_s,
+        est.dt_ratio,
+        est.max_stable_dt_s,
+        est.lambda_max_per_s,
+        names.join("; "),
+        est.max_stable_dt_s,
+    )))
 }
 
 /// A node's output, as far as later nodes need it.
@@ -170,11 +262,11 @@ impl<'a> Runner<'a> {
         match &node.task {
             Task::Lattice => key_of(json!({"kind": "lattice", "lattice": node.scene.lattice})),
             Task::Moduli(p) => key_of(json!({"kind": "moduli", "fit": p, "input": input_digest})),
-            Task::Run { .. } => {
-                key_of(json!({"kind": "run", "scene": node.scene, "initial": input_digest}))
-            }
+            Task::Run { .. } => key_of(
+                json!({"kind": "run", "scene": key_scene(&node.scene), "initial": input_digest}),
+            ),
             Task::Perturb { bend_per_nm } => key_of(
-                json!({"kind": "perturb", "bend_per_nm": bend_per_nm, "scene": node.scene, "input": input_digest}),
+                json!({"kind": "perturb", "bend_per_nm": bend_per_nm, "scene": key_scene(&node.scene), "input": input_digest}),
             ),
             Task::Analyze { window_s } => {
                 let (out, _) = input.expect("analyze has an input");
@@ -405,25 +497,39 @@ impl<'a> Runner<'a> {
                 cp,
                 &format!("checkpoint {step} of `{}`", node.id),
             )?,
-            None => {
-                // A fresh trajectory: step 0 is the initial state, sampled and saved.
-                let mut s = State {
-                    step: 0,
-                    time: 0.0,
-                    ..initial
-                };
-                let sample = crate::diagnostics::sample(&model, &mut s);
-                rows.push(0, 0.0, &sample.values()[2..])?;
-                traj.save(
-                    &lock,
-                    0,
-                    &stages::state_to_checkpoint(&s, &self.attrs(node, &s)),
-                    &rows,
-                )?;
-                rows.clear();
-                s
-            }
+            None => State {
+                step: 0,
+                time: 0.0,
+                ..initial
+            },
         };
+        for w in node.scene.warnings() {
+            self.emit(Event::Warning(format!("run stage `{}`: {w}", node.id)));
+        }
+        // Refuse a dt beyond the stability estimate before anything is written.
+        let est = stability::estimate(&model, &state, STABILITY_ITERATIONS)?;
+        if let Err(e) = check_stable_dt(node, &est, state.step) {
+            lock.release()?;
+            return Err(e);
+        }
+        if est.dt_ratio > 1.0 {
+            self.emit(Event::Warning(format!(
+                "run stage `{}`: dt_s = {:e} s is {:.2} times the estimated largest stable dt {:.3e} s; running anyway (allow_unstable_dt = true); the guard stops it if it blows up",
+                node.id, node.scene.dt_s, est.dt_ratio, est.max_stable_dt_s
+            )));
+        }
+        if resume.from.is_none() {
+            // A fresh trajectory: step 0 is the initial state, sampled and saved.
+            let sample = crate::diagnostics::sample(&model, &mut state);
+            rows.push(0, 0.0, &sample.values()[2..])?;
+            traj.save(
+                &lock,
+                0,
+                &stages::state_to_checkpoint(&state, &self.attrs(node, &state)),
+                &rows,
+            )?;
+            rows.clear();
+        }
         self.emit(Event::Computing {
             node: node.id.clone(),
             steps: Some((state.step, target)),
@@ -467,11 +573,83 @@ impl<'a> Runner<'a> {
     }
 
     fn attrs(&self, node: &Node, state: &State) -> stages::StateAttrs {
-        stages::StateAttrs::new(&node.id, &node.scene, state)
+        stages::StateAttrs::new(&node.id, &key_scene(&node.scene), state)
     }
 
     /// Each node's key (where its inputs are done) and state, without computing anything.
     pub fn plan(&mut self, study: &Study) -> Result<Vec<PlanRow>, Error> {
+        self.plan_rows(study, false)
+    }
+
+    /// [`Runner::plan`] with the stability estimate of every run stage, at the state it starts
+    /// from when its input is in the store, else at its scene's own initial state
+    /// ([`STABILITY_ITERATIONS`] power iterations, once per distinct scene and start state).
+    pub fn plan_with_stability(&mut self, study: &Study) -> Result<Vec<PlanRow>, Error> {
+        self.plan_rows(study, true)
+    }
+
+    /// The start state of run `node` if its input `out` is in the store (never computing).
+    fn stored_start_state(
+        &self,
+        study: &Study,
+        node: &Node,
+        out: &Output,
+    ) -> Result<Option<State>, Error> {
+        let (p, at) = node.input.expect("runs have inputs");
+        let input = &study.nodes[p];
+        let cp = match (&input.task, at) {
+            (Task::Lattice, _) => return Ok(Some(Model::new(&node.scene)?.initial_state())),
+            (Task::Run { steps, .. }, at) => {
+                let step = match at {
+                    At::Step(s) => s,
+                    At::Result => *steps,
+                };
+                self.store.trajectory(&out.key).load(step).ok()
+            }
+            _ => match self.store.load_result(&out.key)? {
+                Lookup::Found(cp) => Some(cp),
+                _ => None,
+            },
+        };
+        let Some(cp) = cp else { return Ok(None) };
+        let model = Model::new(&input.scene)?;
+        Ok(Some(stages::checkpoint_to_state(
+            &model,
+            &cp,
+            &format!("the input of `{}`", node.id),
+        )?))
+    }
+
+    fn plan_rows(&mut self, study: &Study, with_stability: bool) -> Result<Vec<PlanRow>, Error> {
+        let mut cache: HashMap<(String, Option<String>), PlanStability> = HashMap::new();
+        let mut estimate = |this: &Self,
+                            node: &Node,
+                            input: Option<(&Output, &str)>|
+         -> Result<Option<PlanStability>, Error> {
+            if !with_stability || !matches!(node.task, Task::Run { .. }) {
+                return Ok(None);
+            }
+            let start = match input {
+                Some((out, digest)) => this
+                    .stored_start_state(study, node, out)?
+                    .map(|s| (s, digest.to_string())),
+                None => None,
+            };
+            let scene_json = serde_json::to_string(&node.scene).expect("scenes serialise");
+            let id = (scene_json, start.as_ref().map(|(_, d)| d.clone()));
+            if let Some(p) = cache.get(&id) {
+                return Ok(Some(p.clone()));
+            }
+            let model = Model::new(&node.scene)?;
+            let (state, at) = match start {
+                Some((s, _)) => (s, "start_state"),
+                None => (model.initial_state(), "scene_initial_state"),
+            };
+            let est = stability::estimate(&model, &state, STABILITY_ITERATIONS)?;
+            let p = PlanStability::new(&est, at, &node.scene);
+            cache.insert(id, p.clone());
+            Ok(Some(p))
+        };
         let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
         let mut rows = Vec::with_capacity(study.nodes.len());
         for (i, node) in study.nodes.iter().enumerate() {
@@ -500,9 +678,12 @@ impl<'a> Runner<'a> {
                     key: None,
                     state: NodeState::Waiting,
                     why: "waits for its input".into(),
+                    warnings: run_warnings(node, with_stability),
+                    stability: estimate(self, node, None)?,
                 });
                 continue;
             };
+            let stability = estimate(self, node, input.as_ref().map(|(o, d)| (o, d.as_str())))?;
             let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
             let (state, digest) = match node.task {
                 Task::Run { steps, .. } => {
@@ -545,6 +726,8 @@ impl<'a> Runner<'a> {
                 key: Some(key.as_str().to_string()),
                 state,
                 why,
+                warnings: run_warnings(node, with_stability),
+                stability,
             });
         }
         Ok(rows)

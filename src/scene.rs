@@ -62,7 +62,22 @@ pub struct Scene {
     /// Default 0.25: the 4-point kernel is smooth over h, and a stable run at the paper's dt
     /// moves points by about 1e-3 h per step.
     pub max_step_fraction_of_h: f64,
+    /// Run even if dt_s exceeds the stability estimate (the largest eigenvalue of the IB
+    /// mobility times the springs' Hessian, physics.md section 4). Default false: `whirl run`
+    /// refuses such a run stage before its first step, as `whirl simulate` does without
+    /// `--force`. The guard still stops a forced run that blows up. Not physics: it is left out
+    /// of a run's key (and out of the scene's JSON when false).
+    #[serde(skip_serializing_if = "is_false")]
+    pub allow_unstable_dt: bool,
 }
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+/// Points closer than this fraction of h in the initial state, though more than h apart in the
+/// straight lattice, mean the initial bend folds the filament onto itself.
+pub const FOLD_FRACTION_OF_H: f64 = 0.5;
 
 impl Default for Scene {
     fn default() -> Self {
@@ -82,6 +97,7 @@ impl Default for Scene {
             markers: None,
             diagnostics_every: 200,
             max_step_fraction_of_h: 0.25,
+            allow_unstable_dt: false,
         }
     }
 }
@@ -97,6 +113,21 @@ impl Scene {
     }
 
     /// Checks every parameter; the error names the parameter and what would be valid.
+    ///
+    /// Beyond the ranges of single parameters, two choices about resolution:
+    ///
+    /// - A grid so coarse that the mesh width h = box_nm / grid exceeds the filament's outer
+    ///   radius is not refused but warned about ([`Scene::warnings`]): the run is stable and
+    ///   cheap, which is what quick studies on 32^3 in the paper's box want, but the 4-point
+    ///   kernel smears each point over more than two diameters, the two layers and the motor's
+    ///   torque arm are not resolved, and the results (hydrodynamic radius, frequencies)
+    ///   measure the grid rather than the filament.
+    /// - An initial bend that folds the filament is refused (error on `initial_bend_per_nm`):
+    ///   when two points that are more than h apart in the straight lattice come within
+    ///   [`FOLD_FRACTION_OF_H`] h of each other in the bent initial state (the inner side of the
+    ///   bend collapses through the centre of curvature, or the free part wraps onto itself),
+    ///   the springs start far outside their rest lengths and the kernel cannot separate the
+    ///   points.
     pub fn validate(&self) -> Result<(), ParamError> {
         require_positive("dt_s", self.dt_s)?;
         require_positive("viscosity_poise", self.viscosity_poise)?;
@@ -150,6 +181,10 @@ impl Scene {
                 "must be three finite numbers",
             ));
         }
+        let h_nm = self.box_nm / self.grid as f64;
+        if self.initial_bend_per_nm != 0.0 {
+            self.check_bend_does_not_fold(h_nm)?;
+        }
         if let Some(m) = &self.markers {
             require_non_negative("markers.radius_nm", m.radius_nm)?;
             if m.around == 0 || m.along == 0 {
@@ -169,4 +204,81 @@ impl Scene {
         }
         Ok(())
     }
+
+    /// What is allowed but probably not meant, one sentence each (what, why, what to change):
+    /// `whirl simulate`, `whirl run` and `whirl plan` print them. Today: a mesh width above the
+    /// filament's outer radius.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let h_nm = self.box_nm / self.grid as f64;
+        if h_nm > self.lattice.outer_radius_nm {
+            out.push(format!(
+                "grid = {} is coarser than the filament: the mesh width h = box_nm / grid = {h_nm:.2} nm exceeds its outer radius {} nm, so the kernel does not resolve the filament and the results measure the grid; use grid >= {} for box_nm = {}",
+                self.grid,
+                self.lattice.outer_radius_nm,
+                min_grid(self.box_nm / self.lattice.outer_radius_nm),
+                self.box_nm
+            ));
+        }
+        out
+    }
+
+    /// The fold check of [`Scene::validate`]: the initial state's points against the straight
+    /// lattice's, pairwise (the filament has a few thousand points at most).
+    fn check_bend_does_not_fold(&self, h_nm: f64) -> Result<(), ParamError> {
+        let lattice = crate::lattice::Lattice::build(&self.lattice)?;
+        let kappa = self.initial_bend_per_nm / crate::units::nm(1.0);
+        let z_m = lattice.motor_top();
+        let bent: Vec<[f64; 3]> = lattice
+            .positions
+            .iter()
+            .map(|&p| {
+                if p[2] > z_m {
+                    let b = crate::elastic::moduli::bend_point([p[0], p[1], p[2] - z_m], kappa);
+                    [b[0], b[1], b[2] + z_m]
+                } else {
+                    p
+                }
+            })
+            .collect();
+        let h = crate::units::nm(h_nm);
+        let near = FOLD_FRACTION_OF_H * h;
+        let dist = |a: &[f64; 3], b: &[f64; 3]| {
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        };
+        let mut worst: Option<(usize, usize, f64, f64)> = None;
+        for i in 0..bent.len() {
+            for j in i + 1..bent.len() {
+                let d = dist(&bent[i], &bent[j]);
+                if d < near && !matches!(worst, Some(w) if w.2 <= d) {
+                    let d0 = dist(&lattice.positions[i], &lattice.positions[j]);
+                    if d0 > h {
+                        worst = Some((i, j, d, d0));
+                    }
+                }
+            }
+        }
+        if let Some((i, j, d, d0)) = worst {
+            let free_nm = (lattice.length() - z_m) / crate::units::nm(1.0);
+            return Err(ParamError::new(
+                "initial_bend_per_nm",
+                self.initial_bend_per_nm,
+                format!(
+                    "folds the filament: points {i} and {j}, {:.2} nm apart in the straight lattice, come within {:.3} nm (< {FOLD_FRACTION_OF_H} h = {:.2} nm) of each other in the bent initial state; use a smaller |initial_bend_per_nm| (the inner side collapses at 1 / outer_radius_nm = {:.4} /nm, the {free_nm:.1} nm free part closes a circle at {:.4} /nm)",
+                    d0 / crate::units::nm(1.0),
+                    d / crate::units::nm(1.0),
+                    FOLD_FRACTION_OF_H * h_nm,
+                    1.0 / self.lattice.outer_radius_nm,
+                    std::f64::consts::TAU / free_nm
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The smallest even grid (the FFT needs an even m) of at least `cells` cells.
+fn min_grid(cells: f64) -> usize {
+    let m = cells.ceil() as usize;
+    m + m % 2
 }

@@ -106,6 +106,9 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
         .unwrap_or_else(whirl_default_threads)
         .clamp(1, 2);
     let mut model = Model::with_threads(&scene, threads)?;
+    for w in scene.warnings() {
+        eprintln!("whirl: warning: {w}");
+    }
     let steps = match (args.steps, args.duration_s) {
         (Some(n), _) => n,
         (None, Some(t)) if t.is_finite() && t > 0.0 => (t / scene.dt_s).round() as u64,

@@ -139,7 +139,7 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
     let study = load(&args.study)?;
     let store = Store::open(&store.store)?;
     let mut ignore = |_: Event| {};
-    let rows = Runner::new(&store, &mut ignore).plan(&study)?;
+    let rows = Runner::new(&store, &mut ignore).plan_with_stability(&study)?;
     if args.json {
         println!(
             "{}",
@@ -148,10 +148,14 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
         return Ok(());
     }
     println!(
-        "{:<40} {:<8} {:<18} {:<26} why",
-        "stage", "kind", "key", "state"
+        "{:<40} {:<8} {:<18} {:<26} {:<50} why",
+        "stage", "kind", "key", "state", "stability: dt / largest stable dt"
     );
+    let mut footnote = false;
+    let mut refused = Vec::new();
+    let mut warnings = Vec::new();
     for r in rows {
+        warnings.extend(r.warnings.iter().map(|w| format!("{}: {w}", r.node)));
         let state = match r.state {
             NodeState::Done => "done".to_string(),
             NodeState::Partial { step, total } => format!("partial at step {step} of {total}"),
@@ -162,9 +166,44 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
             .key
             .as_deref()
             .map_or("-".to_string(), |k| k[..16].to_string());
+        let stability = r.stability.as_ref().map_or("-".to_string(), |s| {
+            let initial = s.stability_at != "start_state";
+            footnote |= initial;
+            if s.dt_ratio > 1.0 && !s.allow_unstable_dt {
+                refused.push(r.node.clone());
+            }
+            let stiffest = s.stiffest_springs.first().map_or("-", |d| {
+                // The kind and index only: "axis spring of point 600", "link 12".
+                d.split(" (").next().unwrap_or(d)
+            });
+            format!(
+                "{:.2} of {:.2e} s{}{}; {}",
+                s.dt_ratio,
+                s.max_stable_dt_s,
+                if initial { "*" } else { "" },
+                match (s.dt_ratio > 1.0, s.allow_unstable_dt) {
+                    (true, false) => " UNSTABLE",
+                    (true, true) => " unstable, allowed",
+                    _ => "",
+                },
+                stiffest
+            )
+        });
         println!(
-            "{:<40} {:<8} {:<18} {:<26} {}",
-            r.node, r.kind, key, state, r.why
+            "{:<40} {:<8} {:<18} {:<26} {:<50} {}",
+            r.node, r.kind, key, state, stability, r.why
+        );
+    }
+    if footnote {
+        println!("* estimated at the scene's own initial state (straight or bent lattice): the stage's input is not computed yet");
+    }
+    for w in warnings {
+        println!("warning: {w}");
+    }
+    if !refused.is_empty() {
+        println!(
+            "`whirl run` refuses {}: dt_s exceeds the estimated largest stable dt; lower dt_s or the stiffness, or set allow_unstable_dt = true in the stage's scene",
+            refused.join(", ")
         );
     }
     Ok(())

@@ -1,0 +1,191 @@
+//! The stability estimate through the binary: `whirl plan` reports it for every run stage,
+//! `whirl run` refuses a run stage beyond it, and a forced run that blows up keeps its last good
+//! checkpoint and its time series up to the failure.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use whirl::store::Store;
+
+/// The small scene (32^3, a 56 nm filament, steady Stokes, bent) with S0 ten times the paper's:
+/// at the paper's dt it is 1.44 times the largest stable dt.
+const STUDY: &str = r#"
+version = 1
+name = "stiff"
+
+[scene]
+grid = 32
+box_nm = 230.0
+inertia = false
+advection = false
+initial_bend_per_nm = 2e-3
+diagnostics_every = 2
+
+[scene.lattice]
+subunits_per_layer = 120
+motor_subunits = 24
+stiffness_dyne_per_cm = 1e-3
+
+[[stage]]
+id = "filament"
+kind = "lattice"
+
+[[stage]]
+id = "wild"
+kind = "run"
+from = "filament"
+duration_s = 0.0002
+checkpoint_every_s = 0.00002
+"#;
+
+struct Dir(PathBuf);
+
+impl Dir {
+    fn new(name: &str) -> Dir {
+        let d = std::env::temp_dir().join(format!("whirl-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        Dir(d)
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn whirl(store: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .arg("--store")
+        .arg(store)
+        .args(args)
+        .output()
+        .expect("whirl runs")
+}
+
+fn text(out: &Output) -> String {
+    format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+fn plan_row(store: &Path, study: &Path, node: &str) -> serde_json::Value {
+    let out = whirl(store, &["plan", study.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let rows: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    rows.into_iter().find(|r| r["node"] == node).unwrap()
+}
+
+#[test]
+fn run_refuses_an_unstable_stage_and_a_forced_one_keeps_its_partial_run() {
+    let d = Dir::new("stiff-study");
+    let store = d.0.join("store");
+    let study = d.0.join("study.toml");
+    std::fs::write(&study, STUDY).unwrap();
+
+    // The plan reports the estimate, at the scene's initial state until the lattice exists.
+    let row = plan_row(&store, &study, "wild");
+    let ratio = row["dt_ratio"].as_f64().unwrap();
+    let dt_max = row["max_stable_dt_s"].as_f64().unwrap();
+    assert!(ratio > 1.3 && ratio < 1.6, "{row}");
+    assert!((dt_max * ratio - 5e-6).abs() < 1e-15, "{row}");
+    assert_eq!(row["stability_at"], "scene_initial_state");
+    assert!(!row["stiffest_springs"].as_array().unwrap().is_empty());
+    let table = whirl(&store, &["plan", study.to_str().unwrap()]);
+    let t = text(&table);
+    assert!(
+        t.contains("UNSTABLE") && t.contains("refuses wild") && t.contains("initial state"),
+        "{t}"
+    );
+
+    // Refused: exit 2, naming the stage, the estimate, the springs and the fix; nothing of
+    // the run is written.
+    let out = whirl(&store, &["run", study.to_str().unwrap()]);
+    let t = text(&out);
+    assert_eq!(out.status.code(), Some(2), "{t}");
+    assert!(
+        t.contains("run stage `wild`")
+            && t.contains("largest stable dt")
+            && t.contains("stiffest springs")
+            && t.contains("allow_unstable_dt = true")
+            && t.contains("lower dt_s"),
+        "{t}"
+    );
+    let row = plan_row(&store, &study, "wild");
+    assert_eq!(row["state"], "missing", "{row}");
+    assert_eq!(row["stability_at"], "start_state");
+
+    // Forced: the guard stops it (exit 1) with the step and the check.
+    let forced = STUDY.replace(
+        "checkpoint_every_s = 0.00002",
+        "checkpoint_every_s = 0.00002\nscene = { allow_unstable_dt = true }",
+    );
+    std::fs::write(&study, forced).unwrap();
+    let row = plan_row(&store, &study, "wild");
+    let key = row["key"].as_str().unwrap().to_string();
+    assert_eq!(row["allow_unstable_dt"], true);
+    let out = whirl(&store, &["run", study.to_str().unwrap()]);
+    let t = text(&out);
+    eprintln!("{t}");
+    assert_eq!(out.status.code(), Some(1), "{t}");
+    assert!(
+        t.contains("running anyway")
+            && t.contains("step ")
+            && t.contains("point ")
+            && t.contains("reduce dt_s")
+            && !t.contains("panicked"),
+        "{t}"
+    );
+    let failed_at: u64 = t
+        .split("error: step ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .expect("the error names the step");
+
+    // The store is clean; the run is partial at the last good step, with its series.
+    let out = whirl(&store, &["verify"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let out = whirl(&store, &["show", study.to_str().unwrap(), "wild", "--json"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let shown: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(shown[0]["state"]["state"], "partial", "{shown:?}");
+    assert_eq!(shown[0]["state"]["step"], failed_at, "{shown:?}");
+    let traj = Store::open(&store)
+        .unwrap()
+        .trajectory(&key.parse().unwrap());
+    let steps = traj.steps().unwrap();
+    assert!(
+        steps.contains(&0) && steps.contains(&failed_at),
+        "{steps:?}"
+    );
+    let series = traj.series(None).unwrap();
+    assert_eq!(series.steps().first(), Some(&0));
+    let last = *series.steps().last().unwrap();
+    assert!(
+        last <= failed_at && last + 2 > failed_at,
+        "{:?}",
+        series.steps()
+    );
+}
+
+/// `whirl simulate` on a grid coarser than the filament (the paper's box on 32^3: h = 14.4 nm)
+/// runs, and warns naming the grid and the fix.
+#[test]
+fn simulate_warns_about_a_grid_coarser_than_the_filament() {
+    let d = Dir::new("coarse-simulate");
+    let out = whirl(
+        &d.0.join("store"),
+        &["simulate", "--grid", "32", "--stokes", "--steps", "2"],
+    );
+    let t = text(&out);
+    assert!(out.status.success(), "{t}");
+    assert!(
+        t.contains("whirl: warning: grid = 32 is coarser than the filament")
+            && t.contains("use grid >= 40"),
+        "{t}"
+    );
+}
