@@ -117,6 +117,7 @@ fn run_refuses_an_unstable_stage_and_a_forced_one_keeps_its_partial_run() {
     let row = plan_row(&store, &study, "wild");
     assert_eq!(row["state"], "missing", "{row}");
     assert_eq!(row["stability_at"], "start_state");
+    let refused_key = row["key"].as_str().unwrap().to_string();
 
     // Forced: the guard stops it (exit 1) with the step and the check.
     let forced = STUDY.replace(
@@ -127,6 +128,10 @@ fn run_refuses_an_unstable_stage_and_a_forced_one_keeps_its_partial_run() {
     let row = plan_row(&store, &study, "wild");
     let key = row["key"].as_str().unwrap().to_string();
     assert_eq!(row["allow_unstable_dt"], true);
+    assert_eq!(
+        key, refused_key,
+        "the override is not physics: not in the key"
+    );
     let out = whirl(&store, &["run", study.to_str().unwrap()]);
     let t = text(&out);
     eprintln!("{t}");
