@@ -181,9 +181,8 @@ impl Scene {
                 "must be three finite numbers",
             ));
         }
-        let h_nm = self.box_nm / self.grid as f64;
         if self.initial_bend_per_nm != 0.0 {
-            self.check_bend_does_not_fold(h_nm)?;
+            self.check_bend_does_not_fold("initial_bend_per_nm", self.initial_bend_per_nm)?;
         }
         if let Some(m) = &self.markers {
             require_non_negative("markers.radius_nm", m.radius_nm)?;
@@ -223,11 +222,13 @@ impl Scene {
         out
     }
 
-    /// The fold check of [`Scene::validate`]: the initial state's points against the straight
-    /// lattice's, pairwise (the filament has a few thousand points at most).
-    fn check_bend_does_not_fold(&self, h_nm: f64) -> Result<(), ParamError> {
+    /// The fold check of [`Scene::validate`], also used for a perturb stage's bend (parameter
+    /// `name`, curvature `bend_per_nm` applied to the straight lattice): the bent points against
+    /// the straight lattice's, pairwise (the filament has a few thousand points at most).
+    pub fn check_bend_does_not_fold(&self, name: &str, bend_per_nm: f64) -> Result<(), ParamError> {
+        let h_nm = self.box_nm / self.grid as f64;
         let lattice = crate::lattice::Lattice::build(&self.lattice)?;
-        let kappa = self.initial_bend_per_nm / crate::units::nm(1.0);
+        let kappa = bend_per_nm / crate::units::nm(1.0);
         let z_m = lattice.motor_top();
         let bent: Vec<[f64; 3]> = lattice
             .positions
@@ -261,10 +262,10 @@ impl Scene {
         if let Some((i, j, d, d0)) = worst {
             let free_nm = (lattice.length() - z_m) / crate::units::nm(1.0);
             return Err(ParamError::new(
-                "initial_bend_per_nm",
-                self.initial_bend_per_nm,
+                name,
+                bend_per_nm,
                 format!(
-                    "folds the filament: points {i} and {j}, {:.2} nm apart in the straight lattice, come within {:.3} nm (< {FOLD_FRACTION_OF_H} h = {:.2} nm) of each other in the bent initial state; use a smaller |initial_bend_per_nm| (the inner side collapses at 1 / outer_radius_nm = {:.4} /nm, the {free_nm:.1} nm free part closes a circle at {:.4} /nm)",
+                    "folds the filament: points {i} and {j}, {:.2} nm apart in the straight lattice, come within {:.3} nm (< {FOLD_FRACTION_OF_H} h = {:.2} nm) of each other when bent; use a smaller |{name}| (the inner side collapses at 1 / outer_radius_nm = {:.4} /nm, the {free_nm:.1} nm free part closes a circle at {:.4} /nm)",
                     d0 / crate::units::nm(1.0),
                     d / crate::units::nm(1.0),
                     FOLD_FRACTION_OF_H * h_nm,

@@ -302,6 +302,43 @@ fn an_initial_bend_that_folds_the_filament_is_refused() {
             "{err}"
         );
     }
+    // A perturb stage's bend is checked the same way, at the study's line.
+    let study = r#"
+version = 1
+name = "fold"
+
+[scene]
+grid = 32
+box_nm = 230.0
+
+[scene.lattice]
+subunits_per_layer = 120
+motor_subunits = 24
+
+[[stage]]
+id = "filament"
+kind = "lattice"
+
+[[stage]]
+id = "bent"
+kind = "perturb"
+from = "filament"
+bend_per_nm = 0.1
+"#;
+    let err = whirl::study::parse(std::path::Path::new("fold.toml"), study).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("stage `bent`")
+            && text.contains("`bend_per_nm`")
+            && text.contains("folds the filament")
+            && err.line == 21,
+        "{text}"
+    );
+    whirl::study::parse(
+        std::path::Path::new("fold.toml"),
+        &study.replace("bend_per_nm = 0.1", "bend_per_nm = 0.02"),
+    )
+    .unwrap();
     let bent = Scene {
         initial_bend_per_nm: 0.02,
         motor_force_dyne: 0.0,

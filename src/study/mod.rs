@@ -740,6 +740,10 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
                     format!("stage `{id}`: `bend_per_nm` = {b} must be a finite number"),
                 ));
             }
+            // The bend of the straight lattice stands for the bend of the input state.
+            if let Err(e) = scene.check_bend_does_not_fold("bend_per_nm", b) {
+                return Err(src.error(at("bend_per_nm"), format!("stage `{id}`: {e}")));
+            }
             Task::Perturb { bend_per_nm: b }
         }
         StageKind::Analyze => {
