@@ -86,7 +86,7 @@ impl Tripped {
     pub fn fix(&self) -> &'static str {
         match self {
             Tripped::Spring(_) => {
-                "reduce dt_s or motor_force_dyne, or use a larger lambda_nm or the exp law"
+                "the motor or the bend drives the link there: a smaller motor_force_dyne or bend also helps"
             }
             Tripped::FastFluid { .. } => {
                 "reduce dt_s, density_g_per_cm3 or motor_force_dyne, or set advection = false"
@@ -438,14 +438,14 @@ impl Model {
                 );
             }
         }
-        let dt = self.scene.dt_s;
-        let limit_h = self.scene.max_step_fraction_of_h;
         // 4. interpolate and move
         self.stencils.interpolate_on(
             self.fluid.pool(),
             &self.velocity_scratch,
             &mut self.point_velocity,
         );
+        let dt = self.scene.dt_s;
+        let limit_h = self.scene.max_step_fraction_of_h;
         let mut max_speed = 0.0f64;
         let mut worst = (0usize, 0.0f64);
         for (k, ((x, u), new)) in state
