@@ -7,7 +7,7 @@ use thiserror::Error;
 
 use crate::elastic::{add_elastic_forces, SpringError, SpringLaw};
 use crate::error::ParamError;
-use crate::fluid::{FluidParams, FluidSolver};
+use crate::fluid::FluidSolver;
 use crate::ib::{Footprint, Grid, Stencils};
 use crate::lattice::{AxisSpring, Lattice, Link};
 use crate::scene::Scene;
@@ -188,17 +188,7 @@ impl Model {
                 ..*a
             })
             .collect();
-        let fluid = FluidSolver::with_threads(
-            grid,
-            FluidParams {
-                mu: scene.viscosity_poise,
-                rho: scene.density_g_per_cm3,
-                dt: scene.dt_s,
-                inertia: scene.inertia,
-                advection: scene.advection,
-            },
-            threads,
-        )?;
+        let fluid = FluidSolver::with_threads(grid, scene.fluid_params(), threads)?;
         let motor_reference = lattice
             .motor_points
             .iter()

@@ -112,6 +112,17 @@ impl Scene {
         }
     }
 
+    /// The fluid step's parameters (4.11)-(4.12) of this scene.
+    pub fn fluid_params(&self) -> crate::fluid::FluidParams {
+        crate::fluid::FluidParams {
+            mu: self.viscosity_poise,
+            rho: self.density_g_per_cm3,
+            dt: self.dt_s,
+            inertia: self.inertia,
+            advection: self.advection,
+        }
+    }
+
     /// Checks every parameter; the error names the parameter and what would be valid.
     ///
     /// Beyond the ranges of single parameters, two choices about resolution:

@@ -2,8 +2,12 @@
 //! `whirl run` refuses a run stage beyond it, and a forced run that blows up keeps its last good
 //! checkpoint and its time series up to the failure.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod support;
+
+use std::path::Path;
+use std::process::Output;
+
+use support::{whirl, Dir};
 
 use whirl::store::Store;
 
@@ -37,32 +41,6 @@ from = "filament"
 duration_s = 0.0002
 checkpoint_every_s = 0.00002
 "#;
-
-struct Dir(PathBuf);
-
-impl Dir {
-    fn new(name: &str) -> Dir {
-        let d = std::env::temp_dir().join(format!("whirl-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        Dir(d)
-    }
-}
-
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn whirl(store: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_whirl"))
-        .arg("--store")
-        .arg(store)
-        .args(args)
-        .output()
-        .expect("whirl runs")
-}
 
 fn text(out: &Output) -> String {
     format!(

@@ -2,8 +2,12 @@
 //! SIGKILL, prefix sharing, reuse and early cutoff, damage detection and recovery, bad studies
 //! leaving the store untouched, and two runs at once.
 
+mod support;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
+
+use support::{whirl, Dir};
 
 use whirl::store::{Key, Store};
 
@@ -57,44 +61,6 @@ kind = "analyze"
 from = "after"
 window_s = [0.0, 0.0005]
 "#;
-
-struct Dir(PathBuf);
-
-impl Dir {
-    fn new(name: &str) -> Dir {
-        let d = std::env::temp_dir().join(format!(
-            "whirl-{name}-{}-{:?}",
-            std::process::id(),
-            std::thread::current().id()
-        ));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        Dir(d)
-    }
-    fn study(&self, text: &str) -> PathBuf {
-        let p = self.0.join("study.toml");
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-    fn store(&self) -> PathBuf {
-        self.0.join("store")
-    }
-}
-
-impl Drop for Dir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn whirl(store: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_whirl"))
-        .arg("--store")
-        .arg(store)
-        .args(args)
-        .output()
-        .expect("whirl runs")
-}
 
 /// Runs the study and returns the number of steps executed.
 fn run(store: &Path, study: &Path) -> u64 {

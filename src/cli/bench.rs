@@ -8,7 +8,7 @@ use std::time::Instant;
 use clap::Args;
 use rustfft::num_complex::Complex;
 
-use crate::fluid::{Fft3, FluidParams, FluidSolver};
+use crate::fluid::{Fft3, FluidSolver};
 use crate::ib::Stencils;
 use crate::model::Model;
 use crate::scene::Scene;
@@ -113,17 +113,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
             stencils.update(&state.positions);
             stencils.spread(&forces, &mut f);
         });
-        let mut solver = FluidSolver::with_threads(
-            model.grid,
-            FluidParams {
-                mu: scene.viscosity_poise,
-                rho: scene.density_g_per_cm3,
-                dt: scene.dt_s,
-                inertia: scene.inertia,
-                advection: scene.advection,
-            },
-            threads,
-        )?;
+        let mut solver = FluidSolver::with_threads(model.grid, scene.fluid_params(), threads)?;
         let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid_len]);
         let solve_ms = median_ms(n, || solver.solve(&f, &mut u));
         let mut velocities = vec![[0.0; 3]; state.positions.len()];

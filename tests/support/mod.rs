@@ -1,4 +1,9 @@
-//! Shared pieces of the integration tests.
+//! Shared pieces of the integration tests. Each test crate uses some of them, so unused ones
+//! are allowed here.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 use whirl::lattice::LatticeParams;
 use whirl::scene::{MarkerParams, Scene};
@@ -24,4 +29,49 @@ pub fn tiny_scene(inertia: bool, advection: bool) -> Scene {
         }),
         ..Scene::default()
     }
+}
+
+/// A scratch folder for one test (unique per process and thread), removed when dropped.
+pub struct Dir(pub PathBuf);
+
+impl Dir {
+    /// A fresh, empty folder.
+    pub fn new(name: &str) -> Dir {
+        let d = std::env::temp_dir().join(format!(
+            "whirl-{name}-{}-{:?}",
+            std::process::id(),
+            std::thread::current().id()
+        ));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        Dir(d)
+    }
+
+    /// Writes `text` as the folder's study file and returns its path.
+    pub fn study(&self, text: &str) -> PathBuf {
+        let p = self.0.join("study.toml");
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    /// The folder's store.
+    pub fn store(&self) -> PathBuf {
+        self.0.join("store")
+    }
+}
+
+impl Drop for Dir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Runs the `whirl` binary with `--store store` and `args`.
+pub fn whirl(store: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .arg("--store")
+        .arg(store)
+        .args(args)
+        .output()
+        .expect("whirl runs")
 }
