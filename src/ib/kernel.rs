@@ -54,6 +54,23 @@ pub struct Stencil {
 }
 
 impl Stencil {
+    /// Calls `f(p, w)` for the 64 grid points of the stencil on a grid of `m` cells per side, in
+    /// a fixed order (x, then y, then z), with p the flat index (i m + j) m + k and w the
+    /// product of the three 1-D weights (without 1/h^3). Spreading and interpolation both walk
+    /// the stencil this way, so they are adjoint by construction.
+    #[inline(always)]
+    pub fn visit(&self, m: usize, mut f: impl FnMut(usize, f64)) {
+        for (&i, &wx) in self.index[0].iter().zip(&self.weight[0]) {
+            for (&j, &wy) in self.index[1].iter().zip(&self.weight[1]) {
+                let row = (i * m + j) * m;
+                let wxy = wx * wy;
+                for (&k, &wz) in self.index[2].iter().zip(&self.weight[2]) {
+                    f(row + k, wxy * wz);
+                }
+            }
+        }
+    }
+
     /// The stencil of a point at `x` (cm). Any finite position is allowed: positions outside
     /// [0, L) are wrapped onto the periodic grid, so a point and its periodic images have the
     /// same indices (and the same weights up to the round-off of x mod L).

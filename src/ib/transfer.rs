@@ -94,18 +94,11 @@ impl Stencils {
         let inv_h3 = 1.0 / (self.grid.h * self.grid.h * self.grid.h);
         for (s, force) in self.stencils.iter().zip(forces) {
             let scaled = force.map(|f| f * inv_h3);
-            for (&i, &wx) in s.index[0].iter().zip(&s.weight[0]) {
-                for (&j, &wy) in s.index[1].iter().zip(&s.weight[1]) {
-                    let row = (i * m + j) * m;
-                    let wxy = wx * wy;
-                    for (&k, &wz) in s.index[2].iter().zip(&s.weight[2]) {
-                        let w = wxy * wz;
-                        for (component, f) in field.iter_mut().zip(scaled) {
-                            component[row + k] += w * f;
-                        }
-                    }
+            s.visit(m, |p, w| {
+                for (component, f) in field.iter_mut().zip(scaled) {
+                    component[p] += w * f;
                 }
-            }
+            });
         }
     }
 
@@ -186,18 +179,11 @@ impl Stencils {
         let stencils = &self.stencils[first..first + velocities.len()];
         for (s, velocity) in stencils.iter().zip(velocities.iter_mut()) {
             let mut sum = [0.0; 3];
-            for (&i, &wx) in s.index[0].iter().zip(&s.weight[0]) {
-                for (&j, &wy) in s.index[1].iter().zip(&s.weight[1]) {
-                    let row = (i * m + j) * m;
-                    let wxy = wx * wy;
-                    for (&k, &wz) in s.index[2].iter().zip(&s.weight[2]) {
-                        let w = wxy * wz;
-                        for (acc, component) in sum.iter_mut().zip(field) {
-                            *acc += w * component[row + k];
-                        }
-                    }
+            s.visit(m, |p, w| {
+                for (acc, component) in sum.iter_mut().zip(field) {
+                    *acc += w * component[p];
                 }
-            }
+            });
             *velocity = sum;
         }
     }
