@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 mod support;
 
-use whirl::fluid::{FluidParams, FluidSolver};
+use whirl::fluid::FluidSolver;
 use whirl::ib::{Grid, Stencils};
 use whirl::model::Model;
 
@@ -55,14 +55,8 @@ fn transfer_and_solve_allocate_nothing() {
     let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);
     let mut stencils = Stencils::new(grid);
     stencils.update(&positions);
-    for (inertia, advection) in [(false, false), (true, false), (true, true)] {
-        let params = FluidParams {
-            mu: 0.01,
-            rho: 1.0,
-            dt: 5e-6,
-            inertia,
-            advection,
-        };
+    for (inertia, advection) in support::SCHEMES {
+        let params = support::paper_fluid(inertia, advection);
         let setup = ALLOCATIONS.load(Ordering::Relaxed);
         let mut solver = FluidSolver::new(grid, params).unwrap();
         let before = ALLOCATIONS.load(Ordering::Relaxed);
@@ -85,7 +79,7 @@ fn transfer_and_solve_allocate_nothing() {
 
 /// A whole model step (forces, spreading, fluid solve, interpolation, markers, guard).
 fn model_step_allocates_nothing() {
-    for (inertia, advection) in [(false, false), (true, false), (true, true)] {
+    for (inertia, advection) in support::SCHEMES {
         let scene = support::tiny_scene(inertia, advection);
         let mut model = Model::new(&scene).unwrap();
         let mut state = model.initial_state();

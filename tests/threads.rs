@@ -3,7 +3,7 @@
 
 mod support;
 
-use whirl::fluid::{FluidParams, FluidSolver};
+use whirl::fluid::FluidSolver;
 use whirl::ib::{Footprint, Grid, Stencils};
 use whirl::model::Model;
 
@@ -13,7 +13,7 @@ fn bits(v: &[f64]) -> Vec<u64> {
 
 #[test]
 fn model_runs_are_bitwise_independent_of_the_thread_count() {
-    for (inertia, advection) in [(false, false), (true, false), (true, true)] {
+    for (inertia, advection) in support::SCHEMES {
         let scene = support::tiny_scene(inertia, advection);
         let run = |threads: usize| {
             let mut model = Model::with_threads(&scene, threads).unwrap();
@@ -72,14 +72,8 @@ fn solves_are_bitwise_independent_of_threads_and_footprint() {
     stencils.add_to_footprint(&mut footprint);
     footprint.finish();
     assert!(!footprint.is_full() && !footprint.is_empty());
-    for (inertia, advection) in [(false, false), (true, false), (true, true)] {
-        let params = FluidParams {
-            mu: 0.01,
-            rho: 1.0,
-            dt: 5e-6,
-            inertia,
-            advection,
-        };
+    for (inertia, advection) in support::SCHEMES {
+        let params = support::paper_fluid(inertia, advection);
         let solve = |threads: usize| {
             let mut solver = FluidSolver::with_threads(grid, params, threads).unwrap();
             let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);

@@ -8,6 +8,20 @@ use std::process::{Command, Output};
 use whirl::lattice::LatticeParams;
 use whirl::scene::{MarkerParams, Scene};
 
+/// The three schemes as (inertia, advection): steady Stokes, inertia without advection, the
+/// paper's scheme.
+pub const SCHEMES: [(bool, bool); 3] = [(false, false), (true, false), (true, true)];
+
+/// The paper's fluid parameters (Tables 1 and 3) in the given scheme.
+pub fn paper_fluid(inertia: bool, advection: bool) -> whirl::fluid::FluidParams {
+    Scene {
+        inertia,
+        advection,
+        ..Scene::default()
+    }
+    .fluid_params()
+}
+
 /// A tiny scene (16^3 grid, a 28 nm filament, 8 markers) in the given scheme: every part of a
 /// step is exercised at a negligible cost.
 pub fn tiny_scene(inertia: bool, advection: bool) -> Scene {
