@@ -29,6 +29,7 @@
 //! | what each stage kind computes and stores       | [`stages`]      |
 //! | running a study's DAG against the store; keys  | [`runner`]      |
 //! | PNG plots                                      | [`plot`]        |
+//! | `whirl report`: Markdown and figures from the store; the paper's values | [`report`] |
 //! | the command line                               | [`cli`]         |
 //! | cache keys (canonical JSON + blake3)           | [`store::key`]  |
 //! | checkpoint group format, digests, verification | [`store::checkpoint`] |
@@ -46,6 +47,7 @@ pub mod ib;
 pub mod lattice;
 pub mod model;
 pub mod plot;
+pub mod report;
 pub mod runner;
 pub mod scene;
 pub mod stability;

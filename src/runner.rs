@@ -348,7 +348,7 @@ impl<'a> Runner<'a> {
                     let bent = stages::perturb(&model, &state, *bend_per_nm);
                     stages::state_to_checkpoint(
                         &bent,
-                        &stages::StateAttrs::new(&node.id, &node.scene, &bent),
+                        &stages::StateAttrs::new(&node.id, &node.scene, &bent, 0.0),
                     )
                 }
             }
@@ -491,6 +491,15 @@ impl<'a> Runner<'a> {
         let mut model = Model::new(&node.scene)?;
         let names = stages::series_names();
         let mut rows = TimeSeries::new(names)?;
+        // Wall time already spent on this trajectory (from the checkpoint resumed from).
+        let wall_before = resume.from.as_ref().map_or(0.0, |(_, cp)| {
+            cp.attrs
+                .get("wall_s")
+                .and_then(|w| w.as_f64())
+                .unwrap_or(0.0)
+        });
+        let started = std::time::Instant::now();
+        let wall = || wall_before + started.elapsed().as_secs_f64();
         let mut state = match &resume.from {
             Some((step, cp)) => stages::checkpoint_to_state(
                 &model,
@@ -525,7 +534,7 @@ impl<'a> Runner<'a> {
             traj.save(
                 &lock,
                 0,
-                &stages::state_to_checkpoint(&state, &self.attrs(node, &state)),
+                &stages::state_to_checkpoint(&state, &Self::attrs(node, &state, wall())),
                 &rows,
             )?;
             rows.clear();
@@ -539,7 +548,7 @@ impl<'a> Runner<'a> {
         while state.step < target {
             if let Err(e) = model.step(&mut state) {
                 // Keep what was computed: the series up to the failure and the last good state.
-                let cp = stages::state_to_checkpoint(&state, &self.attrs(node, &state));
+                let cp = stages::state_to_checkpoint(&state, &Self::attrs(node, &state, wall()));
                 traj.save(&lock, state.step, &cp, &rows)?;
                 return Err(e.into());
             }
@@ -555,7 +564,7 @@ impl<'a> Runner<'a> {
                 });
             }
             if is_checkpoint_step(state.step, target, checkpoint_every) {
-                let cp = stages::state_to_checkpoint(&state, &self.attrs(node, &state));
+                let cp = stages::state_to_checkpoint(&state, &Self::attrs(node, &state, wall()));
                 traj.save(&lock, state.step, &cp, &rows)?;
                 rows.clear();
             }
@@ -572,8 +581,8 @@ impl<'a> Runner<'a> {
         Ok(traj.load(target)?.content_digest())
     }
 
-    fn attrs(&self, node: &Node, state: &State) -> stages::StateAttrs {
-        stages::StateAttrs::new(&node.id, &key_scene(&node.scene), state)
+    fn attrs(node: &Node, state: &State, wall_s: f64) -> stages::StateAttrs {
+        stages::StateAttrs::new(&node.id, &key_scene(&node.scene), state, wall_s)
     }
 
     /// Each node's key (where its inputs are done) and state, without computing anything.

@@ -113,6 +113,10 @@ pub struct StateAttrs {
     pub step: u64,
     /// The simulated time (s) since the start of the run.
     pub time_s: f64,
+    /// Wall-clock seconds spent computing this trajectory up to this step (summed over resumed
+    /// sessions; not physics: outside the content digest). 0 for a state no run computed.
+    #[serde(default)]
+    pub wall_s: f64,
     /// The run's scene.
     pub scene: crate::scene::Scene,
     /// The units of the arrays.
@@ -120,12 +124,14 @@ pub struct StateAttrs {
 }
 
 impl StateAttrs {
-    /// The attributes of `state`'s checkpoint in the run of `node` with `scene`.
-    pub fn new(node: &str, scene: &crate::scene::Scene, state: &State) -> StateAttrs {
+    /// The attributes of `state`'s checkpoint in the run of `node` with `scene`, `wall_s` seconds
+    /// of computing into the trajectory.
+    pub fn new(node: &str, scene: &crate::scene::Scene, state: &State, wall_s: f64) -> StateAttrs {
         StateAttrs {
             node: node.to_string(),
             step: state.step,
             time_s: state.time,
+            wall_s,
             scene: scene.clone(),
             units: StateUnits {
                 positions: "cm".into(),

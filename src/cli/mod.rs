@@ -52,6 +52,11 @@ pub enum Command {
     Schema(study::SchemaArgs),
     /// Measure what a step of the paper's scene costs on this machine, in both schemes.
     Bench(bench::BenchArgs),
+    /// Write a report (Markdown and PNG figures) of what the store holds for the given studies,
+    /// with the paper's values beside ours. Computes nothing.
+    ///
+    /// Example: `whirl report studies/table2.toml studies/bistability.toml --out out/report`.
+    Report(study::ReportArgs),
 }
 
 /// Runs the parsed command line.
@@ -66,5 +71,6 @@ pub fn run(cli: Cli) -> Result<(), crate::Error> {
         Command::Gc(args) => study::gc(args, &cli.store),
         Command::Schema(args) => study::schema(args),
         Command::Bench(args) => bench::run(args),
+        Command::Report(args) => study::report(args, &cli.store),
     }
 }

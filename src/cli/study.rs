@@ -272,6 +272,30 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
     Ok(())
 }
 
+/// `whirl report` arguments.
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// The study files.
+    #[arg(required = true)]
+    pub studies: Vec<PathBuf>,
+    /// The report folder (report.md and the figures).
+    #[arg(long, default_value = "report")]
+    pub out: PathBuf,
+}
+
+/// Runs `whirl report`.
+pub fn report(args: ReportArgs, store: &StoreArgs) -> Result<(), Error> {
+    let studies = args
+        .studies
+        .iter()
+        .map(|p| load(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let store = Store::open(&store.store)?;
+    let path = crate::report::write(&store, &studies, &args.out)?;
+    println!("report: {}", path.display());
+    Ok(())
+}
+
 /// Runs `whirl verify`: rechecks every digest in the store; exit code 2 if anything is damaged.
 pub fn verify(store: &StoreArgs) -> Result<(), Error> {
     let store = Store::open_existing(&store.store)?;

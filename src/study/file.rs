@@ -31,9 +31,34 @@ pub struct StudyFile {
     /// Scene defaults every stage inherits (the paper's scene where absent).
     #[serde(default)]
     pub scene: Option<Scene>,
+    /// The section of `whirl report` this study feeds, besides the table of its runs that every
+    /// study gets.
+    #[serde(default)]
+    pub report: Option<ReportKind>,
     /// The stages, in any order: the DAG follows their `from`.
     #[serde(rename = "stage", default)]
     pub stages: Vec<StageSpec>,
+}
+
+/// The sections of `whirl report` a study can feed; each reads the stages it needs by their ids
+/// (documented on each variant) and says what is missing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum ReportKind {
+    /// Section 5 and Fig. 8: the `moduli` stage beside (5.12)-(5.13).
+    Moduli,
+    /// Table 2: the swept `outcome` analyses and the `critical` bisection on the motor force.
+    Table2,
+    /// Subcritical bistability: the `critical` bisection on the initial bend after the warm-up.
+    Bistability,
+    /// The nonlinear springs (6.5), (6.6): the swept `outcome` analyses.
+    Nonlinear,
+    /// Pumping (Fig. 12): the fluid markers of the run stages.
+    Pumping,
+    /// Error against run time: the dt and grid ladders.
+    Precision,
+    /// Predicted against observed stability limits.
+    Stability,
 }
 
 /// The kinds of stage.

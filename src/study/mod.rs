@@ -12,7 +12,8 @@ use thiserror::Error;
 
 use crate::elastic::moduli::ModuliParams;
 use crate::scene::Scene;
-use file::{FromSpec, StageKind, StageSpec, StudyFile, FORMAT_VERSION};
+use file::{FromSpec, StageSpec, StudyFile, FORMAT_VERSION};
+pub use file::{ReportKind, StageKind};
 
 /// A study file that cannot be used, with where and why.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -87,6 +88,8 @@ pub struct Study {
     pub name: String,
     /// The file it came from.
     pub path: PathBuf,
+    /// The report section it feeds.
+    pub report: Option<ReportKind>,
     /// The nodes; every node's input comes before it.
     pub nodes: Vec<Node>,
 }
@@ -444,6 +447,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, StudyError> {
     Ok(Study {
         name: typed.name,
         path: path.to_path_buf(),
+        report: typed.report,
         nodes,
     })
 }

@@ -1,0 +1,271 @@
+//! `whirl report`: a folder with a Markdown summary (`report.md`) and PNG figures, written from
+//! what the store holds for the given studies. Nothing is computed here: a stage that is not in
+//! the store is reported as missing, with the command that computes it. Every number comes from
+//! the store, except the paper's own values ([`paper`]), which are labelled as the paper's.
+//!
+//! Every study gets a table of its runs (steps, simulated time, wall time); a study whose file
+//! names a section (`report = "table2"`, ...) also gets that section ([`ReportKind`]).
+
+pub mod moduli;
+pub mod paper;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::runner::{NodeState, PlanRow, Runner};
+use crate::store::{Checkpoint, Key, Lookup, Store, TimeSeries};
+use crate::study::{ReportKind, Study, Task};
+use crate::Error;
+
+/// The report being written: Markdown text and the folder its figures go to.
+pub struct Report {
+    dir: PathBuf,
+    markdown: String,
+}
+
+impl Report {
+    /// A report into folder `dir` (created if missing).
+    pub fn new(dir: &Path) -> Result<Report, Error> {
+        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+            context: format!("creating the report folder {}", dir.display()),
+            source,
+        })?;
+        Ok(Report {
+            dir: dir.to_path_buf(),
+            markdown: String::new(),
+        })
+    }
+
+    /// A heading of `level` (1 = the title).
+    pub fn heading(&mut self, level: usize, text: &str) {
+        let _ = writeln!(self.markdown, "\n{} {text}\n", "#".repeat(level));
+    }
+
+    /// A paragraph.
+    pub fn paragraph(&mut self, text: &str) {
+        let _ = writeln!(self.markdown, "{text}\n");
+    }
+
+    /// A Markdown table with `header` and `rows` (cells already formatted).
+    pub fn table(&mut self, header: &[&str], rows: &[Vec<String>]) {
+        let _ = writeln!(self.markdown, "| {} |", header.join(" | "));
+        let _ = writeln!(self.markdown, "|{}", "---|".repeat(header.len()));
+        for r in rows {
+            let _ = writeln!(self.markdown, "| {} |", r.join(" | "));
+        }
+        self.markdown.push('\n');
+    }
+
+    /// The path a figure named `file` (e.g. `table2_motor_angle.png`) is drawn to; the figure
+    /// is referenced in the text with `caption`.
+    pub fn figure(&mut self, file: &str, caption: &str) -> PathBuf {
+        let _ = writeln!(self.markdown, "![{caption}]({file})\n\n*{caption}*\n");
+        self.dir.join(file)
+    }
+
+    /// Writes `report.md` (atomically: a temporary file renamed over the old one); returns its path.
+    pub fn finish(self) -> Result<PathBuf, Error> {
+        let path = self.dir.join("report.md");
+        let tmp = self.dir.join(".report.md.tmp");
+        let io = |source| Error::Io {
+            context: format!("writing {}", path.display()),
+            source,
+        };
+        std::fs::write(&tmp, self.markdown.trim_start()).map_err(io)?;
+        std::fs::rename(&tmp, &path).map_err(io)?;
+        Ok(path)
+    }
+}
+
+/// A study as the store holds it: each node's key and state (from [`Runner::plan`], which
+/// computes nothing), and read access to what is done.
+pub struct StudyView<'a> {
+    /// The store.
+    pub store: &'a Store,
+    /// The study.
+    pub study: &'a Study,
+    rows: Vec<PlanRow>,
+}
+
+/// What a run node's trajectory holds at its target step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunInfo {
+    /// The steps of the trajectory.
+    pub steps: u64,
+    /// Its simulated time (s).
+    pub simulated_s: f64,
+    /// Wall-clock seconds spent computing it (all sessions), from the last checkpoint.
+    pub wall_s: f64,
+}
+
+impl<'a> StudyView<'a> {
+    /// The view of `study` in `store`.
+    pub fn new(store: &'a Store, study: &'a Study) -> Result<StudyView<'a>, Error> {
+        let mut ignore = |_| {};
+        let rows = Runner::new(store, &mut ignore).plan(study)?;
+        Ok(StudyView { store, study, rows })
+    }
+
+    /// The nodes of stage `id` (one per sweep branch).
+    pub fn nodes(&self, stage: &str) -> Vec<usize> {
+        self.study.nodes_of(stage)
+    }
+
+    /// Node `i`'s key, if it is done.
+    pub fn done_key(&self, i: usize) -> Option<Key> {
+        match (&self.rows[i].state, &self.rows[i].key) {
+            (NodeState::Done, Some(k)) => k.parse().ok(),
+            _ => None,
+        }
+    }
+
+    /// Node `i`'s state, for messages ("missing", "partial at step N of M", ...).
+    pub fn state(&self, i: usize) -> &NodeState {
+        &self.rows[i].state
+    }
+
+    /// The result of a done non-run node (a moduli, perturb, analyze, ... stage).
+    pub fn result(&self, i: usize) -> Result<Option<Checkpoint>, Error> {
+        let Some(key) = self.done_key(i) else {
+            return Ok(None);
+        };
+        match self.store.load_result(&key)? {
+            Lookup::Found(cp) => Ok(Some(cp)),
+            _ => Ok(None),
+        }
+    }
+
+    /// The time series of a done run node, up to its target step.
+    pub fn series(&self, i: usize) -> Result<Option<TimeSeries>, Error> {
+        let (Some(key), Task::Run { steps, .. }) = (self.done_key(i), &self.study.nodes[i].task)
+        else {
+            return Ok(None);
+        };
+        Ok(Some(self.store.trajectory(&key).series(Some(*steps))?))
+    }
+
+    /// The saved steps of a done run node.
+    pub fn checkpoint_steps(&self, i: usize) -> Result<Vec<u64>, Error> {
+        match self.done_key(i) {
+            Some(key) => Ok(self.store.trajectory(&key).steps()?),
+            None => Ok(Vec::new()),
+        }
+    }
+
+    /// The checkpoint at `step` of a done run node.
+    pub fn checkpoint(&self, i: usize, step: u64) -> Result<Option<Checkpoint>, Error> {
+        match self.done_key(i) {
+            Some(key) => Ok(Some(self.store.trajectory(&key).load(step)?)),
+            None => Ok(None),
+        }
+    }
+
+    /// Steps, simulated time and wall time of a done run node.
+    pub fn run_info(&self, i: usize) -> Result<Option<RunInfo>, Error> {
+        let Task::Run { steps, .. } = self.study.nodes[i].task else {
+            return Ok(None);
+        };
+        let Some(cp) = self.checkpoint(i, steps)? else {
+            return Ok(None);
+        };
+        let attr = |k: &str| cp.attrs.get(k).and_then(|v| v.as_f64()).unwrap_or(0.0);
+        Ok(Some(RunInfo {
+            steps,
+            simulated_s: attr("time_s"),
+            wall_s: attr("wall_s"),
+        }))
+    }
+
+    /// "missing: run `whirl run <study> --stage <stage>`", for a node that is not done.
+    pub fn missing(&self, i: usize) -> String {
+        let node = &self.study.nodes[i];
+        let state = match &self.rows[i].state {
+            NodeState::Partial { step, total } => format!("partial ({step} of {total} steps)"),
+            NodeState::Waiting => "waiting for its input".to_string(),
+            _ => "missing".to_string(),
+        };
+        format!(
+            "`{}` is {state}: run `whirl run {} --stage {}`",
+            node.id,
+            self.study.path.display(),
+            node.stage
+        )
+    }
+}
+
+/// Writes the report of `studies` from `store` into folder `out`; returns the path of
+/// `report.md`.
+pub fn write(store: &Store, studies: &[Study], out: &Path) -> Result<PathBuf, Error> {
+    let mut report = Report::new(out)?;
+    report.heading(1, "whirl report");
+    report.paragraph(&format!(
+        "Lim & Peskin, \"Simulations of the whirling instability by the immersed boundary method\" (SIAM J. Sci. Comput., 2004), reproduced by whirl {}. Every number below comes from the store at `{}`; values labelled \"paper\" are the paper's own.",
+        env!("CARGO_PKG_VERSION"),
+        store.root().display()
+    ));
+    for study in studies {
+        let view = StudyView::new(store, study)?;
+        report.heading(
+            2,
+            &format!("Study `{}` ({})", study.name, study.path.display()),
+        );
+        if let Some(kind) = study.report {
+            section(kind, &view, &mut report)?;
+        }
+        runs_table(&view, &mut report)?;
+    }
+    report.finish()
+}
+
+/// The section `kind` of a study.
+fn section(kind: ReportKind, view: &StudyView, report: &mut Report) -> Result<(), Error> {
+    match kind {
+        ReportKind::Moduli => moduli::section(view, report),
+        _ => {
+            report.paragraph(&format!(
+                "(the `{kind:?}` section is not written by this version of whirl)"
+            ));
+            Ok(())
+        }
+    }
+}
+
+/// The table of a study's runs: steps, simulated time, wall time, or what is missing.
+fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
+    let mut rows = Vec::new();
+    for (i, node) in view.study.nodes.iter().enumerate() {
+        if !matches!(node.task, Task::Run { .. }) {
+            continue;
+        }
+        rows.push(match view.run_info(i)? {
+            Some(r) => vec![
+                format!("`{}`", node.id),
+                r.steps.to_string(),
+                format!("{:.4}", r.simulated_s),
+                format!("{:.1}", r.wall_s),
+                format!("{:.3}", 1e3 * r.wall_s / r.steps.max(1) as f64),
+            ],
+            None => vec![
+                format!("`{}`", node.id),
+                view.missing(i),
+                String::new(),
+                String::new(),
+                String::new(),
+            ],
+        });
+    }
+    if !rows.is_empty() {
+        report.heading(3, "Runs");
+        report.table(
+            &[
+                "run",
+                "steps",
+                "simulated (s)",
+                "wall (s)",
+                "wall per step (ms)",
+            ],
+            &rows,
+        );
+    }
+    Ok(())
+}
