@@ -7,7 +7,15 @@ OUT ?= out
 
 STORE ?= whirl-store
 
-.PHONY: build demo test check fmt clippy fig8 schemas clean
+.PHONY: build demo test check fmt clippy fig8 schemas clean paper paper-quick report report-quick \
+	table2 table2-quick bistability bistability-quick nonlinear nonlinear-quick pumping pumping-quick
+
+# The reproduction of the paper: full variants (the paper's scene and run length: hours to
+# days on two cores, resumable) and quick variants (a few minutes each: the half-length
+# filament far from onset). `make paper` runs every full study and writes the report; rerun it
+# after an interruption and it continues where it was.
+PAPER_STUDIES := studies/moduli.toml studies/table2.toml studies/bistability.toml studies/nonlinear.toml studies/pumping.toml
+QUICK_STUDIES := studies/moduli.toml studies/table2-quick.toml studies/bistability-quick.toml studies/nonlinear-quick.toml studies/pumping-quick.toml
 
 build:
 	$(CARGO) build --release
@@ -22,6 +30,23 @@ demo: build
 
 fig8: build
 	$(WHIRL) moduli --csv $(OUT)/fig8 --png $(OUT)/fig8
+	$(WHIRL) --store $(STORE) run studies/moduli.toml
+	$(WHIRL) --store $(STORE) report studies/moduli.toml --out $(OUT)/fig8
+
+table2 bistability nonlinear pumping table2-quick bistability-quick nonlinear-quick pumping-quick: build
+	$(WHIRL) --store $(STORE) run studies/$@.toml
+	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
+
+paper: fig8 table2 bistability nonlinear pumping report
+
+paper-quick: fig8 table2-quick bistability-quick nonlinear-quick pumping-quick report-quick
+
+# The report of what the store holds (computes nothing; missing stages say how to run them).
+report: build
+	$(WHIRL) --store $(STORE) report $(PAPER_STUDIES) --out $(OUT)/report
+
+report-quick: build
+	$(WHIRL) --store $(STORE) report $(QUICK_STUDIES) --out $(OUT)/report-quick
 
 test:
 	$(CARGO) test

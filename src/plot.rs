@@ -30,6 +30,9 @@ pub struct Axes<'a> {
     pub x: &'a str,
     /// Label of the y axis, with its unit.
     pub y: &'a str,
+    /// Same length per unit on both axes (shapes, e.g. a filament seen from the side), with
+    /// both in the same unit.
+    pub equal_aspect: bool,
 }
 
 fn register_font() -> Result<(), String> {
@@ -68,7 +71,11 @@ fn scaled_label(label: &str, exp: i32) -> String {
 pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), String> {
     register_font()?;
     let ex = decade(series.iter().flat_map(|s| s.points).map(|p| p.0));
-    let ey = decade(series.iter().flat_map(|s| s.points).map(|p| p.1));
+    let ey = if axes.equal_aspect {
+        ex
+    } else {
+        decade(series.iter().flat_map(|s| s.points).map(|p| p.1))
+    };
     let (sx, sy) = (10f64.powi(-ex), 10f64.powi(-ey));
     let scaled: Vec<Vec<(f64, f64)>> = series
         .iter()
@@ -88,6 +95,14 @@ pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Stri
     }
     if y0.is_nan() || y0 >= y1 {
         (y0, y1) = (y0 - 1.0, y1 + 1.0);
+    }
+    if axes.equal_aspect {
+        // The plot area is about 780 x 490 pixels: widen the narrower range about its middle.
+        let (w, h) = (780.0, 490.0);
+        let per_pixel = ((x1 - x0) / w).max((y1 - y0) / h);
+        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        (x0, x1) = (cx - 0.5 * per_pixel * w, cx + 0.5 * per_pixel * w);
+        (y0, y1) = (cy - 0.5 * per_pixel * h, cy + 0.5 * per_pixel * h);
     }
     let pad = 0.05 * (y1 - y0);
     let err = |e: &dyn std::fmt::Display| format!("writing plot {}: {e}", path.display());
@@ -116,12 +131,15 @@ pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Stri
                 color.stroke_width(2),
             ))
         };
-        drawn
-            .map_err(|e| err(&e))?
-            .label(s.label)
-            .legend(move |(x, y)| {
+        let drawn = drawn.map_err(|e| err(&e))?;
+        if !s.label.is_empty() {
+            drawn.label(s.label).legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
             });
+        }
+    }
+    if series.iter().all(|s| s.label.is_empty()) {
+        return root.present().map_err(|e| err(&e));
     }
     chart
         .configure_series_labels()

@@ -10,7 +10,8 @@
 //! | moduli  | the fit parameters, the lattice output's content digest                    |
 //! | run     | the whole scene (physics, grid, scheme, guard, diagnostics cadence), the content digest of the initial state (the lattice output, a perturb output, or a checkpoint of another run) |
 //! | perturb | the bend, the scene, the input state's content digest                      |
-//! | analyze | the window, the run's key and its last step                                |
+//! | analyze | the analysis version, the window, the run's key and its last step          |
+//! | bisect  | the analysis version, the parameter, bracket, iterations, probe steps and window, the scene, the input state's content digest |
 //!
 //! Never in a key: paths, times of day, thread counts, verbosity, a run's duration (a run is a
 //! trajectory: lengthening it continues it) or its checkpoint cadence. Inputs enter by the
@@ -26,8 +27,10 @@ use crate::model::{Model, State};
 use crate::scene::Scene;
 use crate::stability::{self, StabilityEstimate};
 use crate::stages;
-use crate::store::{Checkpoint, Key, LockOptions, Lookup, Store, StoreError, TimeSeries};
-use crate::study::{At, Node, Study, Task};
+use crate::store::{
+    ArrayData, Checkpoint, Key, LockOptions, Lookup, Store, StoreError, TimeSeries,
+};
+use crate::study::{At, BisectParameter, Node, Study, Task};
 use crate::Error;
 
 /// Power iterations of the stability estimates of `whirl plan` and `whirl run`: the value
@@ -203,6 +206,61 @@ struct Output {
     digest: String,
 }
 
+/// What a bisect node probes: its node, the start state, and each probe run's length.
+struct Probe<'n> {
+    node: &'n Node,
+    initial: &'n State,
+    /// The content digest of the input, as a run stage from the same input would have it.
+    input_digest: &'n str,
+    parameter: BisectParameter,
+    steps: u64,
+    checkpoint_every: u64,
+    window_s: [f64; 2],
+}
+
+/// One probe's outcome.
+#[derive(Debug, Clone, Serialize)]
+struct ProbeResult {
+    /// The parameter's value.
+    value: f64,
+    /// `twirling`, `overwhirling`, `undecided`, or `failed` (the guard stopped the run).
+    outcome: String,
+    /// The guard's message, if it stopped the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    failure: Option<String>,
+    /// The analysis of the probe's run (as an analyze stage writes it).
+    analysis: serde_json::Value,
+    /// The key of the probe's run trajectory.
+    run_key: String,
+}
+
+/// A bisect stage's result: every probe, the final bracket (twirling probe, overwhirling
+/// probe) if the ends straddled the boundary, and the status.
+fn bisect_result(
+    probe: &Probe,
+    requested: [f64; 2],
+    probes: &[ProbeResult],
+    bracket: Option<&[ProbeResult; 2]>,
+    status: &str,
+) -> Checkpoint {
+    let freq = |p: &ProbeResult| p.analysis["motor_frequency_hz"].as_f64();
+    Checkpoint::new(json!({
+        "parameter": probe.parameter,
+        "requested_bracket": requested,
+        "status": status,
+        "bracket": bracket.map(|[lo, hi]| [lo.value, hi.value]),
+        "frequency_bracket_hz": bracket.map(|[lo, hi]| [freq(lo), freq(hi)]),
+        "probes": probes,
+        "window_s": probe.window_s,
+        "run_steps": probe.steps,
+        "run_s": probe.steps as f64 * probe.node.scene.dt_s,
+    }))
+    .with(
+        "values",
+        ArrayData::f64_1d(probes.iter().map(|p| p.value).collect()),
+    )
+}
+
 /// Runs studies against a store.
 pub struct Runner<'a> {
     store: &'a Store,
@@ -219,6 +277,12 @@ fn key_of(value: serde_json::Value) -> Result<Key, Error> {
     Ok(Key::of(
         &json!({"whirl": KEY_VERSION, "solver": SOLVER_VERSION, "what": value}),
     )?)
+}
+
+/// The key of a run trajectory of `scene` from the state with content digest `initial`: the same
+/// for a run stage and a bisect probe, so they share trajectories.
+fn run_key(scene: &Scene, initial: Option<&str>) -> Result<Key, Error> {
+    key_of(json!({"kind": "run", "scene": key_scene(scene), "initial": initial}))
 }
 
 /// The steps at which a run of `steps` steps saves a checkpoint, and must: every
@@ -262,9 +326,25 @@ impl<'a> Runner<'a> {
         match &node.task {
             Task::Lattice => key_of(json!({"kind": "lattice", "lattice": node.scene.lattice})),
             Task::Moduli(p) => key_of(json!({"kind": "moduli", "fit": p, "input": input_digest})),
-            Task::Run { .. } => key_of(
-                json!({"kind": "run", "scene": key_scene(&node.scene), "initial": input_digest}),
-            ),
+            Task::Run { .. } => run_key(&node.scene, input_digest.as_deref()),
+            Task::Bisect {
+                parameter,
+                bracket,
+                iterations,
+                steps,
+                window_s,
+                ..
+            } => key_of(json!({
+                "kind": "bisect",
+                "analysis": stages::ANALYSIS_VERSION,
+                "parameter": parameter,
+                "bracket": bracket,
+                "iterations": iterations,
+                "steps": steps,
+                "window_s": window_s,
+                "scene": key_scene(&node.scene),
+                "input": input_digest,
+            })),
             Task::Perturb { bend_per_nm } => key_of(
                 json!({"kind": "perturb", "bend_per_nm": bend_per_nm, "scene": key_scene(&node.scene), "input": input_digest}),
             ),
@@ -275,7 +355,7 @@ impl<'a> Runner<'a> {
                     unreachable!("analyze starts from a run")
                 };
                 key_of(
-                    json!({"kind": "analyze", "window_s": window_s, "run": out.key.as_str(), "steps": steps}),
+                    json!({"kind": "analyze", "analysis": stages::ANALYSIS_VERSION, "window_s": window_s, "run": out.key.as_str(), "steps": steps}),
                 )
             }
         }
@@ -360,6 +440,27 @@ impl<'a> Runner<'a> {
                 let run_key = &input.as_ref().expect("checked").0.key;
                 let series = self.store.trajectory(run_key).series(Some(steps))?;
                 stages::analyze(&series, *window_s)?
+            }
+            Task::Bisect {
+                parameter,
+                bracket,
+                iterations,
+                steps,
+                checkpoint_every,
+                window_s,
+            } => {
+                let (input_out, input_digest) = input.as_ref().expect("checked");
+                let initial = self.input_state(study, node, input_out)?;
+                let probe = Probe {
+                    node,
+                    initial: &initial,
+                    input_digest,
+                    parameter: *parameter,
+                    steps: *steps,
+                    checkpoint_every: *checkpoint_every,
+                    window_s: *window_s,
+                };
+                self.bisect(&probe, *bracket, *iterations)?
             }
             Task::Run { .. } => unreachable!("handled above"),
         };
@@ -579,6 +680,114 @@ impl<'a> Runner<'a> {
             node: node.id.clone(),
         });
         Ok(traj.load(target)?.content_digest())
+    }
+
+    /// Bisects the twirling / overwhirling boundary: probes both ends of `bracket` (low must
+    /// twirl, high overwhirl), then `iterations` midpoints, keeping the twirling probe below
+    /// and the overwhirling probe above. Stops early, saying why, when an end does not behave
+    /// or a probe is undecided (its run too short to tell) or blows up. The result lists every
+    /// probe (value, outcome, motor frequency, run key) and the final bracket.
+    fn bisect(
+        &mut self,
+        probe: &Probe,
+        bracket: [f64; 2],
+        iterations: u32,
+    ) -> Result<Checkpoint, Error> {
+        let mut probes = vec![
+            self.probe(probe, bracket[0])?,
+            self.probe(probe, bracket[1])?,
+        ];
+        let status = if probes[0].outcome != "twirling" {
+            format!(
+                "the low end {} = {:e} is {}, not twirling: lower it or run longer",
+                probe.parameter.name(),
+                bracket[0],
+                probes[0].outcome
+            )
+        } else if probes[1].outcome != "overwhirling" {
+            format!(
+                "the high end {} = {:e} is {}, not overwhirling: raise it or run longer",
+                probe.parameter.name(),
+                bracket[1],
+                probes[1].outcome
+            )
+        } else {
+            let (mut low, mut high) = (0, 1);
+            let mut status = "bracketed".to_string();
+            for _ in 0..iterations {
+                let mid = 0.5 * (probes[low].value + probes[high].value);
+                let p = self.probe(probe, mid)?;
+                let outcome = p.outcome.clone();
+                probes.push(p);
+                match outcome.as_str() {
+                    "overwhirling" => high = probes.len() - 1,
+                    "twirling" => low = probes.len() - 1,
+                    other => {
+                        status = format!(
+                            "stopped: {} = {mid:e} is {other}; the boundary is within the bracket below, run longer to narrow it",
+                            probe.parameter.name()
+                        );
+                        break;
+                    }
+                }
+            }
+            let b = [probes[low].clone(), probes[high].clone()];
+            return Ok(bisect_result(probe, bracket, &probes, Some(&b), &status));
+        };
+        Ok(bisect_result(probe, bracket, &probes, None, &status))
+    }
+
+    /// One probe of a bisection: the run at `value` (in the store under a run's key), analysed.
+    fn probe(&mut self, probe: &Probe, value: f64) -> Result<ProbeResult, Error> {
+        let node = probe.node;
+        let mut scene = node.scene.clone();
+        // The start state and its digest: as a run stage from the bisect's input would have them
+        // (motor force), or as a perturb stage's output would (bend), so trajectories are shared.
+        let (state, digest) = match probe.parameter {
+            BisectParameter::MotorForce => {
+                scene.motor_force_dyne = value;
+                (probe.initial.clone(), probe.input_digest.to_string())
+            }
+            BisectParameter::Bend => {
+                let bent = stages::perturb(&Model::new(&node.scene)?, probe.initial, value);
+                let digest = stages::state_to_checkpoint(&bent, &Self::attrs(node, &bent, 0.0))
+                    .content_digest();
+                (bent, digest)
+            }
+        };
+        scene.validate()?;
+        let key = run_key(&scene, Some(&digest))?;
+        let run = Node {
+            id: format!("{}[{}={value:e}]", node.id, probe.parameter.name()),
+            stage: node.stage.clone(),
+            kind: crate::study::StageKind::Run,
+            scene,
+            task: Task::Run {
+                steps: probe.steps,
+                checkpoint_every: probe.checkpoint_every,
+            },
+            input: None,
+        };
+        let failure = match self.advance(&run, &key, state, probe.steps, probe.checkpoint_every) {
+            Ok(_) => None,
+            Err(Error::Step(e)) => Some(e.to_string()),
+            Err(e) => return Err(e),
+        };
+        let series = self.store.trajectory(&key).series(Some(probe.steps))?;
+        let analysis = stages::analyze(&series, probe.window_s)?.attrs;
+        Ok(ProbeResult {
+            value,
+            outcome: match &failure {
+                Some(_) => "failed".to_string(),
+                None => analysis["outcome"]
+                    .as_str()
+                    .unwrap_or("undecided")
+                    .to_string(),
+            },
+            failure,
+            analysis,
+            run_key: key.as_str().to_string(),
+        })
     }
 
     fn attrs(node: &Node, state: &State, wall_s: f64) -> stages::StateAttrs {

@@ -295,20 +295,74 @@ pub fn perturb(model: &Model, state: &State, bend_per_nm: f64) -> State {
     out
 }
 
-/// The outcome of a run, by the criterion of the paper's section 6.
+/// The outcome of a run, by the criterion of the paper's section 6 ([`classify`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Outcome {
     /// The tip fell below the top of the motor part at some time: overwhirling (Fig. 11).
     Overwhirling,
-    /// The bend relaxed: the bend angle at the end is below half its largest value and below 10
-    /// degrees, and still falling.
+    /// The bend relaxed: over the last quarter of the run the bend angle stayed below half its
+    /// initial value and below [`TWIRL_MAX_BEND_DEG`] (Fig. 10).
     Twirling,
     /// Neither yet: the run was too short to tell.
     Undecided,
 }
 
-/// The analysis of a run's time series over a window.
+/// The version of the analysis ([`analyze`], [`classify`], [`frequency_window`]): in the keys of
+/// analyze and bisect stages, bumped when what they compute changes, so old results are not reused.
+pub const ANALYSIS_VERSION: u32 = 2;
+
+/// The criterion [`classify`] applies, as stored with every analysis.
+pub const OUTCOME_CRITERION: &str = "overwhirling if the tip falls below the top of the motor part (tip height < 0) at any sample; twirling if, over the last quarter of the run, the bend angle stays below half its initial value and below 10 degrees; otherwise undecided";
+
+/// The largest bend angle (deg) a twirling filament may keep over the last quarter of its run.
+pub const TWIRL_MAX_BEND_DEG: f64 = 10.0;
+
+/// The bend angle (deg) past which the motion has changed "big" (Fig. 9): the frequency window
+/// ends before the bend first exceeds the larger of this and twice the initial bend.
+pub const BIG_CHANGE_BEND_DEG: f64 = 30.0;
+
+/// Twirling, overwhirling or undecided from the tip height above the motor top (nm) and the
+/// bend angle (deg) at each sample, by [`OUTCOME_CRITERION`].
+pub fn classify(tip_height_nm: &[f64], bend_angle_deg: &[f64]) -> Outcome {
+    let n = bend_angle_deg.len();
+    if tip_height_nm.iter().any(|&h| h < 0.0) {
+        return Outcome::Overwhirling;
+    }
+    if n < 4 {
+        return Outcome::Undecided;
+    }
+    let limit = (0.5 * bend_angle_deg[0]).min(TWIRL_MAX_BEND_DEG);
+    let last_quarter = &bend_angle_deg[n - n / 4..];
+    if last_quarter.iter().all(|&b| b < limit) {
+        Outcome::Twirling
+    } else {
+        Outcome::Undecided
+    }
+}
+
+/// The motor-frequency window of Fig. 9, "after the start-up and before big changes": `window_s`,
+/// ending early at the first sample where the bend angle exceeds max([`BIG_CHANGE_BEND_DEG`],
+/// twice the initial bend). When that leaves less than a tenth of the requested window (a
+/// strongly super-critical run changes during its start-up), the window is the second half of
+/// the time before the big change; `None` if the change comes at the first sample.
+pub fn frequency_window(t: &[f64], bend_angle_deg: &[f64], window_s: [f64; 2]) -> Option<[f64; 2]> {
+    let big = BIG_CHANGE_BEND_DEG.max(2.0 * bend_angle_deg.first().copied().unwrap_or(0.0));
+    let end = t
+        .iter()
+        .zip(bend_angle_deg)
+        .find(|(_, &b)| b > big)
+        .map_or(window_s[1], |(&t, _)| t.min(window_s[1]));
+    if end - window_s[0] >= 0.1 * (window_s[1] - window_s[0]) {
+        Some([window_s[0], end])
+    } else {
+        (end > 0.0).then_some([0.5 * end, end])
+    }
+}
+
+/// The analysis of a run's time series: the motor frequency (Hz) as the slope of the unwrapped
+/// motor angle over the [`frequency_window`] divided by 2 pi (Fig. 9), the crankshaft rate chi
+/// (slope of the tip azimuth, rad/s), extremes of tip height and bend, and the [`Outcome`].
 pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, StoreError> {
     let col = |name: &str| {
         series
@@ -320,31 +374,89 @@ pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, St
     let azimuth = col("tip_azimuth_rad")?;
     let height = col("tip_height_nm")?;
     let bend = col("bend_angle_deg")?;
-    let freq = diagnostics::slope(t, angle, window_s).map(|w| w / std::f64::consts::TAU);
-    let chi = diagnostics::slope(t, azimuth, window_s);
+    let window = frequency_window(t, bend, window_s);
+    let freq = window
+        .and_then(|w| diagnostics::slope(t, angle, w))
+        .map(|w| w / std::f64::consts::TAU);
+    let chi = window.and_then(|w| diagnostics::slope(t, azimuth, w));
     let min_height = height.iter().copied().fold(f64::INFINITY, f64::min);
     let max_bend = bend.iter().copied().fold(0.0, f64::max);
     let n = bend.len();
     let end_bend = bend.last().copied().unwrap_or(0.0);
-    let falling = n >= 2 && bend[n - 1] <= bend[n - 2];
-    let outcome = if min_height < 0.0 {
-        Outcome::Overwhirling
-    } else if end_bend < 0.5 * max_bend && end_bend < 10.0 && falling {
-        Outcome::Twirling
-    } else {
-        Outcome::Undecided
-    };
+    let outcome = classify(height, bend);
+    let overwhirl_s = t
+        .iter()
+        .zip(height)
+        .find(|(_, &h)| h < 0.0)
+        .map(|(&t, _)| t);
     Ok(Checkpoint::new(json!({
         "window_s": window_s,
+        "frequency_window_s": window,
         "motor_frequency_hz": freq,
         "crankshaft_rate_rad_per_s": chi,
         "min_tip_height_nm": min_height,
+        "initial_bend_angle_deg": bend.first().copied().unwrap_or(0.0),
         "max_bend_angle_deg": max_bend,
         "final_bend_angle_deg": end_bend,
+        "overwhirl_time_s": overwhirl_s,
         "outcome": outcome,
         "samples": n,
         "run_end_s": t.last().copied().unwrap_or(0.0),
-        "criterion": "overwhirling if the tip falls below the top of the motor part; twirling if the final bend angle is below half its maximum and below 10 degrees and falling; otherwise undecided",
+        "criterion": OUTCOME_CRITERION,
     }))
-    .with("summary", ArrayData::f64_1d(vec![freq.unwrap_or(f64::NAN), chi.unwrap_or(f64::NAN), min_height, max_bend, end_bend])))
+    .with(
+        "summary",
+        ArrayData::f64_1d(vec![
+            freq.unwrap_or(f64::NAN),
+            chi.unwrap_or(f64::NAN),
+            min_height,
+            max_bend,
+            end_bend,
+        ]),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tip_below_the_motor_is_overwhirling_whatever_the_bend() {
+        let height = [90.0, 40.0, -1.0, 5.0];
+        assert_eq!(
+            classify(&height, &[10.0, 50.0, 120.0, 1.0]),
+            Outcome::Overwhirling
+        );
+    }
+
+    #[test]
+    fn a_bend_that_stays_below_half_its_start_over_the_last_quarter_is_twirling() {
+        let height = [90.0; 8];
+        let relaxed = [10.0, 8.0, 6.0, 5.0, 4.0, 4.0, 4.5, 4.2];
+        assert_eq!(classify(&height, &relaxed), Outcome::Twirling);
+        // Not yet below half of the initial 10 degrees at one sample of the last quarter.
+        let slow = [10.0, 8.0, 6.0, 5.0, 4.0, 4.0, 5.5, 4.2];
+        assert_eq!(classify(&height, &slow), Outcome::Undecided);
+        // A bend that grows without the tip falling is undecided.
+        let growing = [10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0];
+        assert_eq!(classify(&height, &growing), Outcome::Undecided);
+        // A large initial bend must also end below 10 degrees.
+        let large = [60.0, 50.0, 40.0, 30.0, 25.0, 20.0, 15.0, 12.0];
+        assert_eq!(classify(&height, &large), Outcome::Undecided);
+    }
+
+    #[test]
+    fn the_frequency_window_ends_before_the_big_change() {
+        let t: Vec<f64> = (0..11).map(|i| 0.1 * i as f64).collect();
+        let calm = [10.0; 11];
+        assert_eq!(frequency_window(&t, &calm, [0.2, 1.0]), Some([0.2, 1.0]));
+        let mut change = calm;
+        change[7] = 45.0;
+        let w = frequency_window(&t, &change, [0.2, 1.0]).unwrap();
+        assert!((w[1] - 0.7).abs() < 1e-12 && w[0] == 0.2);
+        // A change during the start-up: the second half of the time before it.
+        change[3] = 45.0;
+        let w = frequency_window(&t, &change, [0.3, 1.0]).unwrap();
+        assert!((w[0] - 0.15).abs() < 1e-12 && (w[1] - 0.3).abs() < 1e-12);
+    }
 }

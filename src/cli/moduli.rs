@@ -251,6 +251,7 @@ fn write_png(
             title,
             x,
             y: "energy (erg)",
+            equal_aspect: false,
         },
         &series,
     )

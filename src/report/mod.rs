@@ -6,8 +6,13 @@
 //! Every study gets a table of its runs (steps, simulated time, wall time); a study whose file
 //! names a section (`report = "table2"`, ...) also gets that section ([`ReportKind`]).
 
+pub mod bistability;
+pub mod figures;
 pub mod moduli;
+pub mod nonlinear;
 pub mod paper;
+pub mod pumping;
+pub mod table2;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -221,6 +226,10 @@ pub fn write(store: &Store, studies: &[Study], out: &Path) -> Result<PathBuf, Er
 fn section(kind: ReportKind, view: &StudyView, report: &mut Report) -> Result<(), Error> {
     match kind {
         ReportKind::Moduli => moduli::section(view, report),
+        ReportKind::Table2 => table2::section(view, report),
+        ReportKind::Bistability => bistability::section(view, report),
+        ReportKind::Nonlinear => nonlinear::section(view, report),
+        ReportKind::Pumping => pumping::section(view, report),
         _ => {
             report.paragraph(&format!(
                 "(the `{kind:?}` section is not written by this version of whirl)"

@@ -106,6 +106,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 title: &format!("{label} energy of the lattice (4.6), per unit S0"),
                 x: unit,
                 y: "energy / S0 (cm^2)",
+                equal_aspect: false,
             },
             &[
                 Series {

@@ -77,16 +77,45 @@ pub enum StageKind {
     Perturb,
     /// Results of a run: motor frequency over a window, twirling / overwhirling.
     Analyze,
+    /// Bisection on one parameter (the motor force, or the initial bend) for the boundary
+    /// between twirling and overwhirling: runs of `duration_s` from its input state, each
+    /// analysed over `window_s`, at the bracket's ends and then at midpoints. Each probe is an
+    /// ordinary run trajectory in the store (with the key a run stage of that scene and start
+    /// would have), so an interrupted bisection resumes and probes are shared between studies.
+    Bisect,
+}
+
+/// The parameter a bisect stage varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub enum BisectParameter {
+    /// The motor force c per outer motor point (dyne), (2.2); overwhirling above the boundary.
+    #[serde(rename = "scene.motor_force_dyne")]
+    MotorForce,
+    /// The curvature of the bend applied to the input state (1/nm), as a perturb stage does;
+    /// overwhirling above the boundary (the subcritical bistability).
+    #[serde(rename = "bend_per_nm")]
+    Bend,
+}
+
+impl BisectParameter {
+    /// The name in study files.
+    pub fn name(self) -> &'static str {
+        match self {
+            BisectParameter::MotorForce => "scene.motor_force_dyne",
+            BisectParameter::Bend => "bend_per_nm",
+        }
+    }
 }
 
 impl StageKind {
     /// All kinds, for messages.
-    pub const ALL: [StageKind; 5] = [
+    pub const ALL: [StageKind; 6] = [
         StageKind::Lattice,
         StageKind::Moduli,
         StageKind::Run,
         StageKind::Perturb,
         StageKind::Analyze,
+        StageKind::Bisect,
     ];
 
     /// The kind's name in study files.
@@ -97,6 +126,7 @@ impl StageKind {
             StageKind::Run => "run",
             StageKind::Perturb => "perturb",
             StageKind::Analyze => "analyze",
+            StageKind::Bisect => "bisect",
         }
     }
 
@@ -108,6 +138,7 @@ impl StageKind {
             StageKind::Run => &[StageKind::Lattice, StageKind::Perturb, StageKind::Run],
             StageKind::Perturb => &[StageKind::Run, StageKind::Lattice],
             StageKind::Analyze => &[StageKind::Run],
+            StageKind::Bisect => &[StageKind::Lattice, StageKind::Perturb, StageKind::Run],
         }
     }
 }
@@ -169,19 +200,29 @@ pub struct StageSpec {
     #[serde(default)]
     #[schemars(with = "Option<BTreeMap<String, Vec<serde_json::Value>>>")]
     pub sweep: Option<Spanned<BTreeMap<String, Vec<toml::Value>>>>,
-    /// `run`: simulated time to integrate (s). Not part of the run's key: lengthening a run
-    /// continues it.
+    /// `run`, `bisect`: simulated time to integrate (s). Not part of a run's key: lengthening a
+    /// run continues it.
     #[serde(default)]
     pub duration_s: Option<f64>,
-    /// `run`: simulated time between checkpoints (s). Default: 10 checkpoints over the duration.
+    /// `run`, `bisect`: simulated time between checkpoints (s). Default: 10 checkpoints over the
+    /// duration.
     #[serde(default)]
     pub checkpoint_every_s: Option<f64>,
     /// `perturb`: curvature of the bend applied to the free part (1/nm).
     #[serde(default)]
     pub bend_per_nm: Option<f64>,
-    /// `analyze`: the window [start, end] (s) of the motor-frequency fit (Fig. 9).
+    /// `analyze`, `bisect`: the window [start, end] (s) of the motor-frequency fit (Fig. 9).
     #[serde(default)]
     pub window_s: Option<[f64; 2]>,
+    /// `bisect`: the parameter varied.
+    #[serde(default)]
+    pub parameter: Option<BisectParameter>,
+    /// `bisect`: [low, high] values of the parameter; low should twirl and high overwhirl.
+    #[serde(default)]
+    pub bracket: Option<[f64; 2]>,
+    /// `bisect`: midpoint probes after the two ends (each halves the bracket).
+    #[serde(default)]
+    pub iterations: Option<u32>,
     /// `moduli`: the sampling of the energy curves.
     #[serde(default)]
     pub moduli: Option<ModuliParams>,

@@ -12,8 +12,8 @@ use thiserror::Error;
 
 use crate::elastic::moduli::ModuliParams;
 use crate::scene::Scene;
+pub use file::{BisectParameter, ReportKind, StageKind};
 use file::{FromSpec, StageSpec, StudyFile, FORMAT_VERSION};
-pub use file::{ReportKind, StageKind};
 
 /// A study file that cannot be used, with where and why.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -60,6 +60,21 @@ pub enum Task {
     /// Analyse the input run over a window.
     Analyze {
         /// The window [start, end] (s).
+        window_s: [f64; 2],
+    },
+    /// Bisect the twirling / overwhirling boundary in one parameter.
+    Bisect {
+        /// The parameter varied.
+        parameter: BisectParameter,
+        /// [low, high].
+        bracket: [f64; 2],
+        /// Midpoint probes after the two ends.
+        iterations: u32,
+        /// Steps of each probe run.
+        steps: u64,
+        /// Steps between a probe's checkpoints.
+        checkpoint_every: u64,
+        /// The analysis window [start, end] (s).
         window_s: [f64; 2],
     },
 }
@@ -455,20 +470,25 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, StudyError> {
 /// Each stage kind's own fields: present where needed, absent elsewhere.
 fn check_fields(src: &Source, s: &StageSpec) -> Result<(), StudyError> {
     let id = s.id.get_ref();
-    let fields: [(&str, bool, &[StageKind]); 5] = [
-        ("duration_s", s.duration_s.is_some(), &[StageKind::Run]),
-        (
-            "checkpoint_every_s",
-            s.checkpoint_every_s.is_some(),
-            &[StageKind::Run],
-        ),
+    const RUNS: &[StageKind] = &[StageKind::Run, StageKind::Bisect];
+    const BISECT: &[StageKind] = &[StageKind::Bisect];
+    let fields: [(&str, bool, &[StageKind]); 8] = [
+        ("duration_s", s.duration_s.is_some(), RUNS),
+        ("checkpoint_every_s", s.checkpoint_every_s.is_some(), RUNS),
         (
             "bend_per_nm",
             s.bend_per_nm.is_some(),
             &[StageKind::Perturb],
         ),
-        ("window_s", s.window_s.is_some(), &[StageKind::Analyze]),
+        (
+            "window_s",
+            s.window_s.is_some(),
+            &[StageKind::Analyze, StageKind::Bisect],
+        ),
         ("moduli", s.moduli.is_some(), &[StageKind::Moduli]),
+        ("parameter", s.parameter.is_some(), BISECT),
+        ("bracket", s.bracket.is_some(), BISECT),
+        ("iterations", s.iterations.is_some(), BISECT),
     ];
     for (name, present, kinds) in fields {
         if present && !kinds.contains(&s.kind) {
@@ -477,7 +497,11 @@ fn check_fields(src: &Source, s: &StageSpec) -> Result<(), StudyError> {
                 format!(
                     "stage `{id}` ({}): `{name}` belongs to {} stages only; remove it",
                     s.kind.name(),
-                    kinds[0].name()
+                    kinds
+                        .iter()
+                        .map(|k| k.name())
+                        .collect::<Vec<_>>()
+                        .join(" and ")
                 ),
             ));
         }
@@ -517,12 +541,22 @@ fn check_fields(src: &Source, s: &StageSpec) -> Result<(), StudyError> {
         StageKind::Run => &["duration_s"],
         StageKind::Perturb => &["bend_per_nm"],
         StageKind::Analyze => &["window_s"],
+        StageKind::Bisect => &[
+            "parameter",
+            "bracket",
+            "iterations",
+            "duration_s",
+            "window_s",
+        ],
         _ => &[],
     };
     for name in required {
         let present = match *name {
             "duration_s" => s.duration_s.is_some(),
             "bend_per_nm" => s.bend_per_nm.is_some(),
+            "parameter" => s.parameter.is_some(),
+            "bracket" => s.bracket.is_some(),
+            "iterations" => s.iterations.is_some(),
             _ => s.window_s.is_some(),
         };
         if !present && !swept(name) {
@@ -538,7 +572,7 @@ fn check_fields(src: &Source, s: &StageSpec) -> Result<(), StudyError> {
 fn kind_has(kind: StageKind, field: &str) -> bool {
     match field {
         "bend_per_nm" => kind == StageKind::Perturb,
-        _ => kind == StageKind::Run,
+        _ => matches!(kind, StageKind::Run | StageKind::Bisect),
     }
 }
 
@@ -683,7 +717,10 @@ fn check_compatible(
     scene: &Scene,
     input: &Node,
 ) -> Result<(), StudyError> {
-    if !matches!(spec.kind, StageKind::Run | StageKind::Perturb) {
+    if !matches!(
+        spec.kind,
+        StageKind::Run | StageKind::Perturb | StageKind::Bisect
+    ) {
         return Ok(());
     }
     let a = &input.scene;
@@ -712,6 +749,47 @@ fn check_compatible(
     Ok(())
 }
 
+/// A run's (or a bisect probe's) steps and checkpoint cadence from `duration_s` and
+/// `checkpoint_every_s`.
+fn run_steps(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<(u64, u64), StudyError> {
+    let id = spec.id.get_ref();
+    let at = |name: &str| src.key_in_block(spec.id.span().start, name);
+    let d = spec.duration_s.expect("checked");
+    if !(d.is_finite() && d >= scene.dt_s) {
+        return Err(src.error(
+            at("duration_s"),
+            format!(
+                "stage `{id}`: `duration_s` = {d} must be at least one step, dt_s = {}",
+                scene.dt_s
+            ),
+        ));
+    }
+    let steps = (d / scene.dt_s).round() as u64;
+    let every_s = spec.checkpoint_every_s.unwrap_or(d / 10.0);
+    if !(every_s.is_finite() && every_s > 0.0) {
+        return Err(src.error(
+            at("checkpoint_every_s"),
+            format!("stage `{id}`: `checkpoint_every_s` = {every_s} must be a finite number > 0"),
+        ));
+    }
+    Ok((steps, ((every_s / scene.dt_s).round() as u64).max(1)))
+}
+
+/// An analysis window `window_s`, checked.
+fn window(src: &Source, spec: &StageSpec) -> Result<[f64; 2], StudyError> {
+    let w = spec.window_s.expect("checked");
+    if !(w[0].is_finite() && w[1].is_finite() && 0.0 <= w[0] && w[0] < w[1]) {
+        return Err(src.error(
+            src.key_in_block(spec.id.span().start, "window_s"),
+            format!(
+                "stage `{}`: `window_s` = {w:?} must be [start, end] with 0 <= start < end (s)",
+                spec.id.get_ref()
+            ),
+        ));
+    }
+    Ok(w)
+}
+
 /// The node's task, with its parameters checked.
 fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyError> {
     let id = spec.id.get_ref();
@@ -720,24 +798,10 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
         StageKind::Lattice => Task::Lattice,
         StageKind::Moduli => Task::Moduli(spec.moduli.clone().unwrap_or_default()),
         StageKind::Run => {
-            let d = spec.duration_s.expect("checked");
-            if !(d.is_finite() && d >= scene.dt_s) {
-                return Err(src.error(
-                    at("duration_s"),
-                    format!(
-                        "stage `{id}`: `duration_s` = {d} must be at least one step, dt_s = {}",
-                        scene.dt_s
-                    ),
-                ));
-            }
-            let steps = (d / scene.dt_s).round() as u64;
-            let every_s = spec.checkpoint_every_s.unwrap_or(d / 10.0);
-            if !(every_s.is_finite() && every_s > 0.0) {
-                return Err(src.error(at("checkpoint_every_s"), format!("stage `{id}`: `checkpoint_every_s` = {every_s} must be a finite number > 0")));
-            }
+            let (steps, checkpoint_every) = run_steps(src, spec, scene)?;
             Task::Run {
                 steps,
-                checkpoint_every: ((every_s / scene.dt_s).round() as u64).max(1),
+                checkpoint_every,
             }
         }
         StageKind::Perturb => {
@@ -754,12 +818,34 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
             }
             Task::Perturb { bend_per_nm: b }
         }
-        StageKind::Analyze => {
-            let w = spec.window_s.expect("checked");
-            if !(w[0].is_finite() && w[1].is_finite() && 0.0 <= w[0] && w[0] < w[1]) {
-                return Err(src.error(at("window_s"), format!("stage `{id}`: `window_s` = {w:?} must be [start, end] with 0 <= start < end (s)")));
+        StageKind::Analyze => Task::Analyze {
+            window_s: window(src, spec)?,
+        },
+        StageKind::Bisect => {
+            let (steps, checkpoint_every) = run_steps(src, spec, scene)?;
+            let parameter = spec.parameter.expect("checked");
+            let [lo, hi] = spec.bracket.expect("checked");
+            let name = parameter.name();
+            if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi) {
+                return Err(src.error(at("bracket"), format!("stage `{id}`: `bracket` = [{lo}, {hi}] must be [low, high] with 0 <= low < high ({name})")));
             }
-            Task::Analyze { window_s: w }
+            if parameter == BisectParameter::Bend {
+                if let Err(e) = scene.check_bend_does_not_fold("bracket", hi) {
+                    return Err(src.error(at("bracket"), format!("stage `{id}`: {e}")));
+                }
+            }
+            let iterations = spec.iterations.expect("checked");
+            if iterations > 30 {
+                return Err(src.error(at("iterations"), format!("stage `{id}`: `iterations` = {iterations}: at most 30 (each halves the bracket; 30 is a billionth of it)")));
+            }
+            Task::Bisect {
+                parameter,
+                bracket: [lo, hi],
+                iterations,
+                steps,
+                checkpoint_every,
+                window_s: window(src, spec)?,
+            }
         }
     })
 }

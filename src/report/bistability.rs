@@ -1,0 +1,136 @@
+//! The bistability section: at one sub-critical motor force, restarts from the twirl warm-up's
+//! checkpoint with initial bends of increasing amplitude; small ones relax, large ones
+//! overwhirl (section 6, the subcritical bifurcation). Reads the stages `moduli` (optional, for
+//! the theory), `warmup` (the run), `outcome` (the analyses of the bent branches) and
+//! `critical` (the bisection on the bend).
+
+use super::figures::{filament_views, motor_angle_figure, AngleCurve, RunRef};
+use super::table2::{cases, fmt_opt, probes_table, theory_of};
+use super::{paper, Report, StudyView};
+use crate::study::{Study, Task};
+use crate::Error;
+
+/// The bend (1/nm) of the perturb stage run node `p` starts from (0 if none).
+fn bend_of(study: &Study, p: usize) -> f64 {
+    match study.nodes[p].input.map(|(q, _)| &study.nodes[q].task) {
+        Some(Task::Perturb { bend_per_nm }) => *bend_per_nm,
+        _ => 0.0,
+    }
+}
+
+/// The section.
+pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
+    report.heading(
+        3,
+        "Bistability: the initial bend at a sub-critical motor force",
+    );
+    let Some(&w) = view.nodes("warmup").first() else {
+        report.paragraph("The study has no stage `warmup`.");
+        return Ok(());
+    };
+    let scene = view.study.nodes[w].scene.clone();
+    let theory = theory_of(view, &scene)?;
+    match view.series(w)? {
+        Some(series) => {
+            let t = series.times();
+            let end = t.last().copied().unwrap_or(0.0);
+            let f = series.column("motor_angle_rad").and_then(|a| {
+                crate::diagnostics::slope(t, a, [0.5 * end, end]).map(|w| w / std::f64::consts::TAU)
+            });
+            report.paragraph(&format!(
+                "Warm-up `{}`: c = {:e} dyne per outer motor point{}, from the straight filament for {end:.3} s; motor frequency over its second half {} Hz (the paper's case: {} Hz, just below its critical frequency).",
+                view.study.nodes[w].id,
+                scene.motor_force_dyne,
+                theory.map_or(String::new(), |t| format!(
+                    " (torque {:.3e} dyne cm = {:.3} M_c of the theory)",
+                    t.torque(scene.motor_force_dyne),
+                    t.torque(scene.motor_force_dyne) / t.critical_torque()
+                )),
+                fmt_opt(f, 4),
+                paper::BISTABILITY_FREQUENCY_HZ
+            ));
+        }
+        None => report.paragraph(&view.missing(w)),
+    }
+    let (cases, missing) = cases(view, "outcome", bend_of)?;
+    for m in &missing {
+        report.paragraph(m);
+    }
+    let rows: Vec<Vec<String>> = cases
+        .iter()
+        .map(|c| {
+            vec![
+                format!("{:.4e}", c.value),
+                fmt_opt(c.num("initial_bend_angle_deg"), 1),
+                c.outcome().to_string(),
+                fmt_opt(c.num("motor_frequency_hz"), 4),
+                fmt_opt(c.num("max_bend_angle_deg"), 1),
+                fmt_opt(c.num("final_bend_angle_deg"), 1),
+                fmt_opt(c.num("overwhirl_time_s"), 3),
+                fmt_opt(c.num("run_end_s"), 3),
+            ]
+        })
+        .collect();
+    report.table(
+        &[
+            "bend (1/nm)",
+            "initial bend angle (deg)",
+            "outcome",
+            "motor frequency (Hz)",
+            "largest bend (deg)",
+            "final bend (deg)",
+            "tip below motor at (s)",
+            "run (s)",
+        ],
+        &rows,
+    );
+    if let Some(&i) = view.nodes("critical").first() {
+        match view.result(i)? {
+            Some(cp) => {
+                probes_table(report, &cp.attrs, "bend (1/nm)");
+                if let Some(b) = cp.attrs["bracket"].as_array() {
+                    report.paragraph(&format!(
+                        "The critical initial bend lies between {} and {} per nm (the paper states bistability, not the critical bend).",
+                        b.first().and_then(|v| v.as_f64()).map_or("-".into(), |v| format!("{v:.4e}")),
+                        b.get(1).and_then(|v| v.as_f64()).map_or("-".into(), |v| format!("{v:.4e}")),
+                    ));
+                }
+            }
+            None => report.paragraph(&view.missing(i)),
+        }
+    }
+    let curves: Vec<AngleCurve> = cases
+        .iter()
+        .map(|c| AngleCurve {
+            label: &c.label,
+            series: &c.series,
+            fit: c.fit(),
+        })
+        .collect();
+    if !curves.is_empty() {
+        motor_angle_figure(
+            report,
+            "bistability_motor_angle.png",
+            "motor angle of the bent branches",
+            &curves,
+        )?;
+    }
+    let relaxed = cases.iter().find(|c| c.outcome() == "twirling");
+    let over = cases.iter().rev().find(|c| c.outcome() == "overwhirling");
+    for (case, name) in [(relaxed, "relaxes"), (over, "overwhirls")] {
+        if let Some(c) = case {
+            filament_views(
+                report,
+                view.store,
+                &RunRef {
+                    label: format!("bend {:e} /nm {name}", c.value),
+                    key: c.key.clone(),
+                    scene: c.scene.clone(),
+                },
+                &format!("bistability_{name}"),
+                6,
+            )?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,82 @@
+//! The nonlinear springs section: the tan (6.5) and exp (6.6) length-tension laws beside the
+//! linear one at the same motor forces. The paper's finding: they can turn an overwhirling case
+//! into twirling but never stabilise whirling. Reads the stage `outcome` (analyses of runs
+//! swept over `scene.spring` and the motor force).
+
+use super::table2::{cases, fmt_opt};
+use super::{Report, StudyView};
+use crate::elastic::SpringLaw;
+use crate::Error;
+
+/// The section.
+pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
+    report.heading(3, "Nonlinear springs (6.5), (6.6)");
+    let (mut cases, missing) = cases(view, "outcome", |s, p| s.nodes[p].scene.motor_force_dyne)?;
+    for m in &missing {
+        report.paragraph(m);
+    }
+    let law = |s: &SpringLaw| serde_json::to_string(s).unwrap_or_default();
+    cases.sort_by(|a, b| {
+        a.force
+            .total_cmp(&b.force)
+            .then(law(&a.scene.spring).cmp(&law(&b.scene.spring)))
+    });
+    let rows: Vec<Vec<String>> = cases
+        .iter()
+        .map(|c| {
+            vec![
+                format!("{:.4e}", c.force),
+                law(&c.scene.spring),
+                c.outcome().to_string(),
+                fmt_opt(c.num("motor_frequency_hz"), 4),
+                fmt_opt(c.num("max_bend_angle_deg"), 1),
+                fmt_opt(c.num("final_bend_angle_deg"), 1),
+                fmt_opt(c.num("overwhirl_time_s"), 3),
+                fmt_opt(c.num("run_end_s"), 3),
+            ]
+        })
+        .collect();
+    report.table(
+        &[
+            "c (dyne)",
+            "spring law",
+            "outcome",
+            "motor frequency (Hz)",
+            "largest bend (deg)",
+            "final bend (deg)",
+            "tip below motor at (s)",
+            "run (s)",
+        ],
+        &rows,
+    );
+    // What the runs say about the paper's two claims.
+    let mut turned = Vec::new();
+    for c in cases.iter().filter(|c| c.outcome() == "twirling") {
+        let linear_overwhirls = cases.iter().any(|l| {
+            l.force == c.force
+                && l.scene.spring == SpringLaw::Linear
+                && l.outcome() == "overwhirling"
+        });
+        if linear_overwhirls && c.scene.spring != SpringLaw::Linear {
+            turned.push(format!("{} at c = {:e}", law(&c.scene.spring), c.force));
+        }
+    }
+    let undecided: Vec<String> = cases
+        .iter()
+        .filter(|c| c.outcome() == "undecided")
+        .map(|c| {
+            format!(
+                "{} at c = {:e} (final bend {} deg)",
+                law(&c.scene.spring),
+                c.force,
+                fmt_opt(c.num("final_bend_angle_deg"), 1)
+            )
+        })
+        .collect();
+    report.paragraph(&format!(
+        "Overwhirling with linear springs turned into twirling by a nonlinear law: {}. Runs neither twirling nor overwhirling by the end (candidates for a stabilised whirl, or too short to tell): {}.",
+        if turned.is_empty() { "none in these runs".to_string() } else { turned.join("; ") },
+        if undecided.is_empty() { "none".to_string() } else { undecided.join("; ") },
+    ));
+    Ok(())
+}

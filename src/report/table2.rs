@@ -1,0 +1,424 @@
+//! The Table 2 section: twirling against overwhirling as the motor force grows, the critical
+//! frequency bracket from the bisection, and the theory of (6.1) and of the critical torque
+//! beside the paper's numbers. Reads the stages `moduli` (for A and C), `outcome` (the analyses
+//! of the swept runs) and `critical` (the bisection on the motor force).
+
+use super::figures::{filament_views, motor_angle_figure, AngleCurve, RunRef};
+use super::{paper, Report, StudyView};
+use crate::elastic::moduli::critical_frequencies;
+use crate::scene::Scene;
+use crate::store::{Key, TimeSeries};
+use crate::units::nm;
+use crate::Error;
+use serde_json::Value;
+
+/// The theory the runs are compared with, for one scene and the measured moduli.
+#[derive(Debug, Clone, Copy)]
+pub struct Theory {
+    /// Bending modulus A = (A / S0) S0 (erg cm).
+    pub bend_modulus: f64,
+    /// Twist modulus C = (C / S0) S0 (erg cm).
+    pub twist_modulus: f64,
+    /// Length of the free part above the motor (cm).
+    pub free_length_cm: f64,
+    /// Length of the whole filament (cm).
+    pub total_length_cm: f64,
+    /// Outer radius (cm).
+    pub radius_cm: f64,
+    /// Viscosity (poise).
+    pub viscosity: f64,
+    /// Outer motor points: the motor torque is c R N (dyne cm).
+    pub motor_points: usize,
+}
+
+impl Theory {
+    /// The theory of `scene` with the moduli per unit S0 of the `moduli` stage (cm^3).
+    pub fn new(scene: &Scene, bend_per_s0: f64, twist_per_s0: f64) -> Theory {
+        let l = &scene.lattice;
+        Theory {
+            bend_modulus: bend_per_s0 * l.stiffness_dyne_per_cm,
+            twist_modulus: twist_per_s0 * l.stiffness_dyne_per_cm,
+            free_length_cm: nm((l.subunits_per_layer - l.motor_subunits) as f64 * l.rise_nm),
+            total_length_cm: nm(l.subunits_per_layer as f64 * l.rise_nm),
+            radius_cm: nm(l.outer_radius_nm),
+            viscosity: scene.viscosity_poise,
+            motor_points: l.motor_subunits,
+        }
+    }
+
+    /// The motor torque c R N (dyne cm) of motor force `c` (dyne per outer motor point).
+    pub fn torque(&self, c: f64) -> f64 {
+        c * self.radius_cm * self.motor_points as f64
+    }
+
+    /// The critical base torque M_c = 8.865 A / L of the re-derived resistive-force stability
+    /// analysis (physics.md section 2), with L the free length (dyne cm). It does not depend
+    /// on the drag coefficient.
+    pub fn critical_torque(&self) -> f64 {
+        8.865 * self.bend_modulus / self.free_length_cm
+    }
+
+    /// The base-to-tip twist at onset, 4.43 A / C (rad): M_c L / (2 C) for the torque falling
+    /// linearly from M_c at the base to 0 at the tip in steady twirling.
+    pub fn critical_twist(&self) -> f64 {
+        4.43 * self.bend_modulus / self.twist_modulus
+    }
+
+    /// omega_c of (6.1) (rad/s) with radius `a` and length `l` (cm).
+    pub fn omega_c(&self, a: f64, l: f64) -> f64 {
+        critical_frequencies(self.bend_modulus, a, l, self.viscosity).0
+    }
+
+    /// The hydrodynamic radius (cm) that a rigidly rotating cylinder of the whole length needs
+    /// for torque M at angular frequency omega: M / omega = 4 pi mu a^2 L.
+    pub fn hydrodynamic_radius(&self, torque: f64, omega: f64) -> f64 {
+        (torque / (omega * 4.0 * std::f64::consts::PI * self.viscosity * self.total_length_cm))
+            .sqrt()
+    }
+}
+
+/// The theory of `scene` from the study's `moduli` stage, if it is done.
+pub fn theory_of(view: &StudyView, scene: &Scene) -> Result<Option<Theory>, Error> {
+    let Some(&i) = view.nodes("moduli").first() else {
+        return Ok(None);
+    };
+    let Some(cp) = view.result(i)? else {
+        return Ok(None);
+    };
+    let num = |k: &str| cp.attrs.get(k).and_then(|v| v.as_f64());
+    Ok(
+        match (
+            num("bend_modulus_per_s0_cm3"),
+            num("twist_modulus_per_s0_cm3"),
+        ) {
+            (Some(a), Some(c)) => Some(Theory::new(scene, a, c)),
+            _ => None,
+        },
+    )
+}
+
+/// One analysed run: its motor force, the value that orders it, its analysis and trajectory.
+pub struct Case {
+    /// Motor force c (dyne per outer motor point).
+    pub force: f64,
+    /// The value the cases are ordered by (see [`cases`]).
+    pub value: f64,
+    /// The run's scene.
+    pub scene: Scene,
+    /// The analysis (as an analyze stage or a bisect probe stores it).
+    pub analysis: Value,
+    /// The run's trajectory key.
+    pub key: Key,
+    /// The run's time series.
+    pub series: TimeSeries,
+    /// A label, e.g. the node id.
+    pub label: String,
+}
+
+impl Case {
+    /// A field of the analysis as a number.
+    pub fn num(&self, k: &str) -> Option<f64> {
+        self.analysis.get(k).and_then(|v| v.as_f64())
+    }
+
+    /// The outcome.
+    pub fn outcome(&self) -> &str {
+        self.analysis["outcome"].as_str().unwrap_or("?")
+    }
+
+    /// The fitted frequency window and frequency, for Fig. 9.
+    pub fn fit(&self) -> Option<([f64; 2], f64)> {
+        let w = self.analysis.get("frequency_window_s")?.as_array()?;
+        Some((
+            [w.first()?.as_f64()?, w.get(1)?.as_f64()?],
+            self.num("motor_frequency_hz")?,
+        ))
+    }
+}
+
+/// The cases of the analyze stage `stage` (each from its run), ordered by `value_of` the run
+/// node (e.g. its motor force, or the bend of the perturb stage it starts from); and the nodes
+/// that are not done, as messages.
+pub fn cases(
+    view: &StudyView,
+    stage: &str,
+    value_of: impl Fn(&crate::study::Study, usize) -> f64,
+) -> Result<(Vec<Case>, Vec<String>), Error> {
+    let mut out = Vec::new();
+    let mut missing = Vec::new();
+    for i in view.nodes(stage) {
+        let node = &view.study.nodes[i];
+        let Some((p, _)) = node.input else { continue };
+        let (Some(cp), Some(key), Some(series)) =
+            (view.result(i)?, view.done_key(p), view.series(p)?)
+        else {
+            missing.push(view.missing(i));
+            continue;
+        };
+        let scene = view.study.nodes[p].scene.clone();
+        out.push(Case {
+            force: scene.motor_force_dyne,
+            value: value_of(view.study, p),
+            scene,
+            analysis: cp.attrs,
+            key,
+            series,
+            label: node.id.clone(),
+        });
+    }
+    out.sort_by(|a, b| a.value.total_cmp(&b.value));
+    Ok((out, missing))
+}
+
+/// `v` with `digits` decimals, or `-`.
+pub fn fmt_opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("-".into(), |v| format!("{v:.digits$}"))
+}
+
+/// The section.
+pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
+    report.heading(
+        3,
+        "Table 2: twirling and overwhirling against the motor force",
+    );
+    let (cases, missing) = cases(view, "outcome", |s, p| s.nodes[p].scene.motor_force_dyne)?;
+    for m in &missing {
+        report.paragraph(m);
+    }
+    let scene = view
+        .nodes("outcome")
+        .first()
+        .and_then(|&i| view.study.nodes[i].input)
+        .map(|(p, _)| view.study.nodes[p].scene.clone())
+        .unwrap_or_default();
+    let theory = theory_of(view, &scene)?;
+    let mc = theory.map(|t| t.critical_torque());
+    report.paragraph(&format!(
+        "Study `{}`: grid {}^3, box {} nm, dt {:e} s, {}, {} subunits per layer, spring law {}. Outcome criterion: {}. Motor frequency: the slope of the unwrapped motor angle over the fitted window (Fig. 9), divided by 2 pi.",
+        view.study.name,
+        scene.grid,
+        scene.box_nm,
+        scene.dt_s,
+        if scene.inertia { "the paper's scheme (inertia and advection)" } else { "steady Stokes each step (the paper's regime, Re ~ 5e-9)" },
+        scene.lattice.subunits_per_layer,
+        serde_json::to_string(&scene.spring).unwrap_or_default(),
+        crate::stages::OUTCOME_CRITERION
+    ));
+    let rows: Vec<Vec<String>> = cases
+        .iter()
+        .map(|c| {
+            let torque = theory.map(|t| t.torque(c.force));
+            vec![
+                format!("{:.4e}", c.force),
+                fmt_opt(torque.map(|m| m * 1e16), 3),
+                fmt_opt(torque.zip(mc).map(|(m, mc)| m / mc), 3),
+                fmt_opt(c.num("motor_frequency_hz"), 4),
+                c.fit()
+                    .map_or("-".into(), |(w, _)| format!("[{:.3}, {:.3}]", w[0], w[1])),
+                c.outcome().to_string(),
+                fmt_opt(c.num("overwhirl_time_s"), 3),
+                fmt_opt(c.num("max_bend_angle_deg"), 1),
+                fmt_opt(c.num("run_end_s"), 3),
+            ]
+        })
+        .collect();
+    report.table(
+        &[
+            "c (dyne)",
+            "torque M (1e-16 dyne cm)",
+            "M / M_c",
+            "motor frequency (Hz)",
+            "window (s)",
+            "outcome",
+            "tip below motor at (s)",
+            "largest bend (deg)",
+            "run (s)",
+        ],
+        &rows,
+    );
+    let paper_rows: Vec<Vec<String>> = paper::TABLE2
+        .iter()
+        .map(|r| {
+            vec![
+                format!("{:.4}", r.frequency_hz),
+                if r.overwhirling {
+                    "overwhirling"
+                } else {
+                    "twirling"
+                }
+                .into(),
+            ]
+        })
+        .collect();
+    report.paragraph("The paper's Table 2 (its motor force is not stated; its frequencies are outputs, as ours are):");
+    report.table(
+        &["paper: motor frequency (Hz)", "paper: motion"],
+        &paper_rows,
+    );
+    critical(view, report, theory, &cases)?;
+    let curves: Vec<AngleCurve> = cases
+        .iter()
+        .map(|c| AngleCurve {
+            label: &c.label,
+            series: &c.series,
+            fit: c.fit(),
+        })
+        .collect();
+    if !curves.is_empty() {
+        motor_angle_figure(
+            report,
+            "table2_motor_angle.png",
+            "Fig. 9: motor angle against time, with the fitted windows",
+            &curves,
+        )?;
+    }
+    let twirl = cases.iter().find(|c| c.outcome() == "twirling");
+    let over = cases.iter().rev().find(|c| c.outcome() == "overwhirling");
+    for (case, name) in [(twirl, "twirling"), (over, "overwhirling")] {
+        if let Some(c) = case {
+            filament_views(
+                report,
+                view.store,
+                &RunRef {
+                    label: format!("{name}, c = {:e} dyne", c.force),
+                    key: c.key.clone(),
+                    scene: c.scene.clone(),
+                },
+                &format!("table2_{name}"),
+                6,
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// The status and the probes of a bisect stage's result `r`, the parameter labelled `name`.
+pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
+    let probes: Vec<Vec<String>> = r["probes"]
+        .as_array()
+        .map(|ps| {
+            ps.iter()
+                .map(|p| {
+                    let a = &p["analysis"];
+                    vec![
+                        format!("{:.4e}", p["value"].as_f64().unwrap_or(f64::NAN)),
+                        fmt_opt(a["initial_bend_angle_deg"].as_f64(), 1),
+                        fmt_opt(a["motor_frequency_hz"].as_f64(), 4),
+                        p["outcome"].as_str().unwrap_or("?").to_string(),
+                        fmt_opt(a["max_bend_angle_deg"].as_f64(), 1),
+                        fmt_opt(a["run_end_s"].as_f64(), 3),
+                    ]
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    report.paragraph(&format!(
+        "Bisection on `{}`: {}.",
+        r["parameter"].as_str().unwrap_or("?"),
+        r["status"].as_str().unwrap_or("?")
+    ));
+    let header = format!("probe {name}");
+    report.table(
+        &[
+            &header,
+            "initial bend (deg)",
+            "motor frequency (Hz)",
+            "outcome",
+            "largest bend (deg)",
+            "run (s)",
+        ],
+        &probes,
+    );
+}
+
+/// The bisection's bracket against the paper's and the theory.
+fn critical(
+    view: &StudyView,
+    report: &mut Report,
+    theory: Option<Theory>,
+    cases: &[Case],
+) -> Result<(), Error> {
+    report.heading(4, "The critical frequency");
+    let Some(&i) = view.nodes("critical").first() else {
+        report.paragraph("The study has no `critical` bisection.");
+        return Ok(());
+    };
+    let Some(cp) = view.result(i)? else {
+        report.paragraph(&view.missing(i));
+        return Ok(());
+    };
+    let r = &cp.attrs;
+    let pair = |k: &str| -> Option<[Option<f64>; 2]> {
+        let a = r.get(k)?.as_array()?;
+        Some([a.first()?.as_f64(), a.get(1)?.as_f64()])
+    };
+    probes_table(report, r, "c (dyne)");
+    let c_bracket = pair("bracket");
+    let f_bracket = pair("frequency_bracket_hz");
+    let mut lines = Vec::new();
+    if let Some([Some(lo), Some(hi)]) = c_bracket {
+        lines.push(format!(
+            "- our critical motor force lies in [{lo:.4e}, {hi:.4e}] dyne per outer motor point"
+        ));
+        if let Some(t) = theory {
+            let mc = t.critical_torque();
+            lines.push(format!(
+                "- critical base torque: ours in [{:.3e}, {:.3e}] dyne cm, i.e. [{:.3}, {:.3}] M_c, against the theory's M_c = 8.865 A / L = {mc:.3e} dyne cm (L = free length {:.1} nm); the base-to-tip twist at onset for the linear torque profile, M L / (2 C), is then [{:.2}, {:.2}] rad against 4.43 A / C = {:.2} rad",
+                t.torque(lo), t.torque(hi), t.torque(lo) / mc, t.torque(hi) / mc,
+                t.free_length_cm * 1e7,
+                t.torque(lo) * t.free_length_cm / (2.0 * t.twist_modulus),
+                t.torque(hi) * t.free_length_cm / (2.0 * t.twist_modulus),
+                t.critical_twist()
+            ));
+        }
+    }
+    if let Some([lo, hi]) = f_bracket {
+        lines.push(format!(
+            "- our critical motor frequency lies in [{}, {}] Hz (the frequencies of the bracket's twirling and overwhirling probes); paper: [{}, {}] Hz",
+            fmt_opt(lo, 4),
+            fmt_opt(hi, 4),
+            paper::CRITICAL_BRACKET_HZ[0],
+            paper::CRITICAL_BRACKET_HZ[1]
+        ));
+    }
+    if let Some(t) = theory {
+        let a = t.radius_cm;
+        lines.push(format!(
+            "- theory (6.1) with a = {:.1} nm: omega_c = {:.2} /s ({:.3} Hz) with the free length {:.1} nm, {:.2} /s ({:.3} Hz) with the whole length {:.1} nm (the paper's (6.3): {} /s = {:.4} Hz, which it evaluates with L = 231.4 nm)",
+            a * 1e7,
+            t.omega_c(a, t.free_length_cm),
+            t.omega_c(a, t.free_length_cm) / std::f64::consts::TAU,
+            t.free_length_cm * 1e7,
+            t.omega_c(a, t.total_length_cm),
+            t.omega_c(a, t.total_length_cm) / std::f64::consts::TAU,
+            t.total_length_cm * 1e7,
+            paper::THEORY_OMEGA_C_PER_S,
+            paper::THEORY_OMEGA_C_PER_S / std::f64::consts::TAU,
+        ));
+        // The drag of steady twirling, measured: torque / omega of the twirling cases.
+        let drags: Vec<(f64, f64)> = cases
+            .iter()
+            .filter(|c| c.outcome() == "twirling")
+            .filter_map(|c| {
+                let w = c.num("motor_frequency_hz")? * std::f64::consts::TAU;
+                let m = t.torque(c.force);
+                Some((m / w, t.hydrodynamic_radius(m, w)))
+            })
+            .collect();
+        if !drags.is_empty() {
+            let n = drags.len() as f64;
+            let drag = drags.iter().map(|d| d.0).sum::<f64>() / n;
+            let a_eff = drags.iter().map(|d| d.1).sum::<f64>() / n;
+            let f_pred = t.critical_torque() / drag / std::f64::consts::TAU;
+            lines.push(format!(
+                "- measured rotational drag of the twirling runs: M / omega = {drag:.3e} dyne cm s, i.e. a hydrodynamic radius a_eff = {:.1} nm for a rigid cylinder of the whole length (outer radius {:.1} nm); (6.1) with a_eff: omega_c = {:.2} /s ({:.3} Hz) with the free length; the theory's critical torque M_c at this drag: {f_pred:.3} Hz",
+                a_eff * 1e7,
+                a * 1e7,
+                t.omega_c(a_eff, t.free_length_cm),
+                t.omega_c(a_eff, t.free_length_cm) / std::f64::consts::TAU,
+            ));
+        }
+    }
+    report.paragraph(&lines.join("\n"));
+    Ok(())
+}

@@ -1,0 +1,164 @@
+//! The quick variants of the reproduction studies (studies/*-quick.toml), run for real: far
+//! from onset, where the outcome is decided within the quick runs. Each asserts the paper's
+//! qualitative result, which would fail if the physics (motor, elasticity, fluid) broke.
+
+mod support;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use serde_json::Value;
+use support::{whirl, Dir};
+
+/// A study file of the repository.
+fn study(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("studies")
+        .join(name)
+}
+
+/// Runs `whirl run` on `args` and returns the number of steps it executed.
+fn run(store: &Path, args: &[&str]) -> u64 {
+    let out = whirl(store, &[&["run"], args].concat());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("whirl run:"))
+        .expect("a summary line");
+    line.split_whitespace().nth(2).unwrap().parse().unwrap()
+}
+
+/// `whirl show --json` of a stage: one object per node.
+fn show(store: &Path, study: &Path, stage: &str) -> Vec<Value> {
+    let out = whirl(store, &["show", study.to_str().unwrap(), stage, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice::<Value>(&out.stdout)
+        .unwrap()
+        .as_array()
+        .unwrap()
+        .clone()
+}
+
+/// The analysis result of the node whose id contains `part`.
+fn result<'a>(rows: &'a [Value], part: &str) -> &'a Value {
+    let row = rows
+        .iter()
+        .find(|r| r["node"].as_str().unwrap().contains(part))
+        .unwrap_or_else(|| panic!("no node with {part} in {rows:?}"));
+    &row["result"]
+}
+
+#[test]
+fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() {
+    let dir = Dir::new("table2-quick");
+    let store = dir.store();
+    let file = study("table2-quick.toml");
+    let f = file.to_str().unwrap();
+    assert_eq!(run(&store, &[f, "--stage", "outcome"]), 2 * 50_000);
+    let rows = show(&store, &file, "outcome");
+    let low = result(&rows, "2.5e-12");
+    let high = result(&rows, "1.5e-11");
+    // c = 0.5 c_c: the initial bend relaxes; c = 3 c_c: the tip falls below the motor.
+    assert_eq!(low["outcome"], "twirling", "{low}");
+    assert!(
+        low["final_bend_angle_deg"].as_f64().unwrap()
+            < 0.5 * low["initial_bend_angle_deg"].as_f64().unwrap()
+    );
+    assert_eq!(high["outcome"], "overwhirling", "{high}");
+    assert!(
+        high["max_bend_angle_deg"].as_f64().unwrap() > 90.0,
+        "{high}"
+    );
+    // While twirling the frequency is proportional to the torque (Stokes): 6x the force turns
+    // the motor several times faster even during the overwhirling run's start-up.
+    let (fl, fh) = (
+        low["motor_frequency_hz"].as_f64().unwrap(),
+        high["motor_frequency_hz"].as_f64().unwrap(),
+    );
+    assert!(fl > 1.0 && fh > 3.0 * fl, "{fl} Hz, {fh} Hz");
+
+    // The bisection reuses both ends (same keys as the sweep's runs) and probes the midpoint;
+    // interrupted by SIGKILL during the probe, the rerun continues the probe's trajectory.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .args([
+            "--store",
+            store.to_str().unwrap(),
+            "run",
+            f,
+            "--stage",
+            "critical",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Progress lines go to stderr.
+    let lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    for line in lines {
+        let line = line.unwrap();
+        if line.contains("step 15000/50000") {
+            break;
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let resumed = run(&store, &[f, "--stage", "critical"]);
+    assert!(
+        (50_000 - 15_000..50_000).contains(&resumed),
+        "{resumed} steps after the kill"
+    );
+    let bisect = &show(&store, &file, "critical")[0]["result"];
+    let probes = bisect["probes"].as_array().unwrap();
+    assert_eq!(probes[0]["outcome"], "twirling");
+    assert_eq!(probes[1]["outcome"], "overwhirling");
+    assert_eq!(
+        probes[2]["value"].as_f64().unwrap(),
+        0.5 * (2.5e-12 + 1.5e-11)
+    );
+    // The ends are the sweep's own runs.
+    let sweep_keys: Vec<String> = show(&store, &file, "twirl")
+        .iter()
+        .map(|r| r["key"].as_str().unwrap().to_string())
+        .collect();
+    for p in &probes[..2] {
+        assert!(sweep_keys.contains(&p["run_key"].as_str().unwrap().to_string()));
+    }
+    // A rerun computes nothing.
+    assert_eq!(run(&store, &[f]), 0);
+
+    // The report holds both cases, the paper's table and the figures, from the store alone.
+    let out = dir.0.join("report");
+    let o = whirl(&store, &["report", f, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for needle in [
+        "| 2.5000e-12 |",
+        "| 1.5000e-11 |",
+        "overwhirling",
+        "2.7855",
+        "M_c",
+    ] {
+        assert!(
+            md.contains(needle),
+            "{needle} missing from the report:\n{md}"
+        );
+    }
+    for fig in [
+        "table2_motor_angle.png",
+        "table2_twirling_side.png",
+        "table2_overwhirling_top.png",
+    ] {
+        let bytes = std::fs::read(out.join(fig)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG"), "{fig}");
+    }
+}
