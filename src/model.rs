@@ -327,21 +327,32 @@ impl Model {
         (&self.links, &self.axis_springs)
     }
 
-    /// The total force F = F_e + F_mot (4.8) at `positions` into `forces`; returns the elastic
-    /// energy (erg).
-    pub fn total_force(
+    /// The elastic force F_e (4.4) at `positions` into `forces` (dyne per point): the links of
+    /// the lattice under the scene's spring law and the axis springs of the motor part. Returns
+    /// the elastic energy (erg).
+    pub fn elastic_force(
         &self,
         positions: &[[f64; 3]],
         forces: &mut [[f64; 3]],
     ) -> Result<f64, SpringError> {
         forces.fill([0.0; 3]);
-        let energy = add_elastic_forces(
+        add_elastic_forces(
             &self.scene.spring,
             &self.links,
             &self.axis_springs,
             positions,
             forces,
-        )?;
+        )
+    }
+
+    /// The total force F = F_e + F_mot (4.8) at `positions` into `forces` (dyne per point): the
+    /// force a step spreads to the fluid. Returns the elastic energy (erg).
+    pub fn total_force(
+        &self,
+        positions: &[[f64; 3]],
+        forces: &mut [[f64; 3]],
+    ) -> Result<f64, SpringError> {
+        let energy = self.elastic_force(positions, forces)?;
         self.add_motor_force(positions, forces);
         Ok(energy)
     }

@@ -4,10 +4,10 @@
 
 mod support;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-use support::{whirl, Dir};
+use support::{snapshot, whirl, Dir};
 
 use whirl::store::{Key, Store};
 
@@ -118,27 +118,6 @@ fn trajectory_at(store: &Path, key: &Key, step: u64) -> (String, whirl::store::T
         t.load(step).unwrap().content_digest(),
         t.series(Some(step)).unwrap(),
     )
-}
-
-/// Every file under `dir` with its bytes, for "the store is unchanged".
-fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&d) else {
-            continue;
-        };
-        for e in entries {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                out.push((p.clone(), std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    out.sort();
-    out
 }
 
 #[test]

@@ -75,29 +75,16 @@ pub struct SchemaArgs {
     pub out: Option<PathBuf>,
 }
 
-fn load(path: &Path) -> Result<Study, Error> {
+/// Reads and validates a study file (an input error, exit code 2, if it is not valid).
+pub(super) fn load(path: &Path) -> Result<Study, Error> {
     study::load(path).map_err(|e| Error::Input(e.to_string()))
-}
-
-fn stage_nodes(study: &Study, stage: &str) -> Result<Vec<usize>, Error> {
-    let nodes = study.nodes_of(stage);
-    if nodes.is_empty() {
-        let mut ids: Vec<&str> = study.nodes.iter().map(|n| n.stage.as_str()).collect();
-        ids.dedup();
-        return Err(Error::Input(format!(
-            "{}: no stage `{stage}`; the stages are: {}",
-            study.path.display(),
-            ids.join(", ")
-        )));
-    }
-    Ok(nodes)
 }
 
 /// Runs `whirl run`.
 pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
     let study = load(&args.study)?;
     let targets = match &args.stage {
-        Some(s) => stage_nodes(&study, s)?,
+        Some(s) => study.stage_nodes(s)?,
         None => Vec::new(),
     };
     let store = Store::open(&store.store)?;
@@ -212,7 +199,7 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
 /// Runs `whirl show`.
 pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
     let study = load(&args.study)?;
-    let nodes = stage_nodes(&study, &args.stage)?;
+    let nodes = study.stage_nodes(&args.stage)?;
     let store = Store::open(&store.store)?;
     let mut ignore = |_: Event| {};
     let rows = Runner::new(&store, &mut ignore).plan(&study)?;

@@ -102,6 +102,27 @@ impl Study {
             .collect()
     }
 
+    /// The stage ids, in the order of the nodes.
+    pub fn stage_ids(&self) -> Vec<&str> {
+        let mut ids: Vec<&str> = self.nodes.iter().map(|n| n.stage.as_str()).collect();
+        ids.dedup();
+        ids
+    }
+
+    /// The nodes of stage `id` (one per branch), by index; an input error naming the study and
+    /// its stages if it has no such stage.
+    pub fn stage_nodes(&self, stage: &str) -> Result<Vec<usize>, crate::Error> {
+        let nodes = self.nodes_of(stage);
+        if nodes.is_empty() {
+            return Err(crate::Error::Input(format!(
+                "{}: no stage `{stage}`; the stages are: {}",
+                self.path.display(),
+                self.stage_ids().join(", ")
+            )));
+        }
+        Ok(nodes)
+    }
+
     /// Node `i` and everything it needs, in dependency order.
     pub fn closure(&self, targets: &[usize]) -> Vec<usize> {
         let mut need = vec![false; self.nodes.len()];
