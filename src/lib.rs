@@ -30,6 +30,7 @@
 //! | running a study's DAG against the store; keys  | [`runner`]      |
 //! | PNG plots                                      | [`plot`]        |
 //! | `whirl report`: Markdown and figures from the store; the paper's values | [`report`] |
+//! | `whirl export`: run checkpoints as VTK files for ParaView (nm, dyne) | [`export`] |
 //! | the command line                               | [`cli`]         |
 //! | cache keys (canonical JSON + blake3)           | [`store::key`]  |
 //! | checkpoint group format, digests, verification | [`store::checkpoint`] |
@@ -42,6 +43,7 @@ pub mod cli;
 pub mod diagnostics;
 pub mod elastic;
 pub mod error;
+pub mod export;
 pub mod fluid;
 pub mod ib;
 pub mod lattice;

@@ -2,6 +2,7 @@
 //! the library, and prints; errors carry their exit code ([`crate::Error::exit_code`]).
 
 mod bench;
+mod export;
 mod moduli;
 mod progress;
 mod simulate;
@@ -57,6 +58,15 @@ pub enum Command {
     ///
     /// Example: `whirl report studies/table2.toml studies/bistability.toml --out out/report`.
     Report(study::ReportArgs),
+    /// Write a run stage's checkpoints as VTK XML files for ParaView (only reads the store).
+    ///
+    /// Per checkpoint a `.vtp` of the filament (points in nm, links as lines, layer, motor flag,
+    /// elastic and total force in dyne, link strain) and one of the fluid markers; `.pvd`
+    /// collections with the simulated time (s); one subfolder per branch of a swept stage.
+    ///
+    /// Example: `whirl export studies/demo.toml after --vtk out/vtk`, then open
+    /// `out/vtk/bend_per_nm-0.00086/filament.pvd` in ParaView.
+    Export(export::ExportArgs),
 }
 
 /// Runs the parsed command line.
@@ -72,5 +82,6 @@ pub fn run(cli: Cli) -> Result<(), crate::Error> {
         Command::Schema(args) => study::schema(args),
         Command::Bench(args) => bench::run(args),
         Command::Report(args) => study::report(args, &cli.store),
+        Command::Export(args) => export::export(args, &cli.store),
     }
 }
