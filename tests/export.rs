@@ -1,5 +1,6 @@
 //! `whirl export --vtk` read back by VTK's own reader (tests/python/read_vtk.py) and checked
-//! here too. The Python part skips, saying so, when its packages are missing.
+//! here too; `examples/read_store.py` (zarr-python) against `whirl show --json`. The Python
+//! parts skip, saying so, when their packages are missing.
 
 mod support;
 
@@ -294,4 +295,74 @@ fn export_refuses_bad_input_with_exit_2() {
     assert!(err.contains("inside the store"), "{err}");
     assert!(before_inside == snapshot(&store) && !inside.exists());
     assert!(before.len() < before_inside.len());
+}
+
+#[test]
+fn the_python_example_reads_what_whirl_show_reports() {
+    if !python_has("zarr, numpy") {
+        return;
+    }
+    let d = Dir::new("read-store");
+    let study = d.study(STUDY);
+    let store = d.store();
+    ok(&whirl(&store, &["run", study.to_str().unwrap()]));
+    let read = python_json("examples/read_store.py", &[&store, Path::new("--json")]);
+    let entries = read["entries"].as_array().unwrap();
+    // The lattice and three trajectories.
+    assert_eq!(entries.len(), 4, "{read}");
+    let s = whirl::store::Store::open_existing(&store).unwrap();
+    let mut runs = 0;
+    for stage in ["spin", "short"] {
+        for b in show(&store, &study, stage) {
+            runs += 1;
+            let e = entries
+                .iter()
+                .find(|e| e["key"] == b["key"])
+                .unwrap_or_else(|| panic!("{} not listed", b["node"]));
+            assert_eq!(e["kind"], "trajectory");
+            assert_eq!(e["node"], b["node"]);
+            assert_eq!(e["checkpoints"], b["checkpoints"]);
+            // The last time-series sample, column by column, bit for bit.
+            let last = b["last_sample"].as_object().unwrap();
+            assert!(last.len() >= 10);
+            let cols = &e["series"]["columns"];
+            for (name, want) in last {
+                assert_eq!(
+                    cols[name]["last"].as_f64(),
+                    want.as_f64(),
+                    "{}: {name}",
+                    b["node"]
+                );
+            }
+            assert_eq!(cols["tip_height_nm"]["unit"], "nm");
+            assert_eq!(cols["motor_torque_dyne_cm"]["unit"], "dyne cm");
+            assert_eq!(e["series"]["last_step"], b["steps"]);
+            // The last checkpoint's positions, against whirl's own reader.
+            let key: whirl::store::Key = b["key"].as_str().unwrap().parse().unwrap();
+            let step = b["steps"].as_u64().unwrap();
+            let cp = s.trajectory(&key).load(step).unwrap();
+            let x = cp.array("positions").unwrap().to_vec3().unwrap();
+            let c = &e["last_checkpoint"];
+            assert_eq!(c["step"], step);
+            assert_eq!(c["positions_unit"], "cm");
+            assert_eq!(c["positions_shape"], json!([x.len(), 3]));
+            assert_eq!(c["markers"], 8);
+            for (got, want) in [
+                (&c["first_point_nm"], x[0]),
+                (&c["last_point_nm"], x[x.len() - 1]),
+            ] {
+                let want: Vec<f64> = want.iter().map(|&v| whirl::units::to_nm(v)).collect();
+                assert_eq!(got, &json!(want), "{}", b["node"]);
+            }
+        }
+    }
+    assert_eq!(runs, 3);
+    // The text form runs too and names every node.
+    let out = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/read_store.py"))
+        .arg(&store)
+        .output()
+        .unwrap();
+    let text = ok(&out);
+    assert!(text.contains("spin[motor_force_dyne=3e-12]") && text.contains("motor frequency"));
 }
