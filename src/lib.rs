@@ -31,6 +31,7 @@
 //! | PNG plots                                      | [`plot`]        |
 //! | `whirl report`: Markdown and figures from the store; the paper's values | [`report`] |
 //! | `whirl export`: run checkpoints as VTK files for ParaView (nm, dyne) | [`export`] |
+//! | `whirl completions`: shell completion scripts  | [`cli`] (clap_complete) |
 //! | the command line                               | [`cli`]         |
 //! | cache keys (canonical JSON + blake3)           | [`store::key`]  |
 //! | checkpoint group format, digests, verification | [`store::checkpoint`] |

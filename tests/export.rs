@@ -1,6 +1,7 @@
 //! `whirl export --vtk` read back by VTK's own reader (tests/python/read_vtk.py) and checked
-//! here too; `examples/read_store.py` (zarr-python) against `whirl show --json`. The Python
-//! parts skip, saying so, when their packages are missing.
+//! here too; `examples/read_store.py` (zarr-python) against `whirl show --json`; `whirl
+//! completions`; the examples of `whirl --help`. The Python parts skip, saying so, when their
+//! packages are missing.
 
 mod support;
 
@@ -365,4 +366,61 @@ fn the_python_example_reads_what_whirl_show_reports() {
         .unwrap();
     let text = ok(&out);
     assert!(text.contains("spin[motor_force_dyne=3e-12]") && text.contains("motor frequency"));
+}
+
+#[test]
+fn completions_and_help_list_the_subcommands() {
+    let none = Path::new("unused-store");
+    let bash = ok(&whirl(none, &["completions", "bash"]));
+    for sub in [
+        "moduli",
+        "simulate",
+        "run",
+        "plan",
+        "show",
+        "verify",
+        "gc",
+        "schema",
+        "bench",
+        "report",
+        "export",
+        "completions",
+    ] {
+        assert!(bash.contains(sub), "bash completions lack `{sub}`");
+    }
+    assert!(bash.contains("complete -F") && bash.contains("--vtk"));
+    for shell in ["zsh", "fish"] {
+        assert!(ok(&whirl(none, &["completions", shell])).contains("export"));
+    }
+    let out = whirl(none, &["completions", "tcsh"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bash"));
+
+    let help = ok(&whirl(none, &["--help"]));
+    assert!(
+        help.contains("Examples:") && help.contains("whirl export "),
+        "{help}"
+    );
+    // Every subcommand's own help has an example.
+    for sub in [
+        "moduli",
+        "simulate",
+        "run",
+        "plan",
+        "show",
+        "verify",
+        "gc",
+        "schema",
+        "bench",
+        "report",
+        "export",
+        "completions",
+    ] {
+        let h = ok(&whirl(none, &[sub, "--help"]));
+        assert!(
+            h.contains("Example"),
+            "`whirl {sub} --help` has no example:\n{h}"
+        );
+    }
+    assert!(!none.exists(), "help creates no store");
 }

@@ -2,6 +2,7 @@
 //! the library, and prints; errors carry their exit code ([`crate::Error::exit_code`]).
 
 mod bench;
+mod completions;
 mod export;
 mod moduli;
 mod progress;
@@ -10,9 +11,23 @@ mod study;
 
 use clap::{Parser, Subcommand};
 
+/// The examples `whirl --help` ends with.
+const EXAMPLES: &str = "\
+Examples:
+  whirl moduli                                     the moduli of section 5 beside the paper's
+  whirl simulate --steps 2000 --csv run.csv        one twirling run from the paper's scene
+  whirl run studies/demo.toml                      compute a study (resumes, reuses)
+  whirl plan studies/demo.toml                     what is done, partial, missing, and why
+  whirl show studies/demo.toml outcome --json      a stage's results
+  whirl export studies/demo.toml after --vtk vtk   checkpoints as ParaView files
+  whirl report studies/demo.toml --out report      Markdown and figures from the store
+  whirl completions bash > ~/.local/share/bash-completion/completions/whirl
+
+`whirl COMMAND --help` describes each command, with its own examples.";
+
 /// whirl: Lim & Peskin's whirling-filament simulations by the immersed boundary method.
 #[derive(Debug, Parser)]
-#[command(name = "whirl", version, about, long_about = None)]
+#[command(name = "whirl", version, about, long_about = None, after_help = EXAMPLES)]
 pub struct Cli {
     /// The store.
     #[command(flatten)]
@@ -42,16 +57,28 @@ pub enum Command {
     Run(study::RunArgs),
     /// Show each stage of a study with its key and state (done, partial at step N of M,
     /// missing, waiting) and why it would run.
+    ///
+    /// Examples: `whirl plan studies/demo.toml`, `whirl plan studies/demo.toml --json`.
     Plan(study::PlanArgs),
     /// Show a stage's results.
+    ///
+    /// Examples: `whirl show studies/demo.toml outcome`, `whirl show studies/demo.toml warmup --json`.
     Show(study::ShowArgs),
     /// Recheck every digest in the store.
+    ///
+    /// Example: `whirl --store whirl-store verify`.
     Verify,
     /// Remove from the store what none of the given studies needs.
+    ///
+    /// Examples: `whirl gc studies/demo.toml --dry-run`, `whirl gc studies/*.toml`.
     Gc(study::GcArgs),
     /// Print (or write) the JSON Schema of study files.
+    ///
+    /// Examples: `whirl schema`, `whirl schema --out schemas`.
     Schema(study::SchemaArgs),
     /// Measure what a step of the paper's scene costs on this machine, in both schemes.
+    ///
+    /// Examples: `whirl bench`, `whirl bench --grid 32 --repetitions 10`.
     Bench(bench::BenchArgs),
     /// Write a report (Markdown and PNG figures) of what the store holds for the given studies,
     /// with the paper's values beside ours. Computes nothing.
@@ -67,6 +94,12 @@ pub enum Command {
     /// Example: `whirl export studies/demo.toml after --vtk out/vtk`, then open
     /// `out/vtk/bend_per_nm-0.00086/filament.pvd` in ParaView.
     Export(export::ExportArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    ///
+    /// Examples: `whirl completions bash > ~/.local/share/bash-completion/completions/whirl`,
+    /// `whirl completions zsh > ~/.zfunc/_whirl`,
+    /// `whirl completions fish > ~/.config/fish/completions/whirl.fish`.
+    Completions(completions::CompletionsArgs),
 }
 
 /// Runs the parsed command line.
@@ -83,5 +116,6 @@ pub fn run(cli: Cli) -> Result<(), crate::Error> {
         Command::Bench(args) => bench::run(args),
         Command::Report(args) => study::report(args, &cli.store),
         Command::Export(args) => export::export(args, &cli.store),
+        Command::Completions(args) => completions::run(args),
     }
 }
