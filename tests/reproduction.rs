@@ -162,3 +162,34 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
         assert!(bytes.starts_with(b"\x89PNG"), "{fig}");
     }
 }
+
+#[test]
+fn bistability_quick_restarts_both_bends_from_one_warmup_and_both_decay_below_onset() {
+    let dir = Dir::new("bistability-quick");
+    let store = dir.store();
+    let file = study("bistability-quick.toml");
+    let f = file.to_str().unwrap();
+    // The warm-up (20000 steps) once, then the two branches (50000 steps each) from its end.
+    assert_eq!(run(&store, &[f, "--stage", "outcome"]), 20_000 + 2 * 50_000);
+    let rows = show(&store, &file, "outcome");
+    let small = result(&rows, "0.002");
+    let large = result(&rows, "0.018");
+    let num = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"));
+    assert!(num(small, "initial_bend_angle_deg") < 15.0);
+    assert!(num(large, "initial_bend_angle_deg") > 80.0);
+    for b in [small, large] {
+        // At 0.82 M_c the bend decays and the tip never comes near the motor.
+        assert!(
+            num(b, "final_bend_angle_deg") < 0.9 * num(b, "initial_bend_angle_deg"),
+            "{b}"
+        );
+        assert!(num(b, "min_tip_height_nm") > 0.0, "{b}");
+        assert_ne!(b["outcome"], "overwhirling");
+    }
+    // The same force turns the motor at nearly the same rate, bent or not.
+    let (fs, fl) = (
+        num(small, "motor_frequency_hz"),
+        num(large, "motor_frequency_hz"),
+    );
+    assert!((fs - fl).abs() < 0.15 * fs, "{fs} Hz, {fl} Hz");
+}

@@ -5,7 +5,7 @@
 //! `critical` (the bisection on the bend).
 
 use super::figures::{filament_views, motor_angle_figure, AngleCurve, RunRef};
-use super::table2::{cases, fmt_opt, probes_table, theory_of};
+use super::table2::{cases, fmt_opt, list_e, probes_table, theory_of};
 use super::{paper, Report, StudyView};
 use crate::study::{Study, Task};
 use crate::Error;
@@ -84,6 +84,25 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         ],
         &rows,
     );
+    let relax: Vec<f64> = cases
+        .iter()
+        .filter(|c| c.outcome() == "twirling")
+        .map(|c| c.value)
+        .collect();
+    let over: Vec<f64> = cases
+        .iter()
+        .filter(|c| c.outcome() == "overwhirling")
+        .map(|c| c.value)
+        .collect();
+    let shown = relax.iter().any(|r| over.iter().any(|o| r < o));
+    report.finding(&format!(
+        "Bistability, study `{}` (c = {:e} dyne): bends {} /nm relax, {} /nm overwhirl, the rest undecided: {}.",
+        view.study.name,
+        scene.motor_force_dyne,
+        list_e(&relax),
+        list_e(&over),
+        if shown { "small bends relax and large ones overwhirl at the same force, reproduced" } else { "not shown by these runs" }
+    ));
     if let Some(&i) = view.nodes("critical").first() {
         match view.result(i)? {
             Some(cp) => {

@@ -26,6 +26,8 @@ use crate::Error;
 pub struct Report {
     dir: PathBuf,
     markdown: String,
+    /// One line per claim of the paper checked, for the summary at the top.
+    findings: Vec<String>,
 }
 
 impl Report {
@@ -38,7 +40,14 @@ impl Report {
         Ok(Report {
             dir: dir.to_path_buf(),
             markdown: String::new(),
+            findings: Vec::new(),
         })
+    }
+
+    /// A line of the summary: what a section found about one of the paper's claims, saying
+    /// whether it was reproduced and by which study (variant).
+    pub fn finding(&mut self, text: &str) {
+        self.findings.push(text.to_string());
     }
 
     /// A heading of `level` (1 = the title).
@@ -76,7 +85,23 @@ impl Report {
             context: format!("writing {}", path.display()),
             source,
         };
-        std::fs::write(&tmp, self.markdown.trim_start()).map_err(io)?;
+        let summary: String = if self.findings.is_empty() {
+            String::new()
+        } else {
+            let lines: Vec<String> = self.findings.iter().map(|f| format!("- {f}")).collect();
+            format!(
+                "## Summary: what was reproduced and what was not\n\n{}\n\n",
+                lines.join("\n")
+            )
+        };
+        // The summary goes after the title and the introduction (the first two blocks).
+        let text = self.markdown.trim_start();
+        let split = text
+            .match_indices("\n\n")
+            .nth(1)
+            .map_or(text.len(), |(i, _)| i + 2);
+        let text = format!("{}{summary}{}", &text[..split], &text[split..]);
+        std::fs::write(&tmp, text).map_err(io)?;
         std::fs::rename(&tmp, &path).map_err(io)?;
         Ok(path)
     }

@@ -52,6 +52,15 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             ],
         ],
     );
+    let (da, dc) = (
+        100.0 * (a / paper::BEND_MODULUS_PER_S0_CM3 - 1.0),
+        100.0 * (c / paper::TWIST_MODULUS_PER_S0_CM3 - 1.0),
+    );
+    report.finding(&format!(
+        "Moduli (5.12)-(5.13), study `{}`: A / S0 {da:+.2} %, C / S0 {dc:+.2} % from the paper's: {}.",
+        view.study.name,
+        if da.abs() < 2.0 && dc.abs() < 2.0 { "reproduced within 2 %" } else { "not reproduced (more than 2 % off)" }
+    ));
     let range = |k: &str| {
         cp.attrs
             .get(k)

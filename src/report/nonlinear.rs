@@ -73,6 +73,12 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             )
         })
         .collect();
+    report.finding(&format!(
+        "Nonlinear springs, study `{}`: overwhirling turned into twirling by {}; {} runs undecided (no steady whirl shown).",
+        view.study.name,
+        if turned.is_empty() { "no nonlinear law in these runs".to_string() } else { turned.join("; ") },
+        undecided.len()
+    ));
     report.paragraph(&format!(
         "Overwhirling with linear springs turned into twirling by a nonlinear law: {}. Runs neither twirling nor overwhirling by the end (candidates for a stabilised whirl, or too short to tell): {}.",
         if turned.is_empty() { "none in these runs".to_string() } else { turned.join("; ") },

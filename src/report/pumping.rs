@@ -57,6 +57,16 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             .map(|a| view.result(a))
             .transpose()?
             .flatten();
+        report.finding(&format!(
+            "Pumping, study `{}`, `{}`: mean axial marker drift {rate:.1} nm/s ({}).",
+            view.study.name,
+            node.id,
+            if rate > 0.0 {
+                "toward the free end, as the paper's Fig. 12 shows"
+            } else {
+                "toward the motor, opposite to the paper's Fig. 12, where the markers move up along the filament toward its free end"
+            }
+        ));
         report.paragraph(&format!(
             "`{}`: {} markers; mean axial displacement {} nm after {:.3} s, least-squares drift rate {rate:.1} nm/s (positive: toward the tip){}.",
             node.id,

@@ -170,6 +170,19 @@ pub fn cases(
     Ok((out, missing))
 }
 
+/// The values as `2.5e-12, 1.5e-11`, or `none`.
+pub fn list_e(values: &[f64]) -> String {
+    if values.is_empty() {
+        "none".into()
+    } else {
+        values
+            .iter()
+            .map(|v| format!("{v:e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
 /// `v` with `digits` decimals, or `-`.
 pub fn fmt_opt(v: Option<f64>, digits: usize) -> String {
     v.map_or("-".into(), |v| format!("{v:.digits$}"))
@@ -250,6 +263,26 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             ]
         })
         .collect();
+    let of = |o: &str| -> Vec<f64> {
+        cases
+            .iter()
+            .filter(|c| c.outcome() == o)
+            .map(|c| c.force)
+            .collect()
+    };
+    let (tw, ow, un) = (of("twirling"), of("overwhirling"), of("undecided"));
+    let ordered = !tw.is_empty()
+        && !ow.is_empty()
+        && tw.iter().copied().fold(f64::MIN, f64::max)
+            < ow.iter().copied().fold(f64::MAX, f64::min);
+    report.finding(&format!(
+        "Table 2, study `{}`: twirling at c = {}, overwhirling at c = {}, undecided at c = {} (dyne): twirling below and overwhirling above a critical force {}.",
+        view.study.name,
+        list_e(&tw),
+        list_e(&ow),
+        list_e(&un),
+        if ordered { "is reproduced" } else { "is not shown by these runs" }
+    ));
     report.paragraph("The paper's Table 2 (its motor force is not stated; its frequencies are outputs, as ours are):");
     report.table(
         &["paper: motor frequency (Hz)", "paper: motion"],
@@ -355,6 +388,23 @@ fn critical(
     probes_table(report, r, "c (dyne)");
     let c_bracket = pair("bracket");
     let f_bracket = pair("frequency_bracket_hz");
+    let status = r["status"].as_str().unwrap_or("?");
+    report.finding(&format!(
+        "Critical frequency, study `{}`: {}; the paper's: [{}, {}] Hz.",
+        view.study.name,
+        match f_bracket {
+            Some([lo, hi]) if status == "bracketed" => format!(
+                "ours in [{}, {}] Hz (motor force in [{:e}, {:e}] dyne)",
+                fmt_opt(lo, 4),
+                fmt_opt(hi, 4),
+                c_bracket.and_then(|b| b[0]).unwrap_or(f64::NAN),
+                c_bracket.and_then(|b| b[1]).unwrap_or(f64::NAN)
+            ),
+            _ => format!("not bracketed by these runs ({status})"),
+        },
+        paper::CRITICAL_BRACKET_HZ[0],
+        paper::CRITICAL_BRACKET_HZ[1]
+    ));
     let mut lines = Vec::new();
     if let Some([Some(lo), Some(hi)]) = c_bracket {
         lines.push(format!(
