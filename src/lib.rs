@@ -28,6 +28,7 @@
 //! | study files, validation, the DAG and sweeps   | [`study`]       |
 //! | what each stage kind computes and stores       | [`stages`]      |
 //! | running a study's DAG against the store; keys  | [`runner`]      |
+//! | stopping a run cleanly on a signal (exit code 3) | [`interrupt`] |
 //! | PNG plots                                      | [`plot`]        |
 //! | `whirl report`: Markdown and figures from the store; the paper's values | [`report`] |
 //! | the command line                               | [`cli`]         |
@@ -44,6 +45,7 @@ pub mod elastic;
 pub mod error;
 pub mod fluid;
 pub mod ib;
+pub mod interrupt;
 pub mod lattice;
 pub mod model;
 pub mod plot;

@@ -545,7 +545,24 @@ impl<'a> Runner<'a> {
         });
         let every = node.scene.diagnostics_every as u64;
         let mut last_beat = std::time::Instant::now();
+        // The step of the last checkpoint saved or resumed from: the current state, if equal.
+        let mut saved = state.step;
         while state.step < target {
+            if let Some(signal) = crate::interrupt::requested() {
+                // Stop cleanly at this step boundary: save the state and the series rows since
+                // the last save, so that rerunning continues from here with nothing lost.
+                if saved != state.step {
+                    let cp =
+                        stages::state_to_checkpoint(&state, &Self::attrs(node, &state, wall()));
+                    traj.save(&lock, state.step, &cp, &rows)?;
+                }
+                lock.release()?;
+                return Err(Error::Interrupted {
+                    signal,
+                    stage: Some(node.id.clone()),
+                    step: state.step,
+                });
+            }
             if let Err(e) = model.step(&mut state) {
                 // Keep what was computed: the series up to the failure and the last good state.
                 let cp = stages::state_to_checkpoint(&state, &Self::attrs(node, &state, wall()));
@@ -567,6 +584,7 @@ impl<'a> Runner<'a> {
                 let cp = stages::state_to_checkpoint(&state, &Self::attrs(node, &state, wall()));
                 traj.save(&lock, state.step, &cp, &rows)?;
                 rows.clear();
+                saved = state.step;
             }
             if last_beat.elapsed().as_secs() >= 60 {
                 lock.heartbeat()?;

@@ -4,6 +4,7 @@
 mod bench;
 mod moduli;
 mod progress;
+mod signals;
 mod simulate;
 mod study;
 
@@ -63,8 +64,14 @@ pub enum Command {
 pub fn run(cli: Cli) -> Result<(), crate::Error> {
     match cli.command {
         Command::Moduli(args) => moduli::run(args),
-        Command::Simulate(args) => simulate::run(args),
-        Command::Run(args) => study::run(args, &cli.store),
+        Command::Simulate(args) => {
+            signals::install()?;
+            simulate::run(args)
+        }
+        Command::Run(args) => {
+            signals::install()?;
+            study::run(args, &cli.store)
+        }
         Command::Plan(args) => study::plan(args, &cli.store),
         Command::Show(args) => study::show(args, &cli.store),
         Command::Verify => study::verify(&cli.store),

@@ -161,13 +161,24 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
     let started = std::time::Instant::now();
     let outcome = (|| {
         while state.step < steps {
+            if let Some(signal) = crate::interrupt::requested() {
+                // Stop at this step boundary, keeping a sample of it for the CSV.
+                if samples.last().map(|s| s.step) != Some(state.step) {
+                    samples.push(diagnostics::sample(&model, &mut state));
+                }
+                return Err(Error::Interrupted {
+                    signal,
+                    stage: None,
+                    step: state.step,
+                });
+            }
             model.step(&mut state)?;
             if state.step % scene.diagnostics_every as u64 == 0 || state.step == steps {
                 samples.push(diagnostics::sample(&model, &mut state));
                 progress.update(state.step, state.time);
             }
         }
-        Ok::<(), crate::model::StepError>(())
+        Ok::<(), Error>(())
     })();
     progress.finish();
     let wall = started.elapsed().as_secs_f64();

@@ -1,0 +1,263 @@
+//! SIGTERM and SIGUSR1 (Slurm's warning before a time limit) stop `whirl run` at the next step
+//! boundary with a checkpoint saved there and exit code 3; rerunning continues from it with
+//! nothing lost and ends bit for bit where an uninterrupted run ends. `whirl simulate` stops the
+//! same way and writes its CSV up to the step reached.
+
+mod support;
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use support::{whirl, Dir};
+use whirl::store::{Key, Store};
+
+/// Steps of the run stage: about 3 s on the tiny scene, long enough to be signalled mid-way.
+const STEPS: u64 = 10_000;
+
+/// A tiny study (the 16^3 scene of `support::tiny_scene`, steady Stokes): a lattice and one run
+/// that checkpoints only at its end, so any other checkpoint was written because of a signal.
+fn study_text() -> String {
+    format!(
+        r#"
+version = 1
+name = "signals"
+
+[scene]
+grid = 16
+box_nm = 115.0
+inertia = false
+advection = false
+initial_bend_per_nm = 2e-3
+diagnostics_every = 10
+
+[scene.lattice]
+subunits_per_layer = 60
+motor_subunits = 24
+
+[[stage]]
+id = "filament"
+kind = "lattice"
+
+[[stage]]
+id = "warmup"
+kind = "run"
+from = "filament"
+duration_s = {duration}
+checkpoint_every_s = {duration}
+"#,
+        duration = STEPS as f64 * 5e-6
+    )
+}
+
+/// What a signalled process did: its exit code and everything it wrote to stderr.
+struct Stopped {
+    code: Option<i32>,
+    stderr: String,
+}
+
+/// Runs `whirl ARGS`, waits until it prints a progress line on stderr (it is then integrating,
+/// at least a tenth of the way in), sends it `signal`, and waits for it to end.
+fn signalled(args: &[&str], signal: libc::c_int) -> Stopped {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("whirl starts");
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    let mut line = String::new();
+    loop {
+        line.clear();
+        let n = stderr.read_line(&mut line).unwrap();
+        assert!(n > 0, "whirl ended before its first progress line: {seen}");
+        seen.push_str(&line);
+        if line.contains(" steps/s") {
+            break;
+        }
+    }
+    // SAFETY: sending a signal to our own child process.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, signal) }, 0);
+    stderr.read_to_string(&mut seen).unwrap();
+    let status = child.wait().unwrap();
+    Stopped {
+        code: status.code(),
+        stderr: seen,
+    }
+}
+
+/// The step named in "saved a checkpoint at step N".
+fn saved_step(stderr: &str) -> u64 {
+    let at = stderr
+        .find("saved a checkpoint at step ")
+        .unwrap_or_else(|| panic!("no checkpoint message: {stderr}"));
+    stderr[at + "saved a checkpoint at step ".len()..]
+        .split(|c: char| !c.is_ascii_digit())
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+fn warmup_key(store: &Path, study: &Path) -> Key {
+    let out = whirl(store, &["plan", study.to_str().unwrap(), "--json"]);
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    rows.as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["node"] == "warmup")
+        .and_then(|r| r["key"].as_str())
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+/// The steps executed, from `whirl run`'s summary line.
+fn run_to_the_end(store: &Path, study: &Path) -> u64 {
+    let out = whirl(store, &["run", study.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = text.lines().find(|l| l.starts_with("whirl run:")).unwrap();
+    line.split_whitespace().nth(2).unwrap().parse().unwrap()
+}
+
+/// No lock file is left: the interrupted runs released their locks.
+fn no_locks(store: &Path) -> bool {
+    std::fs::read_dir(store.join("locks"))
+        .unwrap()
+        .all(|e| !e.unwrap().path().to_string_lossy().ends_with(".lock"))
+}
+
+#[test]
+fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
+    let reference = Dir::new("signals-reference");
+    let study = reference.study(&study_text());
+    assert_eq!(run_to_the_end(&reference.store(), &study), STEPS);
+    let key = warmup_key(&reference.store(), &study);
+    let open = |store: &Path| Store::open_existing(store).unwrap().trajectory(&key);
+    let want = open(&reference.store());
+    assert_eq!(
+        want.steps().unwrap(),
+        vec![0, STEPS],
+        "checkpoints at 0 and the end only"
+    );
+
+    let d = Dir::new("signals");
+    let study = d.study(&study_text());
+    let store = d.store();
+    let args = [
+        "--store",
+        store.to_str().unwrap(),
+        "run",
+        study.to_str().unwrap(),
+    ];
+    let mut steps_seen = vec![0];
+    for signal in [libc::SIGTERM, libc::SIGUSR1] {
+        let name = if signal == libc::SIGTERM {
+            "SIGTERM"
+        } else {
+            "SIGUSR1"
+        };
+        let stopped = signalled(&args, signal);
+        assert_eq!(stopped.code, Some(3), "{name}: {}", stopped.stderr);
+        assert!(
+            stopped.stderr.contains(&format!("interrupted by {name}"))
+                && stopped.stderr.contains("run the same command again"),
+            "{}",
+            stopped.stderr
+        );
+        let step = saved_step(&stopped.stderr);
+        assert!(
+            *steps_seen.last().unwrap() < step && step < STEPS,
+            "{name} landed mid-run, after the previous stop: step {step}, before {steps_seen:?}"
+        );
+        steps_seen.push(step);
+        assert_eq!(
+            open(&store).steps().unwrap(),
+            steps_seen,
+            "{name}: a checkpoint at step {step}, which is not a cadence step"
+        );
+        assert!(no_locks(&store), "{name}: the lock is released");
+        let verify = whirl(&store, &["verify"]);
+        assert!(
+            verify.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&verify.stdout)
+        );
+    }
+    let last_stop = *steps_seen.last().unwrap();
+    assert_eq!(
+        run_to_the_end(&store, &study),
+        STEPS - last_stop,
+        "the rerun continues from the last signal's checkpoint: nothing is recomputed"
+    );
+    let got = open(&store);
+    assert_eq!(
+        got.load(STEPS).unwrap().content_digest(),
+        want.load(STEPS).unwrap().content_digest(),
+        "the final checkpoint equals the uninterrupted run's, bit for bit"
+    );
+    assert_eq!(
+        got.series(Some(STEPS)).unwrap(),
+        want.series(Some(STEPS)).unwrap(),
+        "so does the time series"
+    );
+    assert!(whirl(&store, &["verify"]).status.success());
+}
+
+#[test]
+fn simulate_stops_on_sigterm_and_writes_its_csv_up_to_the_step_reached() {
+    let d = Dir::new("signals-simulate");
+    let scene = d.0.join("scene.toml");
+    std::fs::write(
+        &scene,
+        "grid = 16\nbox_nm = 115.0\ninertia = false\nadvection = false\n\
+         initial_bend_per_nm = 2e-3\n[lattice]\nsubunits_per_layer = 60\nmotor_subunits = 24\n",
+    )
+    .unwrap();
+    let csv = d.0.join("run.csv");
+    let steps = STEPS.to_string();
+    let stopped = signalled(
+        &[
+            "simulate",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--steps",
+            &steps,
+            "--every",
+            "10",
+            "--csv",
+            csv.to_str().unwrap(),
+        ],
+        libc::SIGTERM,
+    );
+    assert_eq!(stopped.code, Some(3), "{}", stopped.stderr);
+    assert!(
+        stopped.stderr.contains("interrupted by SIGTERM at step"),
+        "{}",
+        stopped.stderr
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let last: u64 = text
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse::<f64>()
+        .unwrap() as u64;
+    assert!(0 < last && last < STEPS, "the CSV ends mid-run: {last}");
+    assert!(
+        stopped
+            .stderr
+            .contains(&format!("interrupted by SIGTERM at step {last};")),
+        "the CSV ends at the step reached: {last}; {}",
+        stopped.stderr
+    );
+}
