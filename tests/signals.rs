@@ -208,6 +208,17 @@ fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
         "so does the time series"
     );
     assert!(whirl(&store, &["verify"]).status.success());
+    // `whirl show --json` reports the same content digest (what tests/slurm/run.sh compares).
+    let shown = |store: &Path| -> serde_json::Value {
+        let out = whirl(
+            store,
+            &["show", study.to_str().unwrap(), "warmup", "--json"],
+        );
+        assert!(out.status.success());
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()[0]["digest"].clone()
+    };
+    assert_eq!(shown(&store), want.load(STEPS).unwrap().content_digest());
+    assert_eq!(shown(&store), shown(&reference.store()));
 }
 
 #[test]

@@ -43,7 +43,8 @@ pub enum Command {
     /// Show each stage of a study with its key and state (done, partial at step N of M,
     /// missing, waiting) and why it would run.
     Plan(study::PlanArgs),
-    /// Show a stage's results.
+    /// Show a stage's results, with the content digest of each branch's output (for a run, of
+    /// its last checkpoint): equal digests mean bitwise equal results.
     Show(study::ShowArgs),
     /// Recheck every digest in the store.
     Verify,

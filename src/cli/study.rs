@@ -32,6 +32,10 @@ pub struct RunArgs {
     /// Compute only this stage (all its branches) and what it needs.
     #[arg(long, value_name = "ID")]
     pub stage: Option<String>,
+    /// With `--stage`: compute only its branch N (0-based, in the order `whirl plan` lists the
+    /// stage's branches) and what it needs; each task of a `whirl submit` job array runs one.
+    #[arg(long, value_name = "N", requires = "stage")]
+    pub branch: Option<usize>,
 }
 
 /// `whirl plan STUDY`.
@@ -99,6 +103,24 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
     let targets = match &args.stage {
         Some(s) => stage_nodes(&study, s)?,
         None => Vec::new(),
+    };
+    let targets = match args.branch {
+        None => targets,
+        Some(b) if b < targets.len() => vec![targets[b]],
+        Some(b) => {
+            let branches: Vec<String> = targets
+                .iter()
+                .enumerate()
+                .map(|(i, &n)| format!("{i}: {}", study.nodes[n].id))
+                .collect();
+            return Err(Error::Input(format!(
+                "--branch {b}: stage `{}` has {} branches ({}); pick one of 0..{}",
+                args.stage.as_deref().unwrap_or_default(),
+                targets.len(),
+                branches.join(", "),
+                targets.len() - 1
+            )));
+        }
     };
     let store = Store::open(&store.store)?;
     let mut bar: Option<Progress> = None;
@@ -240,12 +262,14 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
                         })
                         .collect();
                     v["steps"] = steps.into();
+                    v["digest"] = traj.load(steps)?.content_digest().into();
                     v["checkpoints"] = serde_json::json!(traj.steps()?);
                     v["last_sample"] = serde_json::Value::Object(last);
                     v["path"] = traj.dir().display().to_string().into();
                 }
                 _ => {
                     if let Lookup::Found(cp) = store.load_result(&key)? {
+                        v["digest"] = cp.content_digest().into();
                         let mut attrs = cp.attrs.clone();
                         if let Some(o) = attrs.as_object_mut() {
                             o.remove("digests");
