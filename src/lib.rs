@@ -29,6 +29,7 @@
 //! | what each stage kind computes and stores       | [`stages`]      |
 //! | running a study's DAG against the store; keys  | [`runner`]      |
 //! | stopping a run cleanly on a signal (exit code 3) | [`interrupt`] |
+//! | Slurm jobs of a study: scripts, submission, their states | [`slurm`] |
 //! | PNG plots                                      | [`plot`]        |
 //! | `whirl report`: Markdown and figures from the store; the paper's values | [`report`] |
 //! | the command line                               | [`cli`]         |
@@ -52,6 +53,7 @@ pub mod plot;
 pub mod report;
 pub mod runner;
 pub mod scene;
+pub mod slurm;
 pub mod stability;
 pub mod stages;
 pub mod store;

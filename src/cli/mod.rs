@@ -7,6 +7,7 @@ mod progress;
 mod signals;
 mod simulate;
 mod study;
+mod submit;
 
 use clap::{Parser, Subcommand};
 
@@ -41,8 +42,15 @@ pub enum Command {
     /// Example: `whirl run studies/demo.toml`, `whirl run studies/demo.toml --stage warmup`.
     Run(study::RunArgs),
     /// Show each stage of a study with its key and state (done, partial at step N of M,
-    /// missing, waiting) and why it would run.
+    /// missing, waiting) and why it would run; and the states of its Slurm jobs, if submitted.
     Plan(study::PlanArgs),
+    /// Submit the stages of a study that are not done as Slurm batch jobs following its DAG
+    /// (a job array per swept stage); jobs warned of their time limit save a checkpoint and
+    /// requeue themselves.
+    ///
+    /// Example: `whirl submit studies/demo.toml --time 12:00:00 --sbatch-arg=--partition=long`,
+    /// `whirl submit studies/demo.toml --dry-run`.
+    Submit(submit::SubmitArgs),
     /// Show a stage's results, with the content digest of each branch's output (for a run, of
     /// its last checkpoint): equal digests mean bitwise equal results.
     Show(study::ShowArgs),
@@ -74,6 +82,7 @@ pub fn run(cli: Cli) -> Result<(), crate::Error> {
             study::run(args, &cli.store)
         }
         Command::Plan(args) => study::plan(args, &cli.store),
+        Command::Submit(args) => submit::run(args, &cli.store),
         Command::Show(args) => study::show(args, &cli.store),
         Command::Verify => study::verify(&cli.store),
         Command::Gc(args) => study::gc(args, &cli.store),

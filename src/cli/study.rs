@@ -79,7 +79,7 @@ pub struct SchemaArgs {
     pub out: Option<PathBuf>,
 }
 
-fn load(path: &Path) -> Result<Study, Error> {
+pub(super) fn load(path: &Path) -> Result<Study, Error> {
     study::load(path).map_err(|e| Error::Input(e.to_string()))
 }
 
@@ -176,6 +176,7 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
     let mut footnote = false;
     let mut refused = Vec::new();
     let mut warnings = Vec::new();
+    let done = super::submit::done_nodes(&rows);
     for r in rows {
         warnings.extend(r.warnings.iter().map(|w| format!("{}: {w}", r.node)));
         let state = match r.state {
@@ -228,7 +229,7 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
             refused.join(", ")
         );
     }
-    Ok(())
+    super::submit::print_jobs(&store, &study, &done)
 }
 
 /// Runs `whirl show`.

@@ -17,6 +17,9 @@
 //!   locks/<key>.lock              a lock file per entry being written, see [`lock`]
 //!   tmp/                          folders and files being written; leftovers are ignored by
 //!                                 readers and removed by [`Store::gc`]
+//!   jobs/<study>/                 Slurm job scripts, logs and the jobs record of `whirl
+//!                                 submit` ([`crate::slurm`]); not entries: verify and gc
+//!                                 leave it alone
 //! ```
 //!
 //! Every group (result, checkpoint, segment) has the format of [`checkpoint`]: plain Zarr v3,
@@ -307,6 +310,20 @@ impl Store {
     /// `<store>/locks`.
     pub fn locks_dir(&self) -> PathBuf {
         self.root.join("locks")
+    }
+
+    /// `<store>/jobs`: what `whirl submit` writes ([`crate::slurm`]).
+    pub fn jobs_dir(&self) -> PathBuf {
+        self.root.join("jobs")
+    }
+
+    /// Writes `bytes` to `path` (a file inside this store, outside `entries/`) atomically,
+    /// creating its folder: staged in `tmp/`, fsynced, renamed into place.
+    pub fn write_file(&self, path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
+        if let Some(parent) = path.parent() {
+            fsio::create_dir_all_synced(parent)?;
+        }
+        fsio::write_file_atomic(&self.tmp_dir(), path, bytes)
     }
 
     /// `<store>/entries/<key>`.
