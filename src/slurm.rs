@@ -633,6 +633,18 @@ pub fn entries_of<'q>(entries: &'q [QueueEntry], job: &Job) -> Vec<&'q QueueEntr
     }
 }
 
+/// The log file(s) of a submitted job: its `--output` pattern with the job id put in (`*` for
+/// the task of an array).
+pub fn log_of(job: &Job) -> String {
+    let id = job.job_id.as_deref().unwrap_or("*");
+    job.log
+        .display()
+        .to_string()
+        .replace("%j", id)
+        .replace("%A", id)
+        .replace("%a", "*")
+}
+
 /// Slurm states in which a job is still queued or running.
 pub fn is_active(state: &str) -> bool {
     matches!(

@@ -363,7 +363,8 @@ fn submit_records_the_job_ids_and_chains_them_then_submits_only_what_is_not_done
         "{stdout}"
     );
     assert!(
-        line("bent").contains("ended (not in the queue); the stage is not done: see"),
+        line("bent").contains("ended (not in the queue); the stage is not done: see")
+            && line("bent").ends_with("jobs/tiny/bent-103_*.log"),
         "{stdout}"
     );
 

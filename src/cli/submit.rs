@@ -222,7 +222,7 @@ pub fn print_jobs(store: &Store, study: &Study, done: &[bool]) -> Result<(), Err
             } else {
                 format!(
                     "ended (not in the queue); the stage is not done: see {}",
-                    job.log.display()
+                    slurm::log_of(job)
                 )
             }
         } else {
