@@ -7,7 +7,7 @@ OUT ?= out
 
 STORE ?= whirl-store
 
-.PHONY: build demo test check fmt clippy fig8 schemas clean
+.PHONY: build demo test slurm-test check fmt clippy fig8 schemas clean
 
 build:
 	$(CARGO) build --release
@@ -25,6 +25,15 @@ fig8: build
 
 test:
 	$(CARGO) test
+
+# A real single-node Slurm cluster (installed from Debian's packages if missing, as root):
+# `whirl submit` of tests/slurm/study.toml, a time-limit warning, the requeue, digests equal to
+# a local run's. The binary is the dev profile's (optimised, see Cargo.toml; `make test` has
+# built it). Exit code 77 from the script means Slurm cannot be installed here: skipped.
+slurm-test:
+	$(CARGO) build
+	@WHIRL=$(CURDIR)/target/debug/whirl bash tests/slurm/run.sh; rc=$$?; \
+	if [ $$rc -eq 77 ]; then echo "slurm-test: counted as skipped"; exit 0; fi; exit $$rc
 
 # Regenerates schemas/ from the Rust types (a test fails when they drift).
 schemas: build
