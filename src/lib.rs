@@ -28,6 +28,8 @@
 //! | study files, validation, the DAG and sweeps   | [`study`]       |
 //! | what each stage kind computes and stores       | [`stages`]      |
 //! | running a study's DAG against the store; keys  | [`runner`]      |
+//! | stopping a run cleanly on a signal (exit code 3) | [`interrupt`] |
+//! | Slurm jobs of a study: scripts, submission, their states | [`slurm`] |
 //! | PNG plots                                      | [`plot`]        |
 //! | `whirl report`: Markdown and figures from the store; the paper's values | [`report`] |
 //! | `whirl export`: run checkpoints as VTK files for ParaView (nm, dyne) | [`export`] |
@@ -47,12 +49,14 @@ pub mod error;
 pub mod export;
 pub mod fluid;
 pub mod ib;
+pub mod interrupt;
 pub mod lattice;
 pub mod model;
 pub mod plot;
 pub mod report;
 pub mod runner;
 pub mod scene;
+pub mod slurm;
 pub mod stability;
 pub mod stages;
 pub mod store;
