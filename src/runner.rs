@@ -70,6 +70,21 @@ pub enum Event {
         /// The node's id.
         node: String,
     },
+    /// A run whose scene allows an unstable dt (`allow_unstable_dt`) was stopped by the guard:
+    /// the stop is its recorded outcome (in its last good checkpoint), and the study goes on
+    /// without the nodes below it.
+    Stopped {
+        /// The node's id.
+        node: String,
+        /// The last good step.
+        step: u64,
+        /// The step it was heading for.
+        total: u64,
+        /// The guard's message.
+        message: String,
+        /// Found in the store (true) or stopped just now (false).
+        recorded: bool,
+    },
     /// Something in the store was damaged or stale, reported and worked around.
     Warning(String),
 }
@@ -86,6 +101,18 @@ pub enum NodeState {
         step: u64,
         /// The target.
         total: u64,
+    },
+    /// A run the guard stopped at `step` (its last good checkpoint, which records why) before
+    /// its target `total`. A run whose scene sets `allow_unstable_dt` keeps this as its outcome;
+    /// `whirl run` retries any other run from it (which the guard stops again, or the stability
+    /// check refuses at the stopped state, unless its scene changes).
+    Stopped {
+        /// The last good step.
+        step: u64,
+        /// The target.
+        total: u64,
+        /// The guard's message.
+        reason: String,
     },
     /// Not computed.
     Missing,
@@ -118,15 +145,9 @@ pub struct PlanRow {
 /// The stability estimate of one run stage, as `whirl plan` reports it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PlanStability {
-    /// The largest stable dt (s), 2 / lambda_max(M K).
-    pub max_stable_dt_s: f64,
-    /// The scene's dt over it: above 1, `whirl run` refuses the stage unless the scene sets
-    /// `allow_unstable_dt`.
-    pub dt_ratio: f64,
-    /// lambda_max(M K) (1/s).
-    pub lambda_max_per_s: f64,
-    /// The springs carrying most of the fastest mode's energy, largest first, with their share.
-    pub stiffest_springs: Vec<String>,
+    /// The estimate (as a run stores it in its step-0 checkpoint).
+    #[serde(flatten)]
+    pub estimate: stages::StabilityAttrs,
     /// Where it was estimated: `start_state` (the state the run starts from) or
     /// `scene_initial_state` (its input is not computed yet, so at the scene's own straight or
     /// bent lattice).
@@ -138,15 +159,7 @@ pub struct PlanStability {
 impl PlanStability {
     fn new(est: &StabilityEstimate, at: &str, scene: &Scene) -> PlanStability {
         PlanStability {
-            max_stable_dt_s: est.max_stable_dt_s,
-            dt_ratio: est.dt_ratio,
-            lambda_max_per_s: est.lambda_max_per_s,
-            stiffest_springs: est
-                .stiffest
-                .iter()
-                .take(3)
-                .map(|s| format!("{} {:.0} %", s.description, 100.0 * s.energy_share))
-                .collect(),
+            estimate: stages::StabilityAttrs::new(est),
             stability_at: at.to_string(),
             allow_unstable_dt: scene.allow_unstable_dt,
         }
@@ -195,12 +208,38 @@ fn check_stable_dt(node: &Node, est: &StabilityEstimate, step: u64) -> Result<()
     )))
 }
 
+/// CPU seconds this process has used, all threads (`CLOCK_PROCESS_CPUTIME_ID`); 0 where the
+/// clock cannot be read. Unlike wall time it does not count the time other processes hold the
+/// cores, so it is the cost measure of a run on a shared machine.
+fn process_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let ok = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) } == 0;
+    if ok {
+        ts.tv_sec as f64 + 1e-9 * ts.tv_nsec as f64
+    } else {
+        0.0
+    }
+}
+
 /// A node's output, as far as later nodes need it.
 #[derive(Debug, Clone)]
 struct Output {
     key: Key,
     /// The content digest of the result (for runs: of the last step's checkpoint).
     digest: String,
+}
+
+/// Where [`Runner::advance`] brought a trajectory.
+enum Reached {
+    /// The target step, with its checkpoint's content digest.
+    Target(String),
+    /// The guard stopped a run whose scene allows an unstable dt, at this last good step
+    /// (just now or in an earlier session): its recorded outcome.
+    Stopped(u64),
 }
 
 /// Runs studies against a store.
@@ -213,6 +252,11 @@ pub struct Runner<'a> {
     pub computed: usize,
     /// Nodes reused.
     pub reused: usize,
+    /// Runs the guard stopped whose scene allows an unstable dt: their stop is their recorded
+    /// outcome ([`NodeState::Stopped`]); now or in an earlier session.
+    pub stopped: Vec<String>,
+    /// Nodes not computed because a run they need was stopped.
+    pub blocked: Vec<String>,
 }
 
 fn key_of(value: serde_json::Value) -> Result<Key, Error> {
@@ -236,6 +280,8 @@ impl<'a> Runner<'a> {
             steps_executed: 0,
             computed: 0,
             reused: 0,
+            stopped: Vec::new(),
+            blocked: Vec::new(),
         }
     }
 
@@ -244,15 +290,48 @@ impl<'a> Runner<'a> {
     }
 
     /// Computes the nodes `targets` of `study` and everything they need (all nodes if empty).
+    ///
+    /// A run the guard stops fails the whole call (exit code 1), unless its scene allows an
+    /// unstable dt (`allow_unstable_dt`): then the stop is recorded as its outcome
+    /// ([`Event::Stopped`], [`Runner::stopped`]), the nodes below it are left out
+    /// ([`Runner::blocked`], with a warning each), and the other nodes are computed.
     pub fn run(&mut self, study: &Study, targets: &[usize]) -> Result<(), Error> {
         let all: Vec<usize> = (0..study.nodes.len()).collect();
         let order = study.closure(if targets.is_empty() { &all } else { targets });
-        let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
-        for i in order {
-            let out = self.compute(study, i, &outputs)?;
-            outputs[i] = Some(out);
-        }
+        self.compute_in_order(study, &order)?;
         Ok(())
+    }
+
+    /// Computes the nodes `order` (in dependency order); the outputs, `None` for a stopped run
+    /// and the nodes below it.
+    fn compute_in_order(
+        &mut self,
+        study: &Study,
+        order: &[usize],
+    ) -> Result<Vec<Option<Output>>, Error> {
+        let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
+        let mut stopped = vec![false; study.nodes.len()];
+        for &i in order {
+            let node = &study.nodes[i];
+            if let Some((p, _)) = node.input {
+                if outputs[p].is_none() {
+                    let why = if stopped[p] {
+                        "was stopped by the guard"
+                    } else {
+                        "is not computed (a run above it was stopped by the guard)"
+                    };
+                    self.blocked.push(node.id.clone());
+                    self.emit(Event::Warning(format!(
+                        "`{}` is not computed: its input `{}` {why}",
+                        node.id, study.nodes[p].id
+                    )));
+                    continue;
+                }
+            }
+            outputs[i] = self.compute(study, i, &outputs)?;
+            stopped[i] = outputs[i].is_none();
+        }
+        Ok(outputs)
     }
 
     /// The key of node `i`, given its input's output.
@@ -298,12 +377,14 @@ impl<'a> Runner<'a> {
         }
     }
 
+    /// Computes (or reuses) node `i`; `None` for a run stopped by the guard whose scene allows
+    /// an unstable dt.
     fn compute(
         &mut self,
         study: &Study,
         i: usize,
         outputs: &[Option<Output>],
-    ) -> Result<Output, Error> {
+    ) -> Result<Option<Output>, Error> {
         let node = &study.nodes[i];
         let input = match node.input {
             Some((p, at)) => {
@@ -321,18 +402,22 @@ impl<'a> Runner<'a> {
         {
             let initial =
                 self.input_state(study, node, &input.as_ref().expect("runs have inputs").0)?;
-            let digest = self.advance(node, &key, initial, steps, checkpoint_every)?;
-            return Ok(Output { key, digest });
+            return Ok(
+                match self.advance(node, &key, initial, steps, checkpoint_every)? {
+                    Reached::Target(digest) => Some(Output { key, digest }),
+                    Reached::Stopped(_) => None,
+                },
+            );
         }
         if let Lookup::Found(cp) = self.store.load_result(&key)? {
             self.reused += 1;
             self.emit(Event::Reused {
                 node: node.id.clone(),
             });
-            return Ok(Output {
+            return Ok(Some(Output {
                 key,
                 digest: cp.content_digest(),
-            });
+            }));
         }
         self.emit(Event::Computing {
             node: node.id.clone(),
@@ -368,10 +453,10 @@ impl<'a> Runner<'a> {
         self.emit(Event::Done {
             node: node.id.clone(),
         });
-        Ok(Output {
+        Ok(Some(Output {
             key,
             digest: cp.content_digest(),
-        })
+        }))
     }
 
     /// The state node `consumer` starts from: from a lattice, the initial state of the
@@ -438,23 +523,35 @@ impl<'a> Runner<'a> {
         let (q, _) = node.input.expect("runs have inputs");
         let q_out = self.output_of(study, q)?;
         let initial = self.input_state(study, node, &q_out)?;
-        self.advance(node, &out.key, initial, step, checkpoint_every)?;
-        Ok(traj.load(step)?)
+        match self.advance(node, &out.key, initial, step, checkpoint_every)? {
+            Reached::Target(_) => Ok(traj.load(step)?),
+            Reached::Stopped(s) => Err(Error::Input(format!(
+                "step {step} of `{}` cannot be reached: the guard stopped the run at step {s}; start from an earlier step",
+                node.id
+            ))),
+        }
     }
 
     /// Recomputes (or finds) the output of node `q` from scratch, for a deep restart.
     fn output_of(&mut self, study: &Study, q: usize) -> Result<Output, Error> {
-        let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
-        for i in study.closure(&[q]) {
-            let o = self.compute(study, i, &outputs)?;
-            outputs[i] = Some(o);
-        }
-        Ok(outputs[q].clone().expect("computed"))
+        let outputs = self.compute_in_order(study, &study.closure(&[q]))?;
+        outputs[q].clone().ok_or_else(|| {
+            Error::Input(format!(
+                "`{}` cannot be computed: a run it needs was stopped by the guard",
+                study.nodes[q].id
+            ))
+        })
     }
 
     /// Brings the trajectory `key` of run `node` to step `target`: resumes from the latest
     /// verified checkpoint at or before it (or from `initial`), integrates, samples the
     /// diagnostics, saves checkpoints; returns the content digest of the checkpoint at `target`.
+    ///
+    /// A fresh trajectory's step-0 checkpoint records the stability estimate at its start state.
+    /// When the guard stops the run, the last good state is saved with the series up to it and
+    /// the stop ([`stages::StopAttrs`]) in its checkpoint; then a run whose scene allows an
+    /// unstable dt returns [`Reached::Stopped`] (and does so again, without stepping, when it
+    /// resumes from that checkpoint), any other run fails with the guard's error.
     fn advance(
         &mut self,
         node: &Node,
@@ -462,14 +559,14 @@ impl<'a> Runner<'a> {
         initial: State,
         target: u64,
         checkpoint_every: u64,
-    ) -> Result<String, Error> {
+    ) -> Result<Reached, Error> {
         let traj = self.store.trajectory(key);
         if let Ok(cp) = traj.load(target) {
             self.reused += 1;
             self.emit(Event::Reused {
                 node: node.id.clone(),
             });
-            return Ok(cp.content_digest());
+            return Ok(Reached::Target(cp.content_digest()));
         }
         let mut lock = self.store.lock(
             key,
@@ -488,18 +585,28 @@ impl<'a> Runner<'a> {
         for d in &resume.damaged {
             self.emit(Event::Warning(format!("{d}")));
         }
+        if let Some((step, stop)) = resume
+            .from
+            .as_ref()
+            .and_then(|(s, cp)| Some((*s, stages::StopAttrs::of(cp)?)))
+        {
+            if node.scene.allow_unstable_dt {
+                lock.release()?;
+                self.reused += 1;
+                self.stopped.push(node.id.clone());
+                self.emit(Event::Stopped {
+                    node: node.id.clone(),
+                    step,
+                    total: target,
+                    message: stop.message,
+                    recorded: true,
+                });
+                return Ok(Reached::Stopped(step));
+            }
+        }
         let mut model = Model::new(&node.scene)?;
         let names = stages::series_names();
         let mut rows = TimeSeries::new(names)?;
-        // Wall time already spent on this trajectory (from the checkpoint resumed from).
-        let wall_before = resume.from.as_ref().map_or(0.0, |(_, cp)| {
-            cp.attrs
-                .get("wall_s")
-                .and_then(|w| w.as_f64())
-                .unwrap_or(0.0)
-        });
-        let started = std::time::Instant::now();
-        let wall = || wall_before + started.elapsed().as_secs_f64();
         let mut state = match &resume.from {
             Some((step, cp)) => stages::checkpoint_to_state(
                 &model,
@@ -523,10 +630,27 @@ impl<'a> Runner<'a> {
         }
         if est.dt_ratio > 1.0 {
             self.emit(Event::Warning(format!(
-                "run stage `{}`: dt_s = {:e} s is {:.2} times the estimated largest stable dt {:.3e} s; running anyway (allow_unstable_dt = true); the guard stops it if it blows up",
+                "run stage `{}`: dt_s = {:e} s is {:.2} times the estimated largest stable dt {:.3e} s; running anyway (allow_unstable_dt = true); the guard stops it if it blows up, and the stop is its recorded outcome",
                 node.id, node.scene.dt_s, est.dt_ratio, est.max_stable_dt_s
             )));
         }
+        // The step-0 checkpoint carries the estimate at the start state (also when a stop at
+        // step 0 rewrites it).
+        let start_stability = (state.step == 0).then(|| stages::StabilityAttrs::new(&est));
+        // Wall and CPU time spent on this trajectory: what the checkpoint resumed from records,
+        // plus this session's from here on (the stepping, sampling and saving).
+        let spent = |name: &str| {
+            resume.from.as_ref().map_or(0.0, |(_, cp)| {
+                cp.attrs.get(name).and_then(|w| w.as_f64()).unwrap_or(0.0)
+            })
+        };
+        let (wall_before, cpu_before) = (spent("wall_s"), spent("cpu_s"));
+        let (started, cpu_started) = (std::time::Instant::now(), process_cpu_s());
+        let attrs = |state: &State| stages::StateAttrs {
+            stability: start_stability.clone().filter(|_| state.step == 0),
+            cpu_s: cpu_before + (process_cpu_s() - cpu_started),
+            ..Self::attrs(node, state, wall_before + started.elapsed().as_secs_f64())
+        };
         if resume.from.is_none() {
             // A fresh trajectory: step 0 is the initial state, sampled and saved.
             let sample = crate::diagnostics::sample(&model, &mut state);
@@ -534,7 +658,7 @@ impl<'a> Runner<'a> {
             traj.save(
                 &lock,
                 0,
-                &stages::state_to_checkpoint(&state, &Self::attrs(node, &state, wall())),
+                &stages::state_to_checkpoint(&state, &attrs(&state)),
                 &rows,
             )?;
             rows.clear();
@@ -543,14 +667,35 @@ impl<'a> Runner<'a> {
             node: node.id.clone(),
             steps: Some((state.step, target)),
         });
-        let every = node.scene.diagnostics_every as u64;
+        let every = node.scene.sample_every();
         let mut last_beat = std::time::Instant::now();
         while state.step < target {
             if let Err(e) = model.step(&mut state) {
-                // Keep what was computed: the series up to the failure and the last good state.
-                let cp = stages::state_to_checkpoint(&state, &Self::attrs(node, &state, wall()));
+                // Keep what was computed: the series up to the failure and the last good state,
+                // with what stopped it.
+                let stop = stages::StopAttrs::new(target, &e);
+                let cp = stages::state_to_checkpoint(
+                    &state,
+                    &stages::StateAttrs {
+                        stopped: Some(stop.clone()),
+                        ..attrs(&state)
+                    },
+                );
                 traj.save(&lock, state.step, &cp, &rows)?;
-                return Err(e.into());
+                if !node.scene.allow_unstable_dt {
+                    return Err(e.into());
+                }
+                lock.release()?;
+                self.computed += 1;
+                self.stopped.push(node.id.clone());
+                self.emit(Event::Stopped {
+                    node: node.id.clone(),
+                    step: state.step,
+                    total: target,
+                    message: stop.message,
+                    recorded: false,
+                });
+                return Ok(Reached::Stopped(state.step));
             }
             self.steps_executed += 1;
             if state.step % every == 0 {
@@ -564,7 +709,7 @@ impl<'a> Runner<'a> {
                 });
             }
             if is_checkpoint_step(state.step, target, checkpoint_every) {
-                let cp = stages::state_to_checkpoint(&state, &Self::attrs(node, &state, wall()));
+                let cp = stages::state_to_checkpoint(&state, &attrs(&state));
                 traj.save(&lock, state.step, &cp, &rows)?;
                 rows.clear();
             }
@@ -578,7 +723,7 @@ impl<'a> Runner<'a> {
         self.emit(Event::Done {
             node: node.id.clone(),
         });
-        Ok(traj.load(target)?.content_digest())
+        Ok(Reached::Target(traj.load(target)?.content_digest()))
     }
 
     fn attrs(node: &Node, state: &State, wall_s: f64) -> stages::StateAttrs {
@@ -660,7 +805,7 @@ impl<'a> Runner<'a> {
             Ok(Some(p))
         };
         let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
-        let mut rows = Vec::with_capacity(study.nodes.len());
+        let mut rows: Vec<PlanRow> = Vec::with_capacity(study.nodes.len());
         for (i, node) in study.nodes.iter().enumerate() {
             let input = match node.input {
                 None => Some(None),
@@ -681,12 +826,20 @@ impl<'a> Runner<'a> {
                 },
             };
             let Some(input) = input else {
+                let p = node.input.expect("a node without an input has one").0;
+                let why = match &rows[p].state {
+                    NodeState::Stopped { .. } => format!(
+                        "waits for its input `{}`, which the guard stopped",
+                        study.nodes[p].id
+                    ),
+                    _ => "waits for its input".to_string(),
+                };
                 rows.push(PlanRow {
                     node: node.id.clone(),
                     kind: node.kind.name().into(),
                     key: None,
                     state: NodeState::Waiting,
-                    why: "waits for its input".into(),
+                    why,
                     warnings: run_warnings(node, with_stability),
                     stability: estimate(self, node, None)?,
                 });
@@ -700,13 +853,23 @@ impl<'a> Runner<'a> {
                     match traj.load(steps) {
                         Ok(cp) => (NodeState::Done, Some(cp.content_digest())),
                         Err(_) => match traj.latest_verified(steps)?.found {
-                            Some((s, _)) => (
-                                NodeState::Partial {
-                                    step: s,
-                                    total: steps,
-                                },
-                                None,
-                            ),
+                            Some((s, cp)) => match stages::StopAttrs::of(&cp) {
+                                Some(stop) => (
+                                    NodeState::Stopped {
+                                        step: s,
+                                        total: steps,
+                                        reason: stop.message,
+                                    },
+                                    None,
+                                ),
+                                None => (
+                                    NodeState::Partial {
+                                        step: s,
+                                        total: steps,
+                                    },
+                                    None,
+                                ),
+                            },
                             None => (NodeState::Missing, None),
                         },
                     }
@@ -721,6 +884,12 @@ impl<'a> Runner<'a> {
                 NodeState::Partial { step, total } => {
                     format!("partial: resumes from step {step} to {total}")
                 }
+                NodeState::Stopped { step, .. } if node.scene.allow_unstable_dt => format!(
+                    "stopped by the guard after step {step}: its recorded outcome (allow_unstable_dt)"
+                ),
+                NodeState::Stopped { step, .. } => format!(
+                    "stopped by the guard after step {step}: `whirl run` retries from it (not a probe: allow_unstable_dt is off)"
+                ),
                 _ => "missing: no output with this key in the store".to_string(),
             };
             if let Some(d) = digest {

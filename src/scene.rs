@@ -58,6 +58,12 @@ pub struct Scene {
     pub markers: Option<MarkerParams>,
     /// Steps between two diagnostic samples. Default 200 (1 ms at the paper's dt).
     pub diagnostics_every: usize,
+    /// Simulated time between two diagnostic samples (s), in place of `diagnostics_every`: the
+    /// cadence is then diagnostics_every_s / dt_s steps, which must be a whole number, so runs
+    /// at different dt_s sample at the same times (a dt ladder compares like with like).
+    /// Default: none (`diagnostics_every` steps). Left out of the scene's JSON when none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diagnostics_every_s: Option<f64>,
     /// The guard stops a run when a point moves more than this fraction of h in one step.
     /// Default 0.25: the 4-point kernel is smooth over h, and a stable run at the paper's dt
     /// moves points by about 1e-3 h per step.
@@ -96,6 +102,7 @@ impl Default for Scene {
             offset_nm: [0.0; 3],
             markers: None,
             diagnostics_every: 200,
+            diagnostics_every_s: None,
             max_step_fraction_of_h: 0.25,
             allow_unstable_dt: false,
         }
@@ -175,6 +182,22 @@ impl Scene {
                 "must be at least 1 step",
             ));
         }
+        if let Some(every_s) = self.diagnostics_every_s {
+            require_positive("diagnostics_every_s", every_s)?;
+            let steps = every_s / self.dt_s;
+            let whole = steps.round();
+            if whole < 1.0 || (steps - whole).abs() > 1e-6 * whole {
+                return Err(ParamError::new(
+                    "diagnostics_every_s",
+                    every_s,
+                    format!(
+                        "must be a whole number (at least 1) of steps of dt_s = {:e} s, but is {steps:.4} steps; use {:e} s, or give diagnostics_every (steps) instead",
+                        self.dt_s,
+                        whole.max(1.0) * self.dt_s
+                    ),
+                ));
+            }
+        }
         require_positive("max_step_fraction_of_h", self.max_step_fraction_of_h)?;
         let length_nm = self.lattice.rise_nm * (self.lattice.subunits_per_layer - 1) as f64;
         let footprint = length_nm + 4.0 * self.box_nm / self.grid.max(1) as f64;
@@ -213,6 +236,15 @@ impl Scene {
             }
         }
         Ok(())
+    }
+
+    /// Steps between two diagnostic samples: diagnostics_every_s / dt_s (validated to be a whole
+    /// number) if given, else diagnostics_every.
+    pub fn sample_every(&self) -> u64 {
+        match self.diagnostics_every_s {
+            Some(every_s) => ((every_s / self.dt_s).round() as u64).max(1),
+            None => self.diagnostics_every.max(1) as u64,
+        }
     }
 
     /// What is allowed but probably not meant, one sentence each (what, why, what to change):

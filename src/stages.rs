@@ -117,10 +117,101 @@ pub struct StateAttrs {
     /// sessions; not physics: outside the content digest). 0 for a state no run computed.
     #[serde(default)]
     pub wall_s: f64,
+    /// CPU seconds (all threads of the process) spent computing this trajectory up to this step,
+    /// summed over sessions: the run's cost without the time other processes held the cores.
+    /// Not physics: outside the content digest. 0 for a state no run computed.
+    #[serde(default)]
+    pub cpu_s: f64,
     /// The run's scene.
     pub scene: crate::scene::Scene,
     /// The units of the arrays.
     pub units: StateUnits,
+    /// The stability estimate at the state the run started from: only in the step-0
+    /// checkpoint of a run (what `whirl plan` shows; the stability report reads it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stability: Option<StabilityAttrs>,
+    /// Only in the last good checkpoint of a run the guard stopped: what stopped it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<StopAttrs>,
+}
+
+/// A stability estimate ([`crate::stability::estimate`]) as stored and shown: the largest
+/// eigenvalue lambda_max of M K (the IB mobility times the springs' Hessian) and the largest
+/// stable dt of forward Euler, 2 / lambda_max.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct StabilityAttrs {
+    /// The largest stable dt (s), 2 / lambda_max(M K).
+    pub max_stable_dt_s: f64,
+    /// The scene's dt over it: above 1, `whirl run` refuses the stage unless the scene sets
+    /// `allow_unstable_dt`.
+    pub dt_ratio: f64,
+    /// lambda_max(M K) (1/s).
+    pub lambda_max_per_s: f64,
+    /// Power iterations of the estimate.
+    pub iterations: usize,
+    /// The springs carrying most of the fastest mode's energy, largest first, with their share
+    /// ("axis spring of point 640 (stiffness 1.000e-3 dyne/cm) 12 %").
+    pub stiffest_springs: Vec<String>,
+}
+
+impl StabilityAttrs {
+    /// The estimate stored in checkpoint `cp`'s attributes, if any.
+    pub fn of(cp: &Checkpoint) -> Option<StabilityAttrs> {
+        serde_json::from_value(cp.attrs.get("stability")?.clone()).ok()
+    }
+
+    /// The estimate `est`, with its three stiffest springs.
+    pub fn new(est: &crate::stability::StabilityEstimate) -> StabilityAttrs {
+        StabilityAttrs {
+            max_stable_dt_s: est.max_stable_dt_s,
+            dt_ratio: est.dt_ratio,
+            lambda_max_per_s: est.lambda_max_per_s,
+            iterations: est.iterations,
+            stiffest_springs: est
+                .stiffest
+                .iter()
+                .take(3)
+                .map(|s| format!("{} {:.0} %", s.description, 100.0 * s.energy_share))
+                .collect(),
+        }
+    }
+}
+
+/// Why a run stopped before its target: the guard's check ([`crate::model::Tripped`]) at the
+/// step after the checkpoint that carries this.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct StopAttrs {
+    /// The step the run was heading for.
+    pub target_step: u64,
+    /// The check that tripped: `non_finite`, `fast_point`, `fast_fluid`, `runaway_energy` or
+    /// `spring`.
+    pub check: String,
+    /// The guard's message (the step, the check, the worst point, what to change).
+    pub message: String,
+}
+
+impl StopAttrs {
+    /// The stop recorded in checkpoint `cp`'s attributes, if any.
+    pub fn of(cp: &Checkpoint) -> Option<StopAttrs> {
+        serde_json::from_value(cp.attrs.get("stopped")?.clone()).ok()
+    }
+
+    /// The stop of a run heading for `target_step` by `err`.
+    pub fn new(target_step: u64, err: &crate::model::StepError) -> StopAttrs {
+        use crate::model::Tripped;
+        StopAttrs {
+            target_step,
+            check: match err.tripped {
+                Tripped::NonFinite { .. } => "non_finite",
+                Tripped::FastPoint { .. } => "fast_point",
+                Tripped::FastFluid { .. } => "fast_fluid",
+                Tripped::RunawayEnergy { .. } => "runaway_energy",
+                Tripped::Spring(_) => "spring",
+            }
+            .to_string(),
+            message: err.to_string(),
+        }
+    }
 }
 
 impl StateAttrs {
@@ -132,6 +223,7 @@ impl StateAttrs {
             step: state.step,
             time_s: state.time,
             wall_s,
+            cpu_s: 0.0,
             scene: scene.clone(),
             units: StateUnits {
                 positions: "cm".into(),
@@ -139,6 +231,8 @@ impl StateAttrs {
                 markers: "cm".into(),
                 scalars: vec!["s".into(), "rad".into(), "rad".into()],
             },
+            stability: None,
+            stopped: None,
         }
     }
 }

@@ -1,6 +1,7 @@
 //! The stability estimate through the binary: `whirl plan` reports it for every run stage,
-//! `whirl run` refuses a run stage beyond it, and a forced run that blows up keeps its last good
-//! checkpoint and its time series up to the failure.
+//! `whirl run` refuses a run stage beyond it, a forced run that blows up keeps its last good
+//! checkpoint and its time series up to the failure with the stop recorded as its outcome, and a
+//! run that was not forced fails (exit 1) when the guard stops it, again on every rerun.
 
 mod support;
 
@@ -58,7 +59,7 @@ fn plan_row(store: &Path, study: &Path, node: &str) -> serde_json::Value {
 }
 
 #[test]
-fn run_refuses_an_unstable_stage_and_a_forced_one_keeps_its_partial_run() {
+fn run_refuses_an_unstable_stage_and_a_forced_one_records_its_stop() {
     let d = Dir::new("stiff-study");
     let store = d.0.join("store");
     let study = d.0.join("study.toml");
@@ -97,7 +98,8 @@ fn run_refuses_an_unstable_stage_and_a_forced_one_keeps_its_partial_run() {
     assert_eq!(row["stability_at"], "start_state");
     let refused_key = row["key"].as_str().unwrap().to_string();
 
-    // Forced: the guard stops it (exit 1) with the step and the check.
+    // Forced: the guard stops it, and the stop is its recorded outcome (exit 0), with the step
+    // and the check.
     let forced = STUDY.replace(
         "checkpoint_every_s = 0.00002",
         "checkpoint_every_s = 0.00002\nscene = { allow_unstable_dt = true }",
@@ -113,29 +115,30 @@ fn run_refuses_an_unstable_stage_and_a_forced_one_keeps_its_partial_run() {
     let out = whirl(&store, &["run", study.to_str().unwrap()]);
     let t = text(&out);
     eprintln!("{t}");
-    assert_eq!(out.status.code(), Some(1), "{t}");
+    assert_eq!(out.status.code(), Some(0), "{t}");
     assert!(
         t.contains("running anyway")
-            && t.contains("step ")
+            && t.contains("wild: stopped by the guard after step ")
             && t.contains("point ")
             && t.contains("reduce dt_s")
+            && t.contains("1 runs stopped by the guard")
             && !t.contains("panicked"),
         "{t}"
     );
     let failed_at: u64 = t
-        .split("error: step ")
+        .split("stopped by the guard after step ")
         .nth(1)
         .and_then(|s| s.split_whitespace().next())
         .and_then(|s| s.parse().ok())
-        .expect("the error names the step");
+        .expect("the message names the step");
 
-    // The store is clean; the run is partial at the last good step, with its series.
+    // The store is clean; the run is stopped at the last good step, with its series.
     let out = whirl(&store, &["verify"]);
     assert!(out.status.success(), "{}", text(&out));
     let out = whirl(&store, &["show", study.to_str().unwrap(), "wild", "--json"]);
     assert!(out.status.success(), "{}", text(&out));
     let shown: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(shown[0]["state"]["state"], "partial", "{shown:?}");
+    assert_eq!(shown[0]["state"]["state"], "stopped", "{shown:?}");
     assert_eq!(shown[0]["state"]["step"], failed_at, "{shown:?}");
     let traj = Store::open(&store)
         .unwrap()
@@ -169,6 +172,71 @@ fn simulate_warns_about_a_grid_coarser_than_the_filament() {
     assert!(
         t.contains("whirl: warning: grid = 32 is coarser than the filament")
             && t.contains("use grid >= 40"),
+        "{t}"
+    );
+}
+
+/// A run that is not forced (its dt is within the estimate) but that the guard stops: the tan
+/// law (6.5) with lambda = 0.2 nm under ten times the motor force leaves its domain. `whirl run`
+/// fails (exit 1) naming the check, and `whirl plan` shows the run stopped at the last good
+/// step. A rerun retries from there: at that state the tan springs are so stiff that the
+/// stability check refuses the run (exit 2, naming the estimate); the stop stays as it was. Only
+/// a run whose scene allows an unstable dt keeps a stop as its outcome and succeeds.
+#[test]
+fn a_run_that_is_not_forced_fails_when_the_guard_stops_it() {
+    let d = Dir::new("stopped-unforced");
+    let store = d.store();
+    let study = d.study(
+        &STUDY
+            .replace("stiffness_dyne_per_cm = 1e-3", "")
+            .replace(
+                "diagnostics_every = 2",
+                "diagnostics_every = 2\nmotor_force_dyne = 2.3e-11\nspring = { law = \"tan\", lambda_nm = 0.2 }",
+            )
+            .replace("initial_bend_per_nm = 2e-3\n", "")
+            .replace("duration_s = 0.0002", "duration_s = 0.0015"),
+    );
+    let row = plan_row(&store, &study, "wild");
+    assert!(row["dt_ratio"].as_f64().unwrap() < 1.0, "{row}");
+    let out = whirl(&store, &["run", study.to_str().unwrap()]);
+    let t = text(&out);
+    eprintln!("{t}");
+    assert_eq!(out.status.code(), Some(1), "{t}");
+    assert!(
+        t.contains("whirl: error: step ") && t.contains("lambda"),
+        "{t}"
+    );
+    let row = plan_row(&store, &study, "wild");
+    assert_eq!(row["state"], "stopped", "{row}");
+    assert!(row["why"].as_str().unwrap().contains("retries"), "{row}");
+    let stopped_at = row["step"].as_u64().unwrap();
+    assert!(row["reason"].as_str().unwrap().contains("lambda"), "{row}");
+
+    let out = whirl(&store, &["run", study.to_str().unwrap()]);
+    let t = text(&out);
+    eprintln!("{t}");
+    assert_eq!(out.status.code(), Some(2), "{t}");
+    assert!(
+        t.contains(&format!("at step {stopped_at}")) && t.contains("largest stable dt"),
+        "{t}"
+    );
+    let row = plan_row(&store, &study, "wild");
+    assert_eq!(
+        (row["state"].as_str(), row["step"].as_u64()),
+        (Some("stopped"), Some(stopped_at))
+    );
+
+    // The same scene as a probe: the stop is its outcome, and the rerun succeeds without
+    // computing.
+    let probe = std::fs::read_to_string(&study).unwrap().replace(
+        "duration_s = 0.0015",
+        "duration_s = 0.0015\nscene = { allow_unstable_dt = true }",
+    );
+    std::fs::write(&study, probe).unwrap();
+    let out = whirl(&store, &["run", study.to_str().unwrap()]);
+    let t = text(&out);
+    assert!(
+        out.status.success() && t.contains("0 steps executed") && t.contains("recorded earlier"),
         "{t}"
     );
 }

@@ -361,6 +361,7 @@ fn every_non_finite_or_out_of_range_f64_field_is_refused() {
             around: 4,
             along: 2,
         }),
+        diagnostics_every_s: Some(2.5e-4),
         ..small_scene()
     };
     scene.validate().unwrap();
@@ -398,7 +399,7 @@ fn every_non_finite_or_out_of_range_f64_field_is_refused() {
     floats(&table, &mut Vec::new(), &mut leaves);
     let names: Vec<&str> = leaves.iter().map(|(_, n)| n.as_str()).collect();
     eprintln!("f64 fields: {names:?}");
-    assert_eq!(leaves.len(), 17, "{names:?}");
+    assert_eq!(leaves.len(), 18, "{names:?}");
     let set = |path: &[String], x: f64| {
         let mut v = table.clone();
         let mut slot = &mut v;
@@ -419,6 +420,7 @@ fn every_non_finite_or_out_of_range_f64_field_is_refused() {
         "viscosity_poise",
         "density_g_per_cm3",
         "max_step_fraction_of_h",
+        "diagnostics_every_s",
         "outer_radius_nm",
         "inner_radius_nm",
         "rise_nm",

@@ -176,6 +176,12 @@ fn bad_studies_name_the_line_column_and_fix() {
             "cannot sweep `bend_pre_nm`",
         ),
         (
+            "sample interval not a whole number of steps",
+            GOOD.replace("grid = 32", "grid = 32\ndiagnostics_every_s = 1.2345e-4"),
+            7,
+            "must be a whole number (at least 1) of steps of dt_s",
+        ),
+        (
             "no from",
             GOOD.replace("from = \"bent\"\n", ""),
             25,

@@ -39,7 +39,7 @@ pub struct SimulateArgs {
     /// Steady Stokes each step (no inertia, no advection).
     #[arg(long)]
     stokes: bool,
-    /// Steps between diagnostic samples.
+    /// Steps between diagnostic samples (in place of the scene's diagnostics_every_s).
     #[arg(long)]
     every: Option<usize>,
     /// Write the diagnostics to this CSV file.
@@ -75,7 +75,10 @@ fn scene(args: &SimulateArgs) -> Result<Scene, Error> {
         .unwrap_or(scene.initial_bend_per_nm);
     scene.grid = args.grid.unwrap_or(scene.grid);
     scene.dt_s = args.dt_s.unwrap_or(scene.dt_s);
-    scene.diagnostics_every = args.every.unwrap_or(scene.diagnostics_every);
+    if let Some(every) = args.every {
+        scene.diagnostics_every = every;
+        scene.diagnostics_every_s = None;
+    }
     Ok(scene)
 }
 
@@ -162,7 +165,7 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
     let outcome = (|| {
         while state.step < steps {
             model.step(&mut state)?;
-            if state.step % scene.diagnostics_every as u64 == 0 || state.step == steps {
+            if state.step % scene.sample_every() == 0 || state.step == steps {
                 samples.push(diagnostics::sample(&model, &mut state));
                 progress.update(state.step, state.time);
             }

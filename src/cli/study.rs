@@ -123,12 +123,42 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
             }
             println!("{node}: done");
         }
+        Event::Stopped {
+            node,
+            step,
+            total,
+            message,
+            recorded,
+        } => {
+            if let Some(b) = bar.take() {
+                b.finish();
+            }
+            println!(
+                "{node}: stopped by the guard after step {step} of {total}{}: {message}",
+                if recorded { " (recorded earlier)" } else { "" }
+            );
+        }
         Event::Warning(w) => eprintln!("whirl: warning: {w}"),
     };
     let mut runner = Runner::new(&store, &mut on_event);
     runner.run(&study, &targets)?;
+    let mut stops = String::new();
+    if !runner.stopped.is_empty() {
+        stops = format!(
+            "; {} runs stopped by the guard, their recorded outcome (allow_unstable_dt): {}",
+            runner.stopped.len(),
+            runner.stopped.join(", ")
+        );
+    }
+    if !runner.blocked.is_empty() {
+        stops += &format!(
+            "; {} stages not computed below them: {}",
+            runner.blocked.len(),
+            runner.blocked.join(", ")
+        );
+    }
     println!(
-        "whirl run: {} steps executed, {} stages computed, {} reused",
+        "whirl run: {} steps executed, {} stages computed, {} reused{stops}",
         runner.steps_executed, runner.computed, runner.reused
     );
     Ok(())
@@ -159,6 +189,7 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
         let state = match r.state {
             NodeState::Done => "done".to_string(),
             NodeState::Partial { step, total } => format!("partial at step {step} of {total}"),
+            NodeState::Stopped { step, total, .. } => format!("stopped at step {step} of {total}"),
             NodeState::Missing => "missing".to_string(),
             NodeState::Waiting => "waiting".to_string(),
         };
@@ -166,10 +197,11 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
             .key
             .as_deref()
             .map_or("-".to_string(), |k| k[..16].to_string());
-        let stability = r.stability.as_ref().map_or("-".to_string(), |s| {
-            let initial = s.stability_at != "start_state";
+        let stability = r.stability.as_ref().map_or("-".to_string(), |p| {
+            let s = &p.estimate;
+            let initial = p.stability_at != "start_state";
             footnote |= initial;
-            if s.dt_ratio > 1.0 && !s.allow_unstable_dt {
+            if s.dt_ratio > 1.0 && !p.allow_unstable_dt {
                 refused.push(r.node.clone());
             }
             let stiffest = s.stiffest_springs.first().map_or("-", |d| {
@@ -181,7 +213,7 @@ pub fn plan(args: PlanArgs, store: &StoreArgs) -> Result<(), Error> {
                 s.dt_ratio,
                 s.max_stable_dt_s,
                 if initial { "*" } else { "" },
-                match (s.dt_ratio > 1.0, s.allow_unstable_dt) {
+                match (s.dt_ratio > 1.0, p.allow_unstable_dt) {
                     (true, false) => " UNSTABLE",
                     (true, true) => " unstable, allowed",
                     _ => "",

@@ -13,6 +13,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::runner::{NodeState, PlanRow, Runner};
+use crate::stages::StabilityAttrs;
 use crate::store::{Checkpoint, Key, Lookup, Store, TimeSeries};
 use crate::study::{ReportKind, Study, Task};
 use crate::Error;
@@ -96,6 +97,8 @@ pub struct RunInfo {
     pub simulated_s: f64,
     /// Wall-clock seconds spent computing it (all sessions), from the last checkpoint.
     pub wall_s: f64,
+    /// CPU seconds (all threads) spent computing it (all sessions): its cost on a shared machine.
+    pub cpu_s: f64,
 }
 
 impl<'a> StudyView<'a> {
@@ -124,6 +127,41 @@ impl<'a> StudyView<'a> {
         &self.rows[i].state
     }
 
+    /// The key of a run node that is done or stopped by the guard.
+    fn run_key(&self, i: usize) -> Option<Key> {
+        match (&self.rows[i].state, &self.rows[i].key) {
+            (NodeState::Done | NodeState::Stopped { .. }, Some(k)) => k.parse().ok(),
+            _ => None,
+        }
+    }
+
+    /// The last step of a run node that is done (its target) or stopped (its last good step).
+    fn run_end(&self, i: usize) -> Option<u64> {
+        match (&self.rows[i].state, &self.study.nodes[i].task) {
+            (NodeState::Done, Task::Run { steps, .. }) => Some(*steps),
+            (NodeState::Stopped { step, .. }, Task::Run { .. }) => Some(*step),
+            _ => None,
+        }
+    }
+
+    /// A run node's checkpoint at its last step: the target if done, the last good step if the
+    /// guard stopped it (its attributes then say why: [`crate::stages::StopAttrs::of`]).
+    pub fn last_checkpoint(&self, i: usize) -> Result<Option<Checkpoint>, Error> {
+        match (self.run_key(i), self.run_end(i)) {
+            (Some(key), Some(step)) => Ok(Some(self.store.trajectory(&key).load(step)?)),
+            _ => Ok(None),
+        }
+    }
+
+    /// The stability estimate a run node recorded at its start state (its step-0 checkpoint),
+    /// if it is done or stopped and was computed by a whirl that records it.
+    pub fn start_stability(&self, i: usize) -> Result<Option<StabilityAttrs>, Error> {
+        let Some(key) = self.run_key(i) else {
+            return Ok(None);
+        };
+        Ok(StabilityAttrs::of(&self.store.trajectory(&key).load(0)?))
+    }
+
     /// The result of a done non-run node (a moduli, perturb, analyze, ... stage).
     pub fn result(&self, i: usize) -> Result<Option<Checkpoint>, Error> {
         let Some(key) = self.done_key(i) else {
@@ -135,13 +173,13 @@ impl<'a> StudyView<'a> {
         }
     }
 
-    /// The time series of a done run node, up to its target step.
+    /// The time series of a run node, up to its target step if it is done, or up to its last
+    /// good step if the guard stopped it.
     pub fn series(&self, i: usize) -> Result<Option<TimeSeries>, Error> {
-        let (Some(key), Task::Run { steps, .. }) = (self.done_key(i), &self.study.nodes[i].task)
-        else {
+        let (Some(key), Some(end)) = (self.run_key(i), self.run_end(i)) else {
             return Ok(None);
         };
-        Ok(Some(self.store.trajectory(&key).series(Some(*steps))?))
+        Ok(Some(self.store.trajectory(&key).series(Some(end))?))
     }
 
     /// The saved steps of a done run node.
@@ -173,6 +211,7 @@ impl<'a> StudyView<'a> {
             steps,
             simulated_s: attr("time_s"),
             wall_s: attr("wall_s"),
+            cpu_s: attr("cpu_s"),
         }))
     }
 
@@ -180,6 +219,12 @@ impl<'a> StudyView<'a> {
     pub fn missing(&self, i: usize) -> String {
         let node = &self.study.nodes[i];
         let state = match &self.rows[i].state {
+            NodeState::Stopped { step, total, .. } => {
+                return format!(
+                    "`{}` was stopped by the guard after step {step} of {total}",
+                    node.id
+                )
+            }
             NodeState::Partial { step, total } => format!("partial ({step} of {total} steps)"),
             NodeState::Waiting => "waiting for its input".to_string(),
             _ => "missing".to_string(),
@@ -243,11 +288,13 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 r.steps.to_string(),
                 format!("{:.4}", r.simulated_s),
                 format!("{:.1}", r.wall_s),
-                format!("{:.3}", 1e3 * r.wall_s / r.steps.max(1) as f64),
+                format!("{:.1}", r.cpu_s),
+                format!("{:.3}", 1e3 * r.cpu_s / r.steps.max(1) as f64),
             ],
             None => vec![
                 format!("`{}`", node.id),
                 view.missing(i),
+                String::new(),
                 String::new(),
                 String::new(),
                 String::new(),
@@ -262,7 +309,8 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 "steps",
                 "simulated (s)",
                 "wall (s)",
-                "wall per step (ms)",
+                "CPU (s)",
+                "CPU per step (ms)",
             ],
             &rows,
         );
