@@ -106,17 +106,107 @@ pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Stri
         .y_desc(scaled_label(axes.y, ey))
         .draw()
         .map_err(|e| err(&e))?;
-    for (i, (s, points)) in series.iter().zip(&scaled).enumerate() {
-        let color = Palette99::pick(i).to_rgba();
-        let drawn = if s.markers {
-            chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))
+    draw_series(&mut chart, series, &scaled, false).map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
+
+/// Writes a 900 x 600 PNG plot of `series` on logarithmic x and y axes to `path` (for
+/// work-precision diagrams: error against run time). Every series is drawn as a line through
+/// its points, with markers where `markers` is set; points with x <= 0 or y <= 0 (which a log
+/// axis cannot show) are left out. The axes span the points' decades.
+pub fn log_log_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), String> {
+    register_font()?;
+    let kept: Vec<Vec<(f64, f64)>> = series
+        .iter()
+        .map(|s| {
+            s.points
+                .iter()
+                .copied()
+                .filter(|p| p.0 > 0.0 && p.1 > 0.0 && p.0.is_finite() && p.1.is_finite())
+                .collect()
+        })
+        .collect();
+    let span = |f: fn(&(f64, f64)) -> f64| {
+        let (lo, hi) = kept
+            .iter()
+            .flatten()
+            .map(f)
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            });
+        if lo.is_finite() && hi > 0.0 {
+            (
+                10f64.powf(lo.log10().floor()),
+                10f64.powf(hi.log10().ceil().max(lo.log10().floor() + 1.0)),
+            )
         } else {
-            chart.draw_series(LineSeries::new(
-                points.iter().copied(),
-                color.stroke_width(2),
-            ))
-        };
-        drawn
+            (1.0, 10.0)
+        }
+    };
+    let (x0, x1) = span(|p| p.0);
+    let (y0, y1) = span(|p| p.1);
+    let err = |e: &dyn std::fmt::Display| format!("writing plot {}: {e}", path.display());
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(axes.title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(90)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(axes.x)
+        .y_desc(axes.y)
+        .x_label_formatter(&|v| log_tick(*v))
+        .y_label_formatter(&|v| log_tick(*v))
+        .draw()
+        .map_err(|e| err(&e))?;
+    draw_series(&mut chart, series, &kept, true).map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
+
+/// A log axis' tick label: plain for 0.01 to 1e4 ("0.5", "20"), else "1e-5".
+fn log_tick(v: f64) -> String {
+    if (0.01..1e4).contains(&v) {
+        format!("{}", (v * 1e3).round() / 1e3)
+    } else {
+        format!("{v:.0e}")
+    }
+}
+
+/// Draws `series` (with their `points` in the chart's coordinates) and the legend: markers
+/// where a series has them, a line where it has none or where `lines` is set.
+fn draw_series<'a, X, Y>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    series: &[Series],
+    points: &[Vec<(f64, f64)>],
+    lines: bool,
+) -> Result<(), String>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    for (i, (s, points)) in series.iter().zip(points).enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        if s.markers {
+            chart
+                .draw_series(points.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                .map_err(|e| err(&e))?;
+        }
+        if lines || !s.markers {
+            chart
+                .draw_series(LineSeries::new(
+                    points.iter().copied(),
+                    color.stroke_width(2),
+                ))
+                .map_err(|e| err(&e))?;
+        }
+        // The legend entry, on an empty series of the same colour.
+        chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
             .map_err(|e| err(&e))?
             .label(s.label)
             .legend(move |(x, y)| {
@@ -128,6 +218,5 @@ pub fn line_plot(path: &Path, axes: &Axes, series: &[Series]) -> Result<(), Stri
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))
+        .map_err(|e| err(&e))
 }

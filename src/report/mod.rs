@@ -8,6 +8,8 @@
 
 pub mod moduli;
 pub mod paper;
+pub mod precision;
+pub mod stability;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -266,6 +268,8 @@ pub fn write(store: &Store, studies: &[Study], out: &Path) -> Result<PathBuf, Er
 fn section(kind: ReportKind, view: &StudyView, report: &mut Report) -> Result<(), Error> {
     match kind {
         ReportKind::Moduli => moduli::section(view, report),
+        ReportKind::Precision => precision::section(view, report),
+        ReportKind::Stability => stability::section(view, report),
         _ => {
             report.paragraph(&format!(
                 "(the `{kind:?}` section is not written by this version of whirl)"
