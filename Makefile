@@ -7,7 +7,7 @@ OUT ?= out
 
 STORE ?= whirl-store
 
-.PHONY: build demo test check fmt clippy fig8 schemas clean
+.PHONY: build demo test check fmt clippy fig8 precision precision-quick stability stability-quick schemas clean
 
 build:
 	$(CARGO) build --release
@@ -22,6 +22,29 @@ demo: build
 
 fig8: build
 	$(WHIRL) moduli --csv $(OUT)/fig8 --png $(OUT)/fig8
+
+# Error against run time: the paper's scene in steady Stokes on a dt ladder (64^3) and a grid
+# ladder (32^3 to 128^3), then the report's precision section (the table, the log-log figure,
+# the recommended settings) in $(OUT)/precision. About 20 CPU minutes; the quick variant
+# (shorter runs, 4 dt rungs, 3 grids) about 2.
+precision: build
+	$(WHIRL) --store $(STORE) run studies/precision.toml
+	$(WHIRL) --store $(STORE) report studies/precision.toml --out $(OUT)/precision
+
+precision-quick: build
+	$(WHIRL) --store $(STORE) run studies/precision-quick.toml
+	$(WHIRL) --store $(STORE) report studies/precision-quick.toml --out $(OUT)/precision-quick
+
+# The stability estimate against runs: dt probes across the estimated limit for axis springs of
+# 1, 10, 25 and 100 S0 (the paper's scene; the quick variant a small one), then the report's
+# stability section in $(OUT)/stability. About a minute; the quick variant seconds.
+stability: build
+	$(WHIRL) --store $(STORE) run studies/stability.toml
+	$(WHIRL) --store $(STORE) report studies/stability.toml --out $(OUT)/stability
+
+stability-quick: build
+	$(WHIRL) --store $(STORE) run studies/stability-quick.toml
+	$(WHIRL) --store $(STORE) report studies/stability-quick.toml --out $(OUT)/stability-quick
 
 test:
 	$(CARGO) test

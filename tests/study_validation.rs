@@ -223,3 +223,102 @@ fn the_committed_schema_is_the_generated_one() {
         );
     }
 }
+
+/// The ladders of the precision studies, full and quick: every stage the report's precision
+/// section reads is there; within a ladder every rung runs the same simulated time, which every
+/// rung's dt divides, and samples at the same times; the dt ladder halves dt; the quick variant
+/// runs fewer steps in all. The stability studies: every probe stage sweeps dt only, with
+/// `allow_unstable_dt`.
+#[test]
+fn the_precision_and_stability_studies_are_well_formed_ladders() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let total_steps = |s: &study::Study| -> u64 {
+        s.nodes
+            .iter()
+            .map(|n| match n.task {
+                Task::Run { steps, .. } => steps,
+                _ => 0,
+            })
+            .sum()
+    };
+    let mut steps = Vec::new();
+    for name in ["precision.toml", "precision-quick.toml"] {
+        let s = study::load(&dir.join(name)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.report, Some(study::ReportKind::Precision), "{name}");
+        for stage in [
+            "motor_dt",
+            "outcome_dt",
+            "relax_dt",
+            "motor_grid",
+            "outcome_grid",
+            "relax_grid",
+            "motor_full",
+            "outcome_full",
+        ] {
+            assert!(!s.nodes_of(stage).is_empty(), "{name}: `{stage}`");
+        }
+        for (stage, grid) in [
+            ("motor_dt", false),
+            ("relax_dt", false),
+            ("motor_grid", true),
+            ("relax_grid", true),
+        ] {
+            let nodes: Vec<&study::Node> = s.nodes_of(stage).iter().map(|&i| &s.nodes[i]).collect();
+            assert!(nodes.len() >= 3, "{name}: `{stage}` has at least 3 rungs");
+            let durations: Vec<f64> = nodes
+                .iter()
+                .map(|n| match n.task {
+                    Task::Run { steps, .. } => steps as f64 * n.scene.dt_s,
+                    _ => unreachable!(),
+                })
+                .collect();
+            for (n, d) in nodes.iter().zip(&durations) {
+                assert!(
+                    (d / durations[0] - 1.0).abs() < 1e-12,
+                    "{name}: `{}` runs {d} s, not {} s",
+                    n.id,
+                    durations[0]
+                );
+                let every = n.scene.diagnostics_every_s.expect("sampled by time");
+                assert!((n.scene.sample_every() as f64 * n.scene.dt_s / every - 1.0).abs() < 1e-9);
+                assert!(!n.scene.inertia, "{name}: the ladders run in steady Stokes");
+            }
+            if !grid {
+                for w in nodes.windows(2) {
+                    assert_eq!(w[1].scene.dt_s * 2.0, w[0].scene.dt_s, "{name}: halves");
+                }
+            } else {
+                assert!(nodes
+                    .iter()
+                    .all(|n| n.scene.box_nm == nodes[0].scene.box_nm));
+            }
+        }
+        steps.push(total_steps(&s));
+    }
+    assert!(steps[1] * 4 < steps[0], "quick is cheaper: {steps:?}");
+    for name in ["stability.toml", "stability-quick.toml"] {
+        let s = study::load(&dir.join(name)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.report, Some(study::ReportKind::Stability), "{name}");
+        let mut stiffness = Vec::new();
+        for n in s
+            .nodes
+            .iter()
+            .filter(|n| matches!(n.task, Task::Run { .. }))
+        {
+            assert!(n.scene.allow_unstable_dt, "{name}: `{}` is a probe", n.id);
+            let first = &s.nodes[s.nodes_of(&n.stage)[0]].scene;
+            assert_eq!(
+                whirl::scene::Scene {
+                    dt_s: first.dt_s,
+                    ..n.scene.clone()
+                },
+                *first,
+                "{name}: `{}` differs from its stage's first probe in dt only",
+                n.id
+            );
+            stiffness.push(n.scene.lattice.axis_stiffness_per_s0);
+        }
+        stiffness.dedup();
+        assert_eq!(stiffness, vec![1.0, 10.0, 25.0, 100.0], "{name}");
+    }
+}
