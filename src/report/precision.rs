@@ -503,11 +503,44 @@ fn recommendation(found: &[LadderResult], report: &mut Report) {
     header.extend(found.iter().map(|l| format!("{} ladder", l.name)));
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
     report.table(&header, &rows);
+    // What the table says, ladder by ladder: a quantity that the coarsest rung already gets
+    // within the tightest budget, or one that no rung gets within the loosest.
+    let (tight, loose) = (BUDGETS[BUDGETS.len() - 1], BUDGETS[0]);
+    let mut notes = Vec::new();
+    for ladder in found {
+        for (quantity, m) in [("frequency", &ladder.frequency), ("tip", &ladder.tip)] {
+            let n = m.rungs.len();
+            if n < 2 {
+                continue;
+            }
+            if m.relative[0] < tight {
+                notes.push(format!(
+                    "the {} ladder's coarsest rung ({}) is within {} % for the {quantity} ({}): {} does not limit this quantity over the ladder, so its coarsest setting is the cheapest",
+                    ladder.name,
+                    m.rungs[0].setting,
+                    100.0 * tight,
+                    pct(m.relative[0]),
+                    ladder.name
+                ));
+            } else if cheapest(m, loose).is_none() {
+                notes.push(format!(
+                    "no rung of the {} ladder but its reference is within {} % for the {quantity}: the next finest ({}) is {} off, so the {quantity} has not converged over the ladder",
+                    ladder.name,
+                    100.0 * loose,
+                    m.rungs[n - 2].setting,
+                    pct(m.relative[n - 2])
+                ));
+            }
+        }
+    }
+    if !notes.is_empty() {
+        report.paragraph(&format!("Measured: {}.", notes.join("; ")));
+    }
 }
 
 fn pct(x: f64) -> String {
     if x.abs() >= 1e-2 {
-        format!("{:.3} %", 100.0 * x)
+        format!("{:.2} %", 100.0 * x)
     } else {
         format!("{:.2e} %", 100.0 * x)
     }
@@ -528,7 +561,7 @@ fn refinement(found: &[LadderResult], report: &mut Report) {
     if let (Some(k), Some(last)) = (at(freq, 64), freq.rungs.last()) {
         if k + 1 < freq.rungs.len() {
             text.push(format!(
-                "the motor frequency at the same motor force changes from {:.5} Hz at 64^3 (the paper's grid) to {:.5} Hz at the finest grid, {} ({}; coarsest {:.5} Hz)",
+                "the motor frequency at the same motor force changes from {:.5} Hz at 64^3 (the paper's grid) to {:.5} Hz at the finest grid, {} (by {} of the 64^3 value; the coarsest grid gives {:.5} Hz)",
                 freq.rungs[k].value[0],
                 last.value[0],
                 last.setting,
@@ -540,9 +573,10 @@ fn refinement(found: &[LadderResult], report: &mut Report) {
     if let Some(k) = at(tip, 64) {
         if k + 1 < tip.rungs.len() {
             text.push(format!(
-                "the tip after relaxing moves by {:.3} nm ({} of its displacement)",
+                "the tip after relaxing ends {:.3} nm away from where 64^3 puts it ({} of the finest grid's tip displacement over the run, {:.3} nm)",
                 tip.conv.error[k],
-                pct(tip.relative[k])
+                pct(tip.relative[k]),
+                tip.conv.error[k] / tip.relative[k]
             ));
         }
     }
