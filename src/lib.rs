@@ -30,6 +30,7 @@
 //! | running a study's DAG against the store; keys  | [`runner`]      |
 //! | PNG plots                                      | [`plot`]        |
 //! | `whirl report`: Markdown and figures from the store; the paper's values | [`report`] |
+//! | error against run time; the stability estimate against runs (report sections) | [`report::precision`], [`report::stability`] |
 //! | the command line                               | [`cli`]         |
 //! | cache keys (canonical JSON + blake3)           | [`store::key`]  |
 //! | checkpoint group format, digests, verification | [`store::checkpoint`] |
