@@ -14,8 +14,10 @@ STORE ?= whirl-store
 # days on two cores, resumable) and quick variants (a few minutes each: the half-length
 # filament far from onset). `make paper` runs every full study and writes the report; rerun it
 # after an interruption and it continues where it was.
-PAPER_STUDIES := studies/moduli.toml studies/table2.toml studies/bistability.toml studies/nonlinear.toml studies/pumping.toml
-QUICK_STUDIES := studies/moduli.toml studies/table2-quick.toml studies/bistability-quick.toml studies/nonlinear-quick.toml studies/pumping-quick.toml
+PAPER_STUDIES := studies/moduli.toml studies/table2.toml studies/bistability.toml studies/nonlinear.toml studies/pumping.toml \
+	studies/precision.toml studies/stability.toml
+QUICK_STUDIES := studies/moduli.toml studies/table2-quick.toml studies/bistability-quick.toml studies/nonlinear-quick.toml studies/pumping-quick.toml \
+	studies/precision-quick.toml studies/stability-quick.toml
 
 build:
 	$(CARGO) build --release
@@ -37,9 +39,9 @@ table2 bistability nonlinear pumping table2-quick bistability-quick nonlinear-qu
 	$(WHIRL) --store $(STORE) run studies/$@.toml
 	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
 
-paper: fig8 table2 bistability nonlinear pumping report
+paper: fig8 table2 bistability nonlinear pumping precision stability report
 
-paper-quick: fig8 table2-quick bistability-quick nonlinear-quick pumping-quick report-quick
+paper-quick: fig8 table2-quick bistability-quick nonlinear-quick pumping-quick precision-quick stability-quick report-quick
 
 # The report of what the store holds (computes nothing; missing stages say how to run them).
 report: build
