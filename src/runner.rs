@@ -886,7 +886,7 @@ impl<'a> Runner<'a> {
                     "twirling" => low = probes.len() - 1,
                     other => {
                         status = format!(
-                            "stopped: {} = {mid:e} is {other}; the boundary is within the bracket below, run longer to narrow it",
+                            "stopped: {} = {mid:e} is {other}; the boundary lies between the decided probes around it; run longer to narrow it",
                             probe.parameter.name()
                         );
                         break;

@@ -537,6 +537,29 @@ fn recommendation(found: &[LadderResult], report: &mut Report) {
     if !notes.is_empty() {
         report.paragraph(&format!("Measured: {}.", notes.join("; ")));
     }
+    // The summary: the error of the coarsest rung of each ladder, per quantity.
+    let coarsest: Vec<String> = found
+        .iter()
+        .flat_map(|ladder| {
+            [("frequency", &ladder.frequency), ("tip", &ladder.tip)]
+                .into_iter()
+                .filter(|(_, m)| m.rungs.len() >= 2)
+                .map(move |(quantity, m)| {
+                    format!(
+                        "{} ladder, {quantity}: {} off at {}",
+                        ladder.name,
+                        pct(m.relative[0]),
+                        m.rungs[0].setting
+                    )
+                })
+        })
+        .collect();
+    if !coarsest.is_empty() {
+        report.finding(&format!(
+            "Error against run time (the paper could not refine past 64^3): the coarsest rung of each ladder against its reference: {}.",
+            coarsest.join("; ")
+        ));
+    }
 }
 
 fn pct(x: f64) -> String {

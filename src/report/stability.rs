@@ -103,6 +103,12 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             ]);
         }
     }
+    let within = summary.iter().filter(|r| r[6] == "within").count();
+    report.finding(&format!(
+        "Stability estimate, study `{}`: the predicted largest stable dt lies within the observed bracket (largest dt that ran, smallest stopped) for {within} of {} stiffnesses.",
+        view.study.name,
+        summary.len()
+    ));
     report.table(
         &[
             "stage",

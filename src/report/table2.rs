@@ -393,14 +393,14 @@ fn critical(
         "Critical frequency, study `{}`: {}; the paper's: [{}, {}] Hz.",
         view.study.name,
         match f_bracket {
-            Some([lo, hi]) if status == "bracketed" => format!(
-                "ours in [{}, {}] Hz (motor force in [{:e}, {:e}] dyne)",
+            Some([lo, hi]) => format!(
+                "ours in [{}, {}] Hz (motor force in [{:e}, {:e}] dyne; {status})",
                 fmt_opt(lo, 4),
                 fmt_opt(hi, 4),
                 c_bracket.and_then(|b| b[0]).unwrap_or(f64::NAN),
                 c_bracket.and_then(|b| b[1]).unwrap_or(f64::NAN)
             ),
-            _ => format!("not bracketed by these runs ({status})"),
+            None => format!("not bracketed by these runs ({status})"),
         },
         paper::CRITICAL_BRACKET_HZ[0],
         paper::CRITICAL_BRACKET_HZ[1]
