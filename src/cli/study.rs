@@ -334,7 +334,8 @@ pub fn report(args: ReportArgs, store: &StoreArgs) -> Result<(), Error> {
         .iter()
         .map(|p| load(p))
         .collect::<Result<Vec<_>, _>>()?;
-    let store = Store::open(&store.store)?;
+    // Read only: a store that does not exist is an error, not created.
+    let store = Store::open_existing(&store.store)?;
     let path = crate::report::write(&store, &studies, &args.out)?;
     println!("report: {}", path.display());
     Ok(())
