@@ -334,8 +334,9 @@ pub fn report(args: ReportArgs, store: &StoreArgs) -> Result<(), Error> {
         .iter()
         .map(|p| load(p))
         .collect::<Result<Vec<_>, _>>()?;
-    // Read only: a store that does not exist is an error, not created.
-    let store = Store::open_existing(&store.store)?;
+    // As `whirl plan`: a store that does not exist yet is opened empty, and every stage is
+    // reported missing with the command that computes it.
+    let store = Store::open(&store.store)?;
     let path = crate::report::write(&store, &studies, &args.out)?;
     println!("report: {}", path.display());
     Ok(())
