@@ -9,29 +9,13 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use serde_json::Value;
-use support::{whirl, Dir};
+use support::{run_steps as run, whirl, Dir};
 
 /// A study file of the repository.
 fn study(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("studies")
         .join(name)
-}
-
-/// Runs `whirl run` on `args` and returns the number of steps it executed.
-fn run(store: &Path, args: &[&str]) -> u64 {
-    let out = whirl(store, &[&["run"], args].concat());
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let line = text
-        .lines()
-        .find(|l| l.starts_with("whirl run:"))
-        .expect("a summary line");
-    line.split_whitespace().nth(2).unwrap().parse().unwrap()
 }
 
 /// `whirl show --json` of a stage: one object per node.

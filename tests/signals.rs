@@ -9,7 +9,7 @@ use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use support::{whirl, Dir};
+use support::{run_steps, whirl, Dir};
 use whirl::store::{Key, Store};
 
 /// Steps of the run stage: about 3 s on the tiny scene, long enough to be signalled mid-way.
@@ -113,19 +113,6 @@ fn warmup_key(store: &Path, study: &Path) -> Key {
         .unwrap()
 }
 
-/// The steps executed, from `whirl run`'s summary line.
-fn run_to_the_end(store: &Path, study: &Path) -> u64 {
-    let out = whirl(store, &["run", study.to_str().unwrap()]);
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let line = text.lines().find(|l| l.starts_with("whirl run:")).unwrap();
-    line.split_whitespace().nth(2).unwrap().parse().unwrap()
-}
-
 /// No lock file is left: the interrupted runs released their locks.
 fn no_locks(store: &Path) -> bool {
     std::fs::read_dir(store.join("locks"))
@@ -137,7 +124,10 @@ fn no_locks(store: &Path) -> bool {
 fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
     let reference = Dir::new("signals-reference");
     let study = reference.study(&study_text());
-    assert_eq!(run_to_the_end(&reference.store(), &study), STEPS);
+    assert_eq!(
+        run_steps(&reference.store(), &[study.to_str().unwrap()]),
+        STEPS
+    );
     let key = warmup_key(&reference.store(), &study);
     let open = |store: &Path| Store::open_existing(store).unwrap().trajectory(&key);
     let want = open(&reference.store());
@@ -192,7 +182,7 @@ fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
     }
     let last_stop = *steps_seen.last().unwrap();
     assert_eq!(
-        run_to_the_end(&store, &study),
+        run_steps(&store, &[study.to_str().unwrap()]),
         STEPS - last_stop,
         "the rerun continues from the last signal's checkpoint: nothing is recomputed"
     );

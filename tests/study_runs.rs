@@ -7,7 +7,7 @@ mod support;
 use std::path::Path;
 use std::process::Command;
 
-use support::{snapshot, whirl, Dir};
+use support::{run_steps, snapshot, whirl, Dir};
 
 use whirl::store::{Key, Store};
 
@@ -62,22 +62,6 @@ from = "after"
 window_s = [0.0, 0.0005]
 "#;
 
-/// Runs the study and returns the number of steps executed.
-fn run(store: &Path, study: &Path) -> u64 {
-    let out = whirl(store, &["run", study.to_str().unwrap()]);
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let line = text
-        .lines()
-        .find(|l| l.starts_with("whirl run:"))
-        .expect("a summary line");
-    line.split_whitespace().nth(2).unwrap().parse().unwrap()
-}
-
 /// The plan as (node, key, state) rows.
 fn plan(store: &Path, study: &Path) -> Vec<(String, Option<String>, String)> {
     let out = whirl(store, &["plan", study.to_str().unwrap(), "--json"]);
@@ -128,7 +112,7 @@ fn a_run_killed_at_random_moments_resumes_bit_for_bit() {
     );
     let straight = Dir::new("straight");
     let study = straight.study(&long);
-    let steps = run(&straight.store(), &study);
+    let steps = run_steps(&straight.store(), &[study.to_str().unwrap()]);
     assert_eq!(steps, 600 + 2 * 100);
     let key = key_of(&plan(&straight.store(), &study), "warmup");
     let reference = trajectory_at(&straight.store(), &key, 600);
@@ -164,7 +148,7 @@ fn a_run_killed_at_random_moments_resumes_bit_for_bit() {
         rows.iter().any(|r| r.2 != "done"),
         "the killed run is unfinished: {rows:?}"
     );
-    run(&killed.store(), &study);
+    run_steps(&killed.store(), &[study.to_str().unwrap()]);
     assert_eq!(
         trajectory_at(&killed.store(), &key, 600),
         reference,
@@ -191,18 +175,22 @@ fn branches_share_the_warmup_and_lengthening_computes_only_the_added_steps() {
     let d = Dir::new("prefix");
     let study = d.study(STUDY);
     assert_eq!(
-        run(&d.store(), &study),
+        run_steps(&d.store(), &[study.to_str().unwrap()]),
         200 + 2 * 100,
         "the warm-up's 200 steps once, 100 per branch"
     );
     assert_eq!(
-        run(&d.store(), &study),
+        run_steps(&d.store(), &[study.to_str().unwrap()]),
         0,
         "a finished study executes zero steps"
     );
     // Lengthen the warm-up: the branches start from its step 200, which is unchanged.
     let longer = d.study(&STUDY.replace("duration_s = 0.001\n", "duration_s = 0.0015\n"));
-    assert_eq!(run(&d.store(), &longer), 100, "only the added steps");
+    assert_eq!(
+        run_steps(&d.store(), &[longer.to_str().unwrap()]),
+        100,
+        "only the added steps"
+    );
     assert!(plan(&d.store(), &longer).iter().all(|r| r.2 == "done"));
 }
 
@@ -210,7 +198,7 @@ fn branches_share_the_warmup_and_lengthening_computes_only_the_added_steps() {
 fn a_changed_parameter_reruns_only_its_stage_and_those_below() {
     let d = Dir::new("rerun");
     let study = d.study(STUDY);
-    run(&d.store(), &study);
+    run_steps(&d.store(), &[study.to_str().unwrap()]);
     let before = plan(&d.store(), &study);
     // A new motor force for the branches only.
     let changed = d.study(&STUDY.replace(
@@ -225,7 +213,7 @@ fn a_changed_parameter_reruns_only_its_stage_and_those_below() {
     assert_eq!(state("after[bend_per_nm=0.002]"), "missing");
     assert_eq!(state("outcome[bend_per_nm=0.005]"), "waiting");
     assert_eq!(
-        run(&d.store(), &changed),
+        run_steps(&d.store(), &[changed.to_str().unwrap()]),
         2 * 100,
         "only the two branch runs"
     );
@@ -250,7 +238,7 @@ fn a_changed_parameter_reruns_only_its_stage_and_those_below() {
 fn a_flipped_byte_is_detected_and_recomputed_from_the_last_good_checkpoint() {
     let d = Dir::new("flip");
     let study = d.study(STUDY);
-    run(&d.store(), &study);
+    run_steps(&d.store(), &[study.to_str().unwrap()]);
     let key = key_of(&plan(&d.store(), &study), "warmup");
     let good = trajectory_at(&d.store(), &key, 200);
     let chunk = d
@@ -269,7 +257,7 @@ fn a_flipped_byte_is_detected_and_recomputed_from_the_last_good_checkpoint() {
         "{text}"
     );
     // The run recomputes the damaged checkpoint from the one before it (step 150).
-    let executed = run(&d.store(), &study);
+    let executed = run_steps(&d.store(), &[study.to_str().unwrap()]);
     assert_eq!(executed, 50, "from the last good checkpoint");
     assert_eq!(trajectory_at(&d.store(), &key, 200), good);
     assert!(whirl(&d.store(), &["verify"]).status.success());
@@ -279,7 +267,7 @@ fn a_flipped_byte_is_detected_and_recomputed_from_the_last_good_checkpoint() {
 fn bad_studies_exit_2_and_leave_the_store_untouched() {
     let d = Dir::new("bad");
     let study = d.study(STUDY);
-    run(&d.store(), &study);
+    run_steps(&d.store(), &[study.to_str().unwrap()]);
     let before = snapshot(&d.store());
     for (name, text) in [
         (
@@ -340,7 +328,7 @@ fn two_runs_at_once_keep_the_store_consistent() {
         "one of them finishes"
     );
     // Whatever happened, finishing the study now gives a verified, complete store.
-    run(&d.store(), &study);
+    run_steps(&d.store(), &[study.to_str().unwrap()]);
     assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));
     assert!(whirl(&d.store(), &["verify"]).status.success());
 }

@@ -4,8 +4,9 @@
 //! the theory), `warmup` (the run), `outcome` (the analyses of the bent branches) and
 //! `critical` (the bisection on the bend).
 
-use super::figures::{filament_views, motor_angle_figure, AngleCurve, RunRef};
-use super::table2::{cases, fmt_opt, list_e, probes_table, theory_of};
+use super::table2::{
+    case_figures, cases, fmt_opt, list_e, probes_table, theory_of, OUTCOME_COLUMNS,
+};
 use super::{paper, Report, StudyView};
 use crate::study::{Study, Task};
 use crate::Error;
@@ -59,31 +60,19 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     let rows: Vec<Vec<String>> = cases
         .iter()
         .map(|c| {
-            vec![
+            let mut row = vec![
                 format!("{:.4e}", c.value),
                 fmt_opt(c.num("initial_bend_angle_deg"), 1),
-                c.outcome().to_string(),
-                fmt_opt(c.num("motor_frequency_hz"), 4),
-                fmt_opt(c.num("max_bend_angle_deg"), 1),
-                fmt_opt(c.num("final_bend_angle_deg"), 1),
-                fmt_opt(c.num("overwhirl_time_s"), 3),
-                fmt_opt(c.num("run_end_s"), 3),
-            ]
+            ];
+            row.extend(c.outcome_cells());
+            row
         })
         .collect();
-    report.table(
-        &[
-            "bend (1/nm)",
-            "initial bend angle (deg)",
-            "outcome",
-            "motor frequency (Hz)",
-            "largest bend (deg)",
-            "final bend (deg)",
-            "tip below motor at (s)",
-            "run (s)",
-        ],
-        &rows,
-    );
+    let header: Vec<&str> = ["bend (1/nm)", "initial bend angle (deg)"]
+        .into_iter()
+        .chain(OUTCOME_COLUMNS)
+        .collect();
+    report.table(&header, &rows);
     let relax: Vec<f64> = cases
         .iter()
         .filter(|c| c.outcome() == "twirling")
@@ -118,38 +107,13 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             None => report.paragraph(&view.missing(i)),
         }
     }
-    let curves: Vec<AngleCurve> = cases
-        .iter()
-        .map(|c| AngleCurve {
-            label: &c.label,
-            series: &c.series,
-            fit: c.fit(),
-        })
-        .collect();
-    if !curves.is_empty() {
-        motor_angle_figure(
-            report,
-            "bistability_motor_angle.png",
-            "motor angle of the bent branches",
-            &curves,
-        )?;
-    }
-    let relaxed = cases.iter().find(|c| c.outcome() == "twirling");
-    let over = cases.iter().rev().find(|c| c.outcome() == "overwhirling");
-    for (case, name) in [(relaxed, "relaxes"), (over, "overwhirls")] {
-        if let Some(c) = case {
-            filament_views(
-                report,
-                view.store,
-                &RunRef {
-                    label: format!("bend {:e} /nm {name}", c.value),
-                    key: c.key.clone(),
-                    scene: c.scene.clone(),
-                },
-                &format!("bistability_{name}"),
-                6,
-            )?;
-        }
-    }
+    case_figures(
+        view,
+        report,
+        &cases,
+        ("bistability", "motor angle of the bent branches"),
+        ["relaxes", "overwhirls"],
+        |c, name| format!("bend {:e} /nm {name}", c.value),
+    )?;
     Ok(())
 }

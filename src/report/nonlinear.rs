@@ -3,7 +3,7 @@
 //! into twirling but never stabilise whirling. Reads the stage `outcome` (analyses of runs
 //! swept over `scene.spring` and the motor force).
 
-use super::table2::{cases, fmt_opt};
+use super::table2::{cases, fmt_opt, OUTCOME_COLUMNS};
 use super::{Report, StudyView};
 use crate::elastic::SpringLaw;
 use crate::Error;
@@ -24,31 +24,16 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     let rows: Vec<Vec<String>> = cases
         .iter()
         .map(|c| {
-            vec![
-                format!("{:.4e}", c.force),
-                law(&c.scene.spring),
-                c.outcome().to_string(),
-                fmt_opt(c.num("motor_frequency_hz"), 4),
-                fmt_opt(c.num("max_bend_angle_deg"), 1),
-                fmt_opt(c.num("final_bend_angle_deg"), 1),
-                fmt_opt(c.num("overwhirl_time_s"), 3),
-                fmt_opt(c.num("run_end_s"), 3),
-            ]
+            let mut row = vec![format!("{:.4e}", c.force), law(&c.scene.spring)];
+            row.extend(c.outcome_cells());
+            row
         })
         .collect();
-    report.table(
-        &[
-            "c (dyne)",
-            "spring law",
-            "outcome",
-            "motor frequency (Hz)",
-            "largest bend (deg)",
-            "final bend (deg)",
-            "tip below motor at (s)",
-            "run (s)",
-        ],
-        &rows,
-    );
+    let header: Vec<&str> = ["c (dyne)", "spring law"]
+        .into_iter()
+        .chain(OUTCOME_COLUMNS)
+        .collect();
+    report.table(&header, &rows);
     // What the runs say about the paper's two claims.
     let mut turned = Vec::new();
     for c in cases.iter().filter(|c| c.outcome() == "twirling") {

@@ -97,6 +97,16 @@ pub fn theory_of(view: &StudyView, scene: &Scene) -> Result<Option<Theory>, Erro
     )
 }
 
+/// The columns of a case table after those that name the case ([`Case::outcome_cells`]).
+pub const OUTCOME_COLUMNS: [&str; 6] = [
+    "outcome",
+    "motor frequency (Hz)",
+    "largest bend (deg)",
+    "final bend (deg)",
+    "tip below motor at (s)",
+    "run (s)",
+];
+
 /// One analysed run: its motor force, the value that orders it, its analysis and trajectory.
 pub struct Case {
     /// Motor force c (dyne per outer motor point).
@@ -124,6 +134,18 @@ impl Case {
     /// The outcome.
     pub fn outcome(&self) -> &str {
         self.analysis["outcome"].as_str().unwrap_or("?")
+    }
+
+    /// The cells of [`OUTCOME_COLUMNS`] for this case.
+    pub fn outcome_cells(&self) -> Vec<String> {
+        vec![
+            self.outcome().to_string(),
+            fmt_opt(self.num("motor_frequency_hz"), 4),
+            fmt_opt(self.num("max_bend_angle_deg"), 1),
+            fmt_opt(self.num("final_bend_angle_deg"), 1),
+            fmt_opt(self.num("overwhirl_time_s"), 3),
+            fmt_opt(self.num("run_end_s"), 3),
+        ]
     }
 
     /// The fitted frequency window and frequency, for Fig. 9.
@@ -289,6 +311,32 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         &paper_rows,
     );
     critical(view, report, theory, &cases)?;
+    case_figures(
+        view,
+        report,
+        &cases,
+        (
+            "table2",
+            "Fig. 9: motor angle against time, with the fitted windows",
+        ),
+        ["twirling", "overwhirling"],
+        |c, name| format!("{name}, c = {:e} dyne", c.force),
+    )?;
+    Ok(())
+}
+
+/// The figures of a set of cases: their motor angles (Fig. 9) in `<prefix>_motor_angle.png`
+/// with `caption`, and side and top views (Figs. 10-11) of the first twirling and the last
+/// overwhirling case, named `<prefix>_<names[0]>` and `<prefix>_<names[1]>` and labelled by
+/// `label(case, name)`.
+pub fn case_figures(
+    view: &StudyView,
+    report: &mut Report,
+    cases: &[Case],
+    (prefix, caption): (&str, &str),
+    names: [&str; 2],
+    label: impl Fn(&Case, &str) -> String,
+) -> Result<(), Error> {
     let curves: Vec<AngleCurve> = cases
         .iter()
         .map(|c| AngleCurve {
@@ -300,24 +348,24 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     if !curves.is_empty() {
         motor_angle_figure(
             report,
-            "table2_motor_angle.png",
-            "Fig. 9: motor angle against time, with the fitted windows",
+            &format!("{prefix}_motor_angle.png"),
+            caption,
             &curves,
         )?;
     }
     let twirl = cases.iter().find(|c| c.outcome() == "twirling");
     let over = cases.iter().rev().find(|c| c.outcome() == "overwhirling");
-    for (case, name) in [(twirl, "twirling"), (over, "overwhirling")] {
+    for (case, name) in [(twirl, names[0]), (over, names[1])] {
         if let Some(c) = case {
             filament_views(
                 report,
                 view.store,
                 &RunRef {
-                    label: format!("{name}, c = {:e} dyne", c.force),
+                    label: label(c, name),
                     key: c.key.clone(),
                     scene: c.scene.clone(),
                 },
-                &format!("table2_{name}"),
+                &format!("{prefix}_{name}"),
                 6,
             )?;
         }

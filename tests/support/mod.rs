@@ -80,6 +80,23 @@ impl Drop for Dir {
     }
 }
 
+/// Runs `whirl run` with `args` (a study, options), asserts it succeeded, and returns the steps it
+/// executed, from its summary line `whirl run: N steps executed, ...`.
+pub fn run_steps(store: &Path, args: &[&str]) -> u64 {
+    let out = whirl(store, &[&["run"], args].concat());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("whirl run:"))
+        .expect("a summary line");
+    line.split_whitespace().nth(2).unwrap().parse().unwrap()
+}
+
 /// Runs the `whirl` binary with `--store store` and `args`.
 pub fn whirl(store: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_whirl"))
