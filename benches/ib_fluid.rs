@@ -9,7 +9,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use rustfft::num_complex::Complex;
-use whirl::fluid::{Fft3, FluidParams, FluidSolver};
+use whirl::fluid::{Fft3, FluidParams, FluidSolver, Precision};
 use whirl::ib::{Footprint, Grid, Stencils};
 use whirl::lattice::{Lattice, LatticeParams};
 use whirl::model::Model;
@@ -60,6 +60,7 @@ fn main() {
         dt: 5e-6,
         inertia,
         advection: inertia,
+        precision: Precision::Double,
     };
     let mut stokes = FluidSolver::new(grid, params(false)).expect("valid parameters");
     let mut navier_stokes = FluidSolver::new(grid, params(true)).expect("valid parameters");

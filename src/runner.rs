@@ -26,7 +26,7 @@ use serde_json::json;
 use crate::model::{Model, State};
 use crate::scene::Scene;
 use crate::stability::{self, StabilityEstimate};
-use crate::stages;
+use crate::stages::{self, Outcome};
 use crate::store::{
     ArrayData, Checkpoint, Key, LockOptions, Lookup, Store, StoreError, TimeSeries,
 };
@@ -844,9 +844,9 @@ impl<'a> Runner<'a> {
         Ok(Reached::Target(traj.load(target)?.content_digest()))
     }
 
-    /// Bisects the twirling / overwhirling boundary: probes both ends of `bracket` (low must
-    /// twirl, high overwhirl), then `iterations` midpoints, keeping the twirling probe below
-    /// and the overwhirling probe above. Stops early, saying why, when an end does not behave
+    /// Bisects the boundary of twirling: probes both ends of `bracket` (low must twirl, high
+    /// leave twirling: overwhirl or whirl steadily, [`Outcome::left_twirling`]), then
+    /// `iterations` midpoints, keeping the twirling probe below and the other above. Stops early, saying why, when an end does not behave
     /// or a probe is undecided (its run too short to tell) or blows up. The result lists every
     /// probe (value, outcome, motor frequency, run key) and the final bracket.
     fn bisect(
@@ -866,9 +866,9 @@ impl<'a> Runner<'a> {
                 bracket[0],
                 probes[0].outcome
             )
-        } else if probes[1].outcome != "overwhirling" {
+        } else if !Outcome::left_twirling(&probes[1].outcome) {
             format!(
-                "the high end {} = {:e} is {}, not overwhirling: raise it or run longer",
+                "the high end {} = {:e} is {}, not overwhirling or whirling: raise it or run longer",
                 probe.parameter.name(),
                 bracket[1],
                 probes[1].outcome
@@ -882,8 +882,8 @@ impl<'a> Runner<'a> {
                 let outcome = p.outcome.clone();
                 probes.push(p);
                 match outcome.as_str() {
-                    "overwhirling" => high = probes.len() - 1,
                     "twirling" => low = probes.len() - 1,
+                    left if Outcome::left_twirling(left) => high = probes.len() - 1,
                     other => {
                         status = format!(
                             "stopped: {} = {mid:e} is {other}; the boundary lies between the decided probes around it; run longer to narrow it",

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::elastic::SpringLaw;
 use crate::error::{require_non_negative, require_positive, ParamError};
+use crate::fluid::Precision;
 use crate::lattice::LatticeParams;
 
 /// Passive fluid markers (Figs. 10-12) on a cylinder around the filament.
@@ -64,6 +65,12 @@ pub struct Scene {
     /// Default: none (`diagnostics_every` steps). Left out of the scene's JSON when none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub diagnostics_every_s: Option<f64>,
+    /// The floating-point type of the fluid solver's transforms: "f64" (default) or "f32"
+    /// (mixed precision: grid fields, forces and positions stay f64; about 1.4 to 2 times
+    /// faster transforms, and the error it adds is measured by studies/precision.toml). Left
+    /// out of the scene's JSON when "f64", so the keys of f64 runs do not change.
+    #[serde(skip_serializing_if = "Precision::is_double")]
+    pub transform_precision: Precision,
     /// The guard stops a run when a point moves more than this fraction of h in one step.
     /// Default 0.25: the 4-point kernel is smooth over h, and a stable run at the paper's dt
     /// moves points by about 1e-3 h per step.
@@ -103,6 +110,7 @@ impl Default for Scene {
             markers: None,
             diagnostics_every: 200,
             diagnostics_every_s: None,
+            transform_precision: Precision::Double,
             max_step_fraction_of_h: 0.25,
             allow_unstable_dt: false,
         }
@@ -127,6 +135,7 @@ impl Scene {
             dt: self.dt_s,
             inertia: self.inertia,
             advection: self.advection,
+            precision: self.transform_precision,
         }
     }
 

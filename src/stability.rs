@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::elastic::add_hessian_product;
 use crate::error::ParamError;
-use crate::fluid::{FluidParams, FluidSolver};
+use crate::fluid::{FluidParams, FluidSolver, Precision};
 use crate::ib::Stencils;
 use crate::lattice::LinkKind;
 use crate::model::{Model, State};
@@ -57,6 +57,7 @@ pub fn estimate(
             dt: 0.0,
             inertia: false,
             advection: false,
+            precision: Precision::Double,
         },
     )?;
     let mut stencils = Stencils::new(grid);

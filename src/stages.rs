@@ -398,26 +398,38 @@ pub enum Outcome {
     /// The bend relaxed: over the last quarter of the run the bend angle stayed below half its
     /// initial value and below [`TWIRL_MAX_BEND_DEG`] (Fig. 10).
     Twirling,
-    /// Neither yet: the run was too short to tell.
+    /// A steady large-amplitude whirl, which the paper never saw: the tip stayed above the
+    /// motor, over the last half of the run the bend angle stayed above [`WHIRL_MIN_BEND_DEG`],
+    /// and the mean bend of the last quarter is within [`WHIRL_STEADY_FRACTION`] of the mean of
+    /// the quarter before.
+    Whirling,
+    /// None of these yet: the run was too short to tell.
     Undecided,
 }
 
 /// The version of the analysis ([`analyze`], [`classify`], [`frequency_window`]): in the keys of
 /// analyze and bisect stages, bumped when what they compute changes, so old results are not reused.
-pub const ANALYSIS_VERSION: u32 = 2;
+pub const ANALYSIS_VERSION: u32 = 3;
 
 /// The criterion [`classify`] applies, as stored with every analysis.
-pub const OUTCOME_CRITERION: &str = "overwhirling if the tip falls below the top of the motor part (tip height < 0) at any sample; twirling if, over the last quarter of the run, the bend angle stays below half its initial value and below 10 degrees; otherwise undecided";
+pub const OUTCOME_CRITERION: &str = "overwhirling if the tip falls below the top of the motor part (tip height < 0) at any sample; twirling if, over the last quarter of the run, the bend angle stays below half its initial value and below 10 degrees; whirling (steady, large amplitude) if, over the last half, the bend angle stays above 45 degrees and the mean bend of the last quarter is within 10 % of the mean of the quarter before; otherwise undecided";
 
 /// The largest bend angle (deg) a twirling filament may keep over the last quarter of its run.
 pub const TWIRL_MAX_BEND_DEG: f64 = 10.0;
+
+/// The smallest bend angle (deg) of a steady whirl over the last half of its run.
+pub const WHIRL_MIN_BEND_DEG: f64 = 45.0;
+
+/// How far (relative) the last quarter's mean bend of a steady whirl may be from the mean of the
+/// quarter before.
+pub const WHIRL_STEADY_FRACTION: f64 = 0.1;
 
 /// The bend angle (deg) past which the motion has changed "big" (Fig. 9): the frequency window
 /// ends before the bend first exceeds the larger of this and twice the initial bend.
 pub const BIG_CHANGE_BEND_DEG: f64 = 30.0;
 
-/// Twirling, overwhirling or undecided from the tip height above the motor top (nm) and the
-/// bend angle (deg) at each sample, by [`OUTCOME_CRITERION`].
+/// Twirling, overwhirling, whirling or undecided from the tip height above the motor top (nm)
+/// and the bend angle (deg) at each sample, by [`OUTCOME_CRITERION`].
 pub fn classify(tip_height_nm: &[f64], bend_angle_deg: &[f64]) -> Outcome {
     let n = bend_angle_deg.len();
     if tip_height_nm.iter().any(|&h| h < 0.0) {
@@ -427,11 +439,29 @@ pub fn classify(tip_height_nm: &[f64], bend_angle_deg: &[f64]) -> Outcome {
         return Outcome::Undecided;
     }
     let limit = (0.5 * bend_angle_deg[0]).min(TWIRL_MAX_BEND_DEG);
-    let last_quarter = &bend_angle_deg[n - n / 4..];
+    let quarter = n / 4;
+    let last_quarter = &bend_angle_deg[n - quarter..];
+    let third_quarter = &bend_angle_deg[n - 2 * quarter..n - quarter];
+    let mean = |b: &[f64]| b.iter().sum::<f64>() / b.len() as f64;
+    let (late, before) = (mean(last_quarter), mean(third_quarter));
     if last_quarter.iter().all(|&b| b < limit) {
         Outcome::Twirling
+    } else if bend_angle_deg[n - 2 * quarter..]
+        .iter()
+        .all(|&b| b > WHIRL_MIN_BEND_DEG)
+        && (late - before).abs() < WHIRL_STEADY_FRACTION * before
+    {
+        Outcome::Whirling
     } else {
         Outcome::Undecided
+    }
+}
+
+impl Outcome {
+    /// The motion left twirling: overwhirling or a steady whirl (the side of the boundary a
+    /// bisection keeps above).
+    pub fn left_twirling(name: &str) -> bool {
+        name == "overwhirling" || name == "whirling"
     }
 }
 
@@ -537,6 +567,28 @@ mod tests {
         // A large initial bend must also end below 10 degrees.
         let large = [60.0, 50.0, 40.0, 30.0, 25.0, 20.0, 15.0, 12.0];
         assert_eq!(classify(&height, &large), Outcome::Undecided);
+    }
+
+    #[test]
+    fn a_large_bend_that_holds_steady_over_the_last_half_is_whirling() {
+        let height = [30.0; 8];
+        let steady = [130.0, 90.0, 85.0, 82.0, 80.0, 81.0, 83.0, 82.0];
+        assert_eq!(classify(&height, &steady), Outcome::Whirling);
+        // Still decaying: the last quarter's mean is 15 % below the quarter before.
+        let decaying = [130.0, 90.0, 80.0, 75.0, 70.0, 68.0, 60.0, 57.0];
+        assert_eq!(classify(&height, &decaying), Outcome::Undecided);
+        // Steady but small is not a large-amplitude whirl.
+        let small = [10.0, 9.0, 8.0, 9.0, 8.0, 9.0, 8.0, 9.0];
+        assert_eq!(classify(&height, &small), Outcome::Undecided);
+        // One sample of the last half below 45 degrees.
+        let dip = [130.0, 90.0, 85.0, 82.0, 44.0, 81.0, 83.0, 82.0];
+        assert_eq!(classify(&height, &dip), Outcome::Undecided);
+        // A fall below the motor is overwhirling, steady or not.
+        let mut fallen = height;
+        fallen[5] = -2.0;
+        assert_eq!(classify(&fallen, &steady), Outcome::Overwhirling);
+        assert!(Outcome::left_twirling("whirling") && Outcome::left_twirling("overwhirling"));
+        assert!(!Outcome::left_twirling("twirling") && !Outcome::left_twirling("undecided"));
     }
 
     #[test]

@@ -162,7 +162,7 @@ fn bad_scene_input_exits_2_naming_the_problem() {
 }
 
 #[test]
-fn bench_prints_both_schemes_against_the_fft_floor() {
+fn bench_prints_both_schemes_and_precisions_against_the_fft_floor() {
     let out = whirl(&["bench", "--grid", "32", "--repetitions", "3"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -171,6 +171,8 @@ fn bench_prints_both_schemes_against_the_fft_floor() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(text.contains("FFT floor"), "{text}");
-    assert_eq!(text.matches("ms per step").count(), 2, "{text}");
-    assert_eq!(text.matches("3e6 steps").count(), 2, "{text}");
+    // Both schemes, each in f64 and with f32 transforms.
+    assert_eq!(text.matches("ms per step").count(), 4, "{text}");
+    assert_eq!(text.matches("3e6 steps").count(), 4, "{text}");
+    assert_eq!(text.matches(", f32 transforms: ").count(), 2, "{text}");
 }

@@ -3,8 +3,12 @@
 
 use std::f64::consts::PI;
 
-use whirl::fluid::{divergence, upwind_advection, FluidParams, FluidSolver};
+use whirl::fluid::{divergence, upwind_advection, FluidParams, FluidSolver, Precision};
 use whirl::ib::{Grid, Stencils};
+use whirl::model::Model;
+use whirl::scene::Scene;
+
+mod support;
 
 /// Paper's mesh width: 460 nm / 64 (cm).
 const H: f64 = 460e-7 / 64.0;
@@ -55,6 +59,7 @@ fn stokes() -> FluidParams {
         dt: DT,
         inertia: false,
         advection: false,
+        precision: Precision::Double,
     }
 }
 
@@ -324,8 +329,25 @@ fn single_fourier_mode_gives_the_exact_discrete_solution() {
         [8, 8, 8],
         [0, 8, 3],
     ];
-    for params in [stokes(), with_inertia(false), with_inertia(true)] {
+    let single = |params: FluidParams| FluidParams {
+        precision: Precision::Single,
+        ..params
+    };
+    for params in [
+        stokes(),
+        with_inertia(false),
+        with_inertia(true),
+        single(stokes()),
+        single(with_inertia(true)),
+    ] {
+        // f32 transforms round each value to 24 bits: a relative error of a few 1e-7 after
+        // the twelve radix stages of a 16^3 round trip.
+        let tolerance = match params.precision {
+            Precision::Double => 1e-12,
+            Precision::Single => 1e-5,
+        };
         let mut solver = FluidSolver::new(g, params).unwrap();
+        let mut worst = 0.0f64;
         for k in modes {
             let s: [f64; 3] = k.map(|ka| (2.0 * PI * ka as f64 / m as f64).sin() / g.h);
             let l: f64 = k
@@ -363,8 +385,9 @@ fn single_fourier_mode_gives_the_exact_discrete_solution() {
                         let p = g.index(i, j, kk);
                         for c in 0..3 {
                             let expected = projected[c] * phase(i, j, kk).cos();
+                            worst = worst.max((u[c][p] - expected).abs() / scale);
                             assert!(
-                                (u[c][p] - expected).abs() < 1e-12 * scale,
+                                (u[c][p] - expected).abs() < tolerance * scale,
                                 "{params:?} k {k:?} at {:?} c {c}: {} vs {expected}",
                                 [i, j, kk],
                                 u[c][p]
@@ -373,6 +396,11 @@ fn single_fourier_mode_gives_the_exact_discrete_solution() {
                     }
                 }
             }
+        }
+        eprintln!("{params:?}: largest relative error {worst:.2e}");
+        if params.precision == Precision::Single {
+            // The setting takes effect: the transforms really round to f32.
+            assert!(worst > 1e-10, "f32 transforms as exact as f64: {worst:e}");
         }
     }
 }
@@ -571,4 +599,40 @@ fn inertia_is_a_small_correction_at_the_paper_parameters() {
             "relative difference {relative:e} outside ({lower:e}, {upper:e})"
         );
     }
+}
+
+/// Mixed precision on a whole run: the tiny scene's filament moved by 40 Stokes steps with f32
+/// transforms stays within 1e-4 of its f64 displacement. The lattice's forces are large and
+/// nearly cancel between neighbouring points; the test checks that rounding the spread force
+/// density to f32 does not swamp the net flow they leave.
+#[test]
+fn f32_transforms_follow_the_f64_trajectory() {
+    let run = |precision: Precision| {
+        let scene = Scene {
+            transform_precision: precision,
+            motor_force_dyne: 2e-11,
+            ..support::tiny_scene(false, false)
+        };
+        let mut model = Model::new(&scene).unwrap();
+        let mut state = model.initial_state();
+        let start = state.positions.clone();
+        for _ in 0..40 {
+            model.step(&mut state).unwrap();
+        }
+        (start, state.positions)
+    };
+    let (start, double) = run(Precision::Double);
+    let (_, single) = run(Precision::Single);
+    let norm = |a: &[[f64; 3]], b: &[[f64; 3]]| {
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).powi(2)).sum::<f64>())
+            .sum::<f64>()
+            .sqrt()
+    };
+    let moved = norm(&double, &start);
+    let difference = norm(&single, &double);
+    eprintln!("displacement {moved:.3e} cm, f32 - f64 {difference:.3e} cm");
+    assert!(moved > 0.0 && difference > 0.0, "{moved:e} {difference:e}");
+    assert!(difference < 1e-4 * moved, "{:.2e}", difference / moved);
 }

@@ -165,6 +165,7 @@ fn rigid_rotation_gives_the_hydrodynamic_radius() {
             dt: 0.0,
             inertia: false,
             advection: false,
+            precision: whirl::fluid::Precision::Double,
         },
     )
     .unwrap();

@@ -147,33 +147,41 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     }
 }
 
+/// At 0.94 M_c of the theory (sub-critical) one warm-up, two restarts: the small bend stays near
+/// straight while the large one settles into a steady large-amplitude whirl (the `whirling`
+/// outcome). Two end states at one force from two initial bends: the bistability of a
+/// subcritical bifurcation, with a steady whirl where the paper saw overwhirling.
 #[test]
-fn bistability_quick_restarts_both_bends_from_one_warmup_and_both_decay_below_onset() {
+fn bistability_quick_one_warmup_small_bend_stays_straight_large_bend_whirls_steadily() {
     let dir = Dir::new("bistability-quick");
     let store = dir.store();
     let file = study("bistability-quick.toml");
     let f = file.to_str().unwrap();
-    // The warm-up (20000 steps) once, then the two branches (50000 steps each) from its end.
-    assert_eq!(run(&store, &[f, "--stage", "outcome"]), 20_000 + 2 * 50_000);
+    // The warm-up (20000 steps) once, then the two branches (100000 steps each) from its end.
+    assert_eq!(
+        run(&store, &[f, "--stage", "outcome"]),
+        20_000 + 2 * 100_000
+    );
     let rows = show(&store, &file, "outcome");
     let small = result(&rows, "0.002");
-    let large = result(&rows, "0.018");
+    let large = result(&rows, "0.026");
     let num = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"));
-    assert!(num(small, "initial_bend_angle_deg") < 15.0);
-    assert!(num(large, "initial_bend_angle_deg") > 80.0);
-    for b in [small, large] {
-        // At 0.82 M_c the bend decays and the tip never comes near the motor.
-        assert!(
-            num(b, "final_bend_angle_deg") < 0.9 * num(b, "initial_bend_angle_deg"),
-            "{b}"
-        );
-        assert!(num(b, "min_tip_height_nm") > 0.0, "{b}");
-        assert_ne!(b["outcome"], "overwhirling");
-    }
+    assert!(num(small, "initial_bend_angle_deg") < 15.0, "{small}");
+    assert!(num(large, "initial_bend_angle_deg") > 120.0, "{large}");
+    // The small bend neither grows nor leaves twirling.
+    assert!(num(small, "max_bend_angle_deg") < 20.0, "{small}");
+    assert!(num(small, "final_bend_angle_deg") < 15.0, "{small}");
+    assert!(!["whirling", "overwhirling"].contains(&small["outcome"].as_str().unwrap()));
+    // The large one loses part of its bend and then holds it, the tip above the motor.
+    assert_eq!(large["outcome"], "whirling", "{large}");
+    let final_large = num(large, "final_bend_angle_deg");
+    assert!((60.0..110.0).contains(&final_large), "{large}");
+    assert!(num(large, "min_tip_height_nm") > 0.0, "{large}");
+    assert!(final_large > 4.0 * num(small, "final_bend_angle_deg"));
     // The same force turns the motor at nearly the same rate, bent or not.
     let (fs, fl) = (
         num(small, "motor_frequency_hz"),
         num(large, "motor_frequency_hz"),
     );
-    assert!((fs - fl).abs() < 0.15 * fs, "{fs} Hz, {fl} Hz");
+    assert!((fs - fl).abs() < 0.2 * fs, "{fs} Hz, {fl} Hz");
 }

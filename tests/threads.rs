@@ -1,11 +1,19 @@
 //! The thread count is not physics: one and two threads give bitwise the same fluid solve and
-//! the same model run, in every scheme.
+//! the same model run, in every scheme and in both transform precisions.
 
 mod support;
 
-use whirl::fluid::FluidSolver;
+use whirl::fluid::{FluidParams, FluidSolver, Precision};
 use whirl::ib::{Footprint, Grid, Stencils};
 use whirl::model::Model;
+use whirl::scene::Scene;
+
+/// Every scheme in both precisions.
+fn schemes_and_precisions() -> impl Iterator<Item = ((bool, bool), Precision)> {
+    support::SCHEMES
+        .into_iter()
+        .flat_map(|scheme| [(scheme, Precision::Double), (scheme, Precision::Single)])
+}
 
 fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
@@ -13,8 +21,11 @@ fn bits(v: &[f64]) -> Vec<u64> {
 
 #[test]
 fn model_runs_are_bitwise_independent_of_the_thread_count() {
-    for (inertia, advection) in support::SCHEMES {
-        let scene = support::tiny_scene(inertia, advection);
+    for ((inertia, advection), precision) in schemes_and_precisions() {
+        let scene = Scene {
+            transform_precision: precision,
+            ..support::tiny_scene(inertia, advection)
+        };
         let run = |threads: usize| {
             let mut model = Model::with_threads(&scene, threads).unwrap();
             let mut state = model.initial_state();
@@ -28,7 +39,7 @@ fn model_runs_are_bitwise_independent_of_the_thread_count() {
         assert_eq!(
             flat(&one.positions),
             flat(&two.positions),
-            "{inertia} {advection}"
+            "{inertia} {advection} {precision:?}"
         );
         assert_eq!(
             flat(one.markers.as_ref().unwrap()),
@@ -72,8 +83,11 @@ fn solves_are_bitwise_independent_of_threads_and_footprint() {
     stencils.add_to_footprint(&mut footprint);
     footprint.finish();
     assert!(!footprint.is_full() && !footprint.is_empty());
-    for (inertia, advection) in support::SCHEMES {
-        let params = support::paper_fluid(inertia, advection);
+    for ((inertia, advection), precision) in schemes_and_precisions() {
+        let params = FluidParams {
+            precision,
+            ..support::paper_fluid(inertia, advection)
+        };
         let solve = |threads: usize| {
             let mut solver = FluidSolver::with_threads(grid, params, threads).unwrap();
             let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);
@@ -83,7 +97,11 @@ fn solves_are_bitwise_independent_of_threads_and_footprint() {
         };
         let (one, two) = (solve(1), solve(2));
         for (a, b) in one.iter().zip(&two) {
-            assert_eq!(bits(a), bits(b), "inertia {inertia}, advection {advection}");
+            assert_eq!(
+                bits(a),
+                bits(b),
+                "inertia {inertia}, advection {advection}, {precision:?}"
+            );
         }
         if inertia {
             // From u^n into a separate buffer, reading the force on its support only.

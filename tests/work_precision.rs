@@ -1,7 +1,8 @@
 //! The precision study on a small scene, end to end: `whirl run` of dt and grid ladders, then
 //! the report's precision section read back through the library (errors against the finest
 //! rung, observed orders) and written by `whirl report` (the table, the log-log figure, the
-//! recommendation; missing stages named with the command that computes them).
+//! recommendation, the f32 transforms against f64; missing stages named with the command that
+//! computes them).
 
 mod support;
 
@@ -80,6 +81,26 @@ from = "filament"
 scene = { initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0 }
 duration_s = 0.002
 sweep = { "scene.grid" = [24, 32, 40] }
+
+[[stage]]
+id = "motor_f32"
+kind = "run"
+from = "filament"
+scene = { initial_bend_per_nm = 2e-3, transform_precision = "f32" }
+duration_s = 0.002
+
+[[stage]]
+id = "outcome_f32"
+kind = "analyze"
+from = "motor_f32"
+window_s = [0.00095, 0.00205]
+
+[[stage]]
+id = "relax_f32"
+kind = "run"
+from = "filament"
+scene = { initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0, transform_precision = "f32" }
+duration_s = 0.002
 "#;
 
 fn text(out: &std::process::Output) -> String {
@@ -195,6 +216,21 @@ fn a_dt_ladder_in_stokes_converges_at_first_order_and_the_report_shows_it() {
             && md.contains("![Relative error against CPU time"),
         "{md}"
     );
+    // Mixed precision: both quantities of the f32 runs against the f64 rung dt = 5e-6 s, and
+    // what f32 adds is far below the scheme's own error there.
+    let mixed: Vec<&str> = md
+        .lines()
+        .filter(|l| {
+            l.starts_with("| frequency | m = 32, dt = 5e-6 s")
+                || l.starts_with("| tip | m = 32, dt = 5e-6 s")
+        })
+        .collect();
+    assert_eq!(mixed.len(), 2, "{md}");
+    let verdict = md
+        .lines()
+        .find(|l| l.starts_with("Measured: frequency: f32 adds"))
+        .unwrap_or_else(|| panic!("{md}"));
+    assert_eq!(verdict.matches("(negligible)").count(), 2, "{verdict}");
     let png = std::fs::read(out_dir.join("precision_work.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
 }

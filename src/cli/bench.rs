@@ -8,7 +8,7 @@ use std::time::Instant;
 use clap::Args;
 use rustfft::num_complex::Complex;
 
-use crate::fluid::{Fft3, FluidSolver};
+use crate::fluid::{Fft3, FluidSolver, Precision};
 use crate::ib::Stencils;
 use crate::model::Model;
 use crate::scene::Scene;
@@ -68,23 +68,26 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
     });
     println!("whirl bench: {}^3 grid, the paper's filament (1178 points, 9921 springs), {threads} thread(s), median of {n}", args.grid);
     println!("FFT floor (3 r2c + 3 c2r, one thread): {floor:.3} ms");
+    println!("(the Stokes step prunes its transforms to the filament's footprint; the paper's scheme needs the whole grid)");
+    let stokes = Scene {
+        grid: args.grid,
+        initial_bend_per_nm: 8.6e-4,
+        ..Scene::stokes()
+    };
+    let paper = Scene {
+        grid: args.grid,
+        initial_bend_per_nm: 8.6e-4,
+        ..Scene::default()
+    };
+    let single = |scene: &Scene| Scene {
+        transform_precision: Precision::Single,
+        ..scene.clone()
+    };
     for (name, scene) in [
-        (
-            "Stokes (inertia and advection off)",
-            Scene {
-                grid: args.grid,
-                initial_bend_per_nm: 8.6e-4,
-                ..Scene::stokes()
-            },
-        ),
-        (
-            "paper's scheme (inertia and advection)",
-            Scene {
-                grid: args.grid,
-                initial_bend_per_nm: 8.6e-4,
-                ..Scene::default()
-            },
-        ),
+        ("Stokes (inertia and advection off)", stokes.clone()),
+        ("Stokes, f32 transforms", single(&stokes)),
+        ("paper's scheme (inertia and advection)", paper.clone()),
+        ("paper's scheme, f32 transforms", single(&paper)),
     ] {
         let mut model = Model::with_threads(&scene, threads)?;
         let mut state = model.initial_state();
@@ -125,7 +128,6 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
             step / floor
         );
         println!("  phases alone: forces {force_ms:.3} ms, spread {spread_ms:.3} ms, full fluid solve {solve_ms:.3} ms, interpolate {interp_ms:.3} ms");
-        println!("  the step prunes the solve to the filament's footprint where the scheme allows (Stokes)");
         println!(
             "  3e6 steps (15 s simulated, a paper-length run): {:.1} h",
             3e6 * step / 3.6e6

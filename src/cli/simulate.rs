@@ -125,11 +125,12 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
     let mut state = model.initial_state();
     let est = stability::estimate(&model, &state, 60)?;
     println!(
-        "scene: {}^3 grid, box {} nm, dt {:e} s, {}, c = {:e} dyne, initial bend {:e} /nm, {} steps ({:e} s)",
+        "scene: {}^3 grid, box {} nm, dt {:e} s, {}, {} transforms, c = {:e} dyne, initial bend {:e} /nm, {} steps ({:e} s)",
         scene.grid,
         scene.box_nm,
         scene.dt_s,
         if scene.inertia { "Navier-Stokes (the paper's scheme)" } else { "steady Stokes" },
+        scene.transform_precision.name(),
         scene.motor_force_dyne,
         scene.initial_bend_per_nm,
         steps,

@@ -14,4 +14,4 @@ pub mod solver;
 pub use difference::{divergence, upwind_advection};
 pub use fft::Fft3;
 pub use pool::default_threads;
-pub use solver::{FluidParams, FluidSolver};
+pub use solver::{FluidParams, FluidSolver, Precision};

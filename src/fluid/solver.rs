@@ -46,27 +46,101 @@ pub struct FluidParams {
     pub inertia: bool,
     /// Keep the upwind advection term of (4.11); requires `inertia`.
     pub advection: bool,
+    /// The floating-point type of the transforms and the projection.
+    pub precision: Precision,
+}
+
+/// The floating-point type in which the solver transforms and projects. The grid fields it
+/// reads and writes (force density, velocity) stay f64 either way, as do the Lagrangian
+/// positions and forces: `Single` is mixed precision, rounding each z line of the source to
+/// f32 on the way in and widening the velocity on the way out.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    schemars::JsonSchema,
+)]
+pub enum Precision {
+    /// f64 throughout (the default).
+    #[default]
+    #[serde(rename = "f64")]
+    Double,
+    /// f32 transforms: about twice the transform throughput (8 values per AVX register instead
+    /// of 4), a relative round-off of about 1e-7 instead of 1e-16.
+    #[serde(rename = "f32")]
+    Single,
+}
+
+impl Precision {
+    /// True for the default, f64.
+    pub fn is_double(&self) -> bool {
+        *self == Precision::Double
+    }
+
+    /// "f64" or "f32", as in a scene file.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Precision::Double => "f64",
+            Precision::Single => "f32",
+        }
+    }
+}
+
+/// The floating-point types the solver runs in: rustfft's numbers with an exact conversion
+/// from their values to f64 and a rounding one from f64.
+pub trait Real: rustfft::FftNum + Default {
+    /// `value` rounded to this type (exact for f64).
+    fn of(value: f64) -> Self;
+    /// This value as f64 (exact).
+    fn wide(self) -> f64;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn of(value: f64) -> f64 {
+        value
+    }
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        self
+    }
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn of(value: f64) -> f32 {
+        value as f32
+    }
+    #[inline(always)]
+    fn wide(self) -> f64 {
+        f64::from(self)
+    }
 }
 
 /// The 1-D plans of length m.
-struct Plans {
-    r2c: Arc<dyn RealToComplex<f64>>,
-    c2r: Arc<dyn ComplexToReal<f64>>,
-    forward: Arc<dyn Fft<f64>>,
-    inverse: Arc<dyn Fft<f64>>,
+struct Plans<T: Real> {
+    r2c: Arc<dyn RealToComplex<T>>,
+    c2r: Arc<dyn ComplexToReal<T>>,
+    forward: Arc<dyn Fft<T>>,
+    inverse: Arc<dyn Fft<T>>,
 }
 
 /// One thread's scratch.
 #[derive(Debug)]
-struct Scratch {
-    /// One real z line per component.
-    lines: [Vec<f64>; 3],
+struct Scratch<T: Real> {
+    /// One real z line per component, in the transforms' type.
+    lines: [Vec<T>; 3],
     /// One transformed z line, m/2 + 1 values.
-    z_line: Vec<Complex<f64>>,
+    z_line: Vec<Complex<T>>,
     /// The 1-D transforms' scratch.
-    fft: Vec<Complex<f64>>,
+    fft: Vec<Complex<T>>,
     /// TILE x lines per component.
-    tile: [Vec<Complex<f64>>; 3],
+    tile: [Vec<Complex<T>>; 3],
     /// One z line padded by its periodic neighbours, m + 2 values, then m zeros.
     pad: Vec<f64>,
 }
@@ -95,23 +169,44 @@ enum Source<'a> {
 /// the inverse along x, per (kz, ky) tile; inverse along y and complex-to-real along z, per x
 /// slab. Every value is computed by the same code whatever the thread count, so the result is
 /// bitwise independent of it. [`FluidSolver::solve_on`] skips the z lines a footprint excludes.
+/// The transforms run in the type of [`FluidParams::precision`].
 pub struct FluidSolver {
     grid: Grid,
     params: FluidParams,
-    plans: Plans,
-    /// s(k) = sin(2 pi k / m) / h for k in 0..m, exactly odd in k and exactly 0 at k = 0, m/2.
-    sine: Vec<f64>,
-    /// The projection's per-mode factors, tabulated once from s and from the symbol
-    /// 4 sin^2(pi k / m) / h^2 of the Laplacian along each axis: [`Table`].
-    table: Table,
-    /// The half-transformed components, y contiguous: index (x * (m/2 + 1) + kz) * m + y.
-    half: [Vec<Complex<f64>>; 3],
-    /// One per thread.
-    scratch: Vec<Mutex<Scratch>>,
+    transforms: Transforms,
     /// Every column.
     full: Footprint,
     pool: Pool,
     /// The CPU has AVX2: the hot loops run their AVX2 build (bitwise the same results).
+    avx2: bool,
+}
+
+/// The solver's plans, tables and spectra in the type of its precision.
+enum Transforms {
+    Double(Spectral<f64>),
+    Single(Spectral<f32>),
+}
+
+/// Plans, tables, spectra and scratch in one floating-point type.
+struct Spectral<T: Real> {
+    plans: Plans<T>,
+    /// s(k) = sin(2 pi k / m) / h for k in 0..m, exactly odd in k and exactly 0 at k = 0, m/2.
+    sine: Vec<T>,
+    /// The projection's per-mode factors, tabulated once from s and from the symbol
+    /// 4 sin^2(pi k / m) / h^2 of the Laplacian along each axis: [`Table`].
+    table: Table<T>,
+    /// The half-transformed components, y contiguous: index (x * (m/2 + 1) + kz) * m + y.
+    half: [Vec<Complex<T>>; 3],
+    /// One per thread.
+    scratch: Vec<Mutex<Scratch<T>>>,
+}
+
+/// What a pass of the transforms needs besides the spectra.
+#[derive(Clone, Copy)]
+struct Context<'a> {
+    grid: Grid,
+    params: FluidParams,
+    pool: &'a Pool,
     avx2: bool,
 }
 
@@ -152,7 +247,6 @@ impl FluidSolver {
             ));
         }
         let m = grid.m;
-        let nz = m / 2 + 1;
         let tau = 2.0 * std::f64::consts::PI;
         // Computed for 0 <= k <= m/2 and mirrored, so that the symmetries are exact by
         // construction (the tabulated projection factors rely on them).
@@ -183,44 +277,16 @@ impl FluidSolver {
         } else {
             0.0
         };
-        let table = Table::new(&sine, &laplacian, a0, params.mu);
-        let mut real_planner = RealFftPlanner::<f64>::new();
-        let mut planner = FftPlanner::<f64>::new();
-        let plans = Plans {
-            r2c: real_planner.plan_fft_forward(m),
-            c2r: real_planner.plan_fft_inverse(m),
-            forward: planner.plan_fft_forward(m),
-            inverse: planner.plan_fft_inverse(m),
-        };
-        let scratch_len = [
-            plans.r2c.get_scratch_len(),
-            plans.c2r.get_scratch_len(),
-            plans.forward.get_inplace_scratch_len(),
-            plans.inverse.get_inplace_scratch_len(),
-        ]
-        .into_iter()
-        .max()
-        .unwrap_or(0);
         let pool = Pool::new(threads);
-        let scratch = (0..pool.threads())
-            .map(|_| {
-                Mutex::new(Scratch {
-                    lines: std::array::from_fn(|_| vec![0.0; m]),
-                    z_line: vec![Complex::default(); nz],
-                    fft: vec![Complex::default(); scratch_len],
-                    tile: std::array::from_fn(|_| vec![Complex::default(); TILE * m]),
-                    pad: vec![0.0; 2 * m + 2],
-                })
-            })
-            .collect();
+        let symbols = (&sine[..], &laplacian[..], a0, params.mu);
+        let transforms = match params.precision {
+            Precision::Double => Transforms::Double(Spectral::new(m, symbols, pool.threads())),
+            Precision::Single => Transforms::Single(Spectral::new(m, symbols, pool.threads())),
+        };
         Ok(FluidSolver {
             grid,
             params,
-            plans,
-            sine,
-            table,
-            half: std::array::from_fn(|_| vec![Complex::default(); m * nz * m]),
-            scratch,
+            transforms,
             full: Footprint::full(&grid),
             pool,
             avx2: has_avx2(),
@@ -265,7 +331,6 @@ impl FluidSolver {
         };
         let full = std::mem::replace(&mut self.full, Footprint::empty(&Grid { m: 0, h: 1.0 }));
         self.forward(source, &full);
-        self.middle(&full);
         self.backward(&full, velocity);
         self.full = full;
     }
@@ -302,7 +367,6 @@ impl FluidSolver {
         };
         let full = std::mem::replace(&mut self.full, Footprint::empty(&Grid { m: 0, h: 1.0 }));
         self.forward(source, &full);
-        self.middle(&full);
         self.backward(&full, out);
         self.full = full;
     }
@@ -322,7 +386,6 @@ impl FluidSolver {
         assert_eq!(footprint.m(), self.grid.m, "footprint of another grid");
         self.check(force.iter().chain(out.iter()));
         self.forward(Source::Force(force), footprint);
-        self.middle(footprint);
         self.backward(footprint, out);
     }
 
@@ -332,17 +395,98 @@ impl FluidSolver {
         }
     }
 
+    /// What the passes read, and the spectra they write.
+    fn parts(&mut self) -> (Context<'_>, &mut Transforms) {
+        let context = Context {
+            grid: self.grid,
+            params: self.params,
+            pool: &self.pool,
+            avx2: self.avx2,
+        };
+        (context, &mut self.transforms)
+    }
+
+    /// The forward transforms of the source on the footprint (the source is read only here).
+    fn forward(&mut self, source: Source<'_>, footprint: &Footprint) {
+        let (context, transforms) = self.parts();
+        match transforms {
+            Transforms::Double(spectral) => spectral.forward(&context, source, footprint),
+            Transforms::Single(spectral) => spectral.forward(&context, source, footprint),
+        }
+    }
+
+    /// The projection and the inverse transforms into `out` on the footprint.
+    fn backward(&mut self, footprint: &Footprint, out: &mut [Vec<f64>; 3]) {
+        let (context, transforms) = self.parts();
+        match transforms {
+            Transforms::Double(spectral) => {
+                spectral.middle(&context, footprint);
+                spectral.backward(&context, footprint, out);
+            }
+            Transforms::Single(spectral) => {
+                spectral.middle(&context, footprint);
+                spectral.backward(&context, footprint, out);
+            }
+        }
+    }
+}
+
+impl<T: Real> Spectral<T> {
+    /// Plans, tables and scratch for an m^3 grid on `threads` threads; `symbols` are s(k), the
+    /// Laplacian's symbol l(k) per axis (f64), a0 and mu.
+    fn new(m: usize, symbols: (&[f64], &[f64], f64, f64), threads: usize) -> Spectral<T> {
+        let (sine, laplacian, a0, mu) = symbols;
+        let nz = m / 2 + 1;
+        let table = Table::new(sine, laplacian, a0, mu);
+        let mut real_planner = RealFftPlanner::<T>::new();
+        let mut planner = FftPlanner::<T>::new();
+        let plans = Plans {
+            r2c: real_planner.plan_fft_forward(m),
+            c2r: real_planner.plan_fft_inverse(m),
+            forward: planner.plan_fft_forward(m),
+            inverse: planner.plan_fft_inverse(m),
+        };
+        let scratch_len = [
+            plans.r2c.get_scratch_len(),
+            plans.c2r.get_scratch_len(),
+            plans.forward.get_inplace_scratch_len(),
+            plans.inverse.get_inplace_scratch_len(),
+        ]
+        .into_iter()
+        .max()
+        .unwrap_or(0);
+        let scratch = (0..threads)
+            .map(|_| {
+                Mutex::new(Scratch {
+                    lines: std::array::from_fn(|_| vec![T::zero(); m]),
+                    z_line: vec![Complex::default(); nz],
+                    fft: vec![Complex::default(); scratch_len],
+                    tile: std::array::from_fn(|_| vec![Complex::default(); TILE * m]),
+                    pad: vec![0.0; 2 * m + 2],
+                })
+            })
+            .collect();
+        Spectral {
+            plans,
+            sine: sine.iter().map(|&s| T::of(s)).collect(),
+            table,
+            half: std::array::from_fn(|_| vec![Complex::default(); m * nz * m]),
+            scratch,
+        }
+    }
+
     /// Real-to-complex along z of the source on the footprint's lines, then complex along y,
     /// into `self.half`; x slabs without lines are left out (they stay zero for
     /// [`FluidSolver::middle`], which reads only the footprint's x).
-    fn forward(&mut self, source: Source<'_>, footprint: &Footprint) {
-        let (grid, params) = (self.grid, self.params);
+    fn forward(&mut self, context: &Context<'_>, source: Source<'_>, footprint: &Footprint) {
+        let Context {
+            grid, params, pool, ..
+        } = *context;
         let (m, nz) = (grid.m, grid.m / 2 + 1);
-        let FluidSolver {
+        let Spectral {
             plans,
             half,
             scratch,
-            pool,
             ..
         } = self;
         let threads = pool.threads();
@@ -382,24 +526,23 @@ impl FluidSolver {
 
     /// Per (kz, ky) tile: the forward transform along x (inputs outside the footprint's x are
     /// zero), the projection, and the inverse along x, written back on the footprint's x.
-    fn middle(&mut self, footprint: &Footprint) {
-        let m = self.grid.m;
+    fn middle(&mut self, context: &Context<'_>, footprint: &Footprint) {
+        let Context {
+            grid, pool, avx2, ..
+        } = *context;
+        let m = grid.m;
         let nz = m / 2 + 1;
-        let FluidSolver {
+        let Spectral {
             plans,
             half,
             scratch,
-            pool,
             sine,
             table,
-            avx2,
-            ..
         } = self;
         let threads = pool.threads();
         let halves = half.each_mut().map(|h| SharedSlice::new(h));
         let xs = footprint.xs();
         let dense = xs.len() == m;
-        let avx2 = *avx2;
         let symbols = Symbols { sine, table };
         let blocks = m.div_ceil(TILE);
         let tiles = nz * blocks;
@@ -443,14 +586,14 @@ impl FluidSolver {
     }
 
     /// Inverse along y and complex-to-real along z, on the footprint's lines, into `out`.
-    fn backward(&mut self, footprint: &Footprint, out: &mut [Vec<f64>; 3]) {
-        let m = self.grid.m;
+    fn backward(&mut self, context: &Context<'_>, footprint: &Footprint, out: &mut [Vec<f64>; 3]) {
+        let Context { grid, pool, .. } = *context;
+        let m = grid.m;
         let nz = m / 2 + 1;
-        let FluidSolver {
+        let Spectral {
             plans,
             half,
             scratch,
-            pool,
             ..
         } = self;
         let threads = pool.threads();
@@ -465,20 +608,24 @@ impl FluidSolver {
                 let slabs = halves
                     .each_ref()
                     .map(|h| unsafe { h.slice(x * nz * m..(x + 1) * nz * m) });
+                let line = &mut s.lines[0];
                 for (slab, field) in slabs.into_iter().zip(&outs) {
                     plans.inverse.process_with_scratch(slab, &mut s.fft);
                     for y in (0..m).filter(|&y| footprint.contains(x, y)) {
                         for (kz, value) in s.z_line.iter_mut().enumerate() {
                             *value = slab[kz * m + y];
                         }
-                        s.z_line[0].im = 0.0;
-                        s.z_line[nz - 1].im = 0.0;
-                        let p = (x * m + y) * m;
-                        let line = unsafe { field.slice(p..p + m) };
+                        s.z_line[0].im = T::zero();
+                        s.z_line[nz - 1].im = T::zero();
                         plans
                             .c2r
                             .process_with_scratch(&mut s.z_line, line, &mut s.fft)
                             .expect("buffer lengths are fixed at construction");
+                        let p = (x * m + y) * m;
+                        let to = unsafe { field.slice(p..p + m) };
+                        for (to, &value) in to.iter_mut().zip(line.iter()) {
+                            *to = value.wide();
+                        }
                     }
                 }
             }
@@ -502,19 +649,20 @@ fn has_avx2() -> bool {
 /// on ky and kx only through |ky| and |kx| (s^2 and l are exactly even), so rows are kept for
 /// ky in 0..=m/2: index ((kz * (m/2 + 1)) + min(ky, m - ky)) * m + kx. Every value is stored
 /// twice, once for the real and once for the imaginary part of the mode, so that the
-/// projection runs over the spectrum as plain f64 (no shuffles).
-struct Table {
+/// projection runs over the spectrum as plain reals (no shuffles). Computed in f64 and rounded
+/// to the solver's type.
+struct Table<T: Real> {
     m: usize,
-    inv_s2: Vec<f64>,
-    scale: Vec<f64>,
+    inv_s2: Vec<T>,
+    scale: Vec<T>,
     /// s(kx), each twice.
-    sine: Vec<f64>,
+    sine: Vec<T>,
 }
 
-impl Table {
+impl<T: Real> Table<T> {
     /// The factors for a = a0 + mu l; the same IEEE operations, in the same order, as the
     /// per-row computation this table replaces.
-    fn new(sine: &[f64], laplacian: &[f64], a0: f64, mu: f64) -> Table {
+    fn new(sine: &[f64], laplacian: &[f64], a0: f64, mu: f64) -> Table<T> {
         let m = sine.len();
         let half = m / 2 + 1;
         let normalisation = 1.0 / (m * m * m) as f64;
@@ -533,12 +681,12 @@ impl Table {
                     } else {
                         normalisation / (a0 + mu * (laplacian[kx] + ly + lz))
                     };
-                    inv_s2.extend([inverse; 2]);
-                    scale.extend([factor; 2]);
+                    inv_s2.extend([T::of(inverse); 2]);
+                    scale.extend([T::of(factor); 2]);
                 }
             }
         }
-        let sine = sine.iter().flat_map(|&s| [s; 2]).collect();
+        let sine = sine.iter().flat_map(|&s| [T::of(s); 2]).collect();
         Table {
             m,
             inv_s2,
@@ -549,7 +697,7 @@ impl Table {
 
     /// The row (kz, ky) along kx, each value twice: (1 / |s|^2, 1 / (m^3 a)).
     #[inline(always)]
-    fn row(&self, kz: usize, ky: usize) -> (&[f64], &[f64]) {
+    fn row(&self, kz: usize, ky: usize) -> (&[T], &[T]) {
         let m = self.m;
         let p = 2 * (kz * (m / 2 + 1) + ky.min(m - ky)) * m;
         (&self.inv_s2[p..p + 2 * m], &self.scale[p..p + 2 * m])
@@ -557,19 +705,19 @@ impl Table {
 }
 
 /// What the projection needs.
-struct Symbols<'a> {
-    sine: &'a [f64],
-    table: &'a Table,
+struct Symbols<'a, T: Real> {
+    sine: &'a [T],
+    table: &'a Table<T>,
 }
 
 /// Replaces w^ by u^ = (w^ - s (s . w^) / |s|^2) / a (divided by m^3) on the x lines of one
 /// tile, `[kz, ky0, rows]`; u^(0) = 0. With `avx2` the same code compiled for AVX2: the same
 /// IEEE operations in the same order (no contraction), so bitwise the same result.
-fn project_tile(
+fn project_tile<T: Real>(
     avx2: bool,
-    symbols: &Symbols<'_>,
+    symbols: &Symbols<'_, T>,
     at: [usize; 3],
-    tile: &mut [Vec<Complex<f64>>; 3],
+    tile: &mut [Vec<Complex<T>>; 3],
 ) {
     #[cfg(target_arch = "x86_64")]
     if avx2 {
@@ -583,25 +731,25 @@ fn project_tile(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn project_tile_avx2(
-    symbols: &Symbols<'_>,
+unsafe fn project_tile_avx2<T: Real>(
+    symbols: &Symbols<'_, T>,
     at: [usize; 3],
-    tile: &mut [Vec<Complex<f64>>; 3],
+    tile: &mut [Vec<Complex<T>>; 3],
 ) {
     project_tile_body(symbols, at, tile);
 }
 
 #[inline(always)]
-fn project_tile_body(
-    symbols: &Symbols<'_>,
+fn project_tile_body<T: Real>(
+    symbols: &Symbols<'_, T>,
     [kz, ky0, rows]: [usize; 3],
-    tile: &mut [Vec<Complex<f64>>; 3],
+    tile: &mut [Vec<Complex<T>>; 3],
 ) {
     let Symbols { sine, table } = *symbols;
     let m = sine.len();
     // The complex operations of the projection (complex times real, sums and differences)
     // act on the real and imaginary parts alike: the same IEEE operations on the spectrum as
-    // plain f64, real and imaginary parts interleaved.
+    // plain reals, real and imaginary parts interleaved.
     let [wx, wy, wz] = tile.each_mut().map(|w| as_reals(&mut w[..rows * m]));
     let sine_x = &table.sine[..2 * m];
     for r in 0..rows {
@@ -627,23 +775,23 @@ fn project_tile_body(
 
 /// The real and imaginary parts of `values`, interleaved.
 #[inline(always)]
-fn as_reals(values: &mut [Complex<f64>]) -> &mut [f64] {
+fn as_reals<T: Real>(values: &mut [Complex<T>]) -> &mut [T] {
     let len = 2 * values.len();
-    // SAFETY: `Complex<f64>` is `repr(C)` with fields re, im: two f64 without padding, with
-    // the alignment of f64; the borrow of `values` is handed on.
-    unsafe { std::slice::from_raw_parts_mut(values.as_mut_ptr().cast::<f64>(), len) }
+    // SAFETY: `Complex<T>` is `repr(C)` with fields re, im: two T without padding, with
+    // the alignment of T; the borrow of `values` is handed on.
+    unsafe { std::slice::from_raw_parts_mut(values.as_mut_ptr().cast::<T>(), len) }
 }
 
 impl Source<'_> {
-    /// The source's z line at (x, y), per component, into `lines`.
+    /// The source's z line at (x, y), per component, rounded to T, into `lines`.
     #[inline]
-    fn column(
+    fn column<T: Real>(
         &self,
         grid: &Grid,
         params: &FluidParams,
         x: usize,
         y: usize,
-        lines: &mut [Vec<f64>; 3],
+        lines: &mut [Vec<T>; 3],
         pad: &mut [f64],
     ) {
         let m = grid.m;
@@ -651,7 +799,9 @@ impl Source<'_> {
         match *self {
             Source::Force(force) => {
                 for (line, f) in lines.iter_mut().zip(force) {
-                    line.copy_from_slice(&f[p..p + m]);
+                    for (to, &value) in line.iter_mut().zip(&f[p..p + m]) {
+                        *to = T::of(value);
+                    }
                 }
             }
             Source::Inertial {
@@ -679,28 +829,29 @@ impl Source<'_> {
 /// [`inertial_column`] compiled for AVX2: bitwise the same result.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn inertial_column_avx2(
+unsafe fn inertial_column_avx2<T: Real>(
     grid: &Grid,
     params: &FluidParams,
     force: Option<&[Vec<f64>; 3]>,
     u: &[Vec<f64>; 3],
     at: [usize; 2],
-    lines: &mut [Vec<f64>; 3],
+    lines: &mut [Vec<T>; 3],
     pad: &mut [f64],
 ) {
     inertial_column(grid, params, force, u, at, lines, pad);
 }
 
 /// w = rho u^n / dt - rho (upwind advection of u^n, if on) + f^n on the z line (x, y): the
-/// arithmetic of [`super::upwind_advection`] followed by the sum, one line at a time.
+/// arithmetic of [`super::upwind_advection`] followed by the sum, one line at a time, in f64;
+/// the sum is rounded to T.
 #[inline(always)]
-fn inertial_column(
+fn inertial_column<T: Real>(
     grid: &Grid,
     params: &FluidParams,
     force: Option<&[Vec<f64>; 3]>,
     u: &[Vec<f64>; 3],
     [x, y]: [usize; 2],
-    lines: &mut [Vec<f64>; 3],
+    lines: &mut [Vec<T>; 3],
     pad: &mut [f64],
 ) {
     let FluidParams { rho, dt, .. } = *params;
@@ -713,7 +864,7 @@ fn inertial_column(
     if !params.advection {
         for (c, (line, u)) in lines.iter_mut().zip(u).enumerate() {
             for ((w, &f), &u) in line.iter_mut().zip(force_line(c)).zip(&u[p..p + m]) {
-                *w = rho / dt * u + f;
+                *w = T::of(rho / dt * u + f);
             }
         }
         return;
@@ -754,7 +905,7 @@ fn inertial_column(
             let sum = upwind(vx[k], xu[k], h, xd[k])
                 + upwind(vy[k], yu[k], h, yd[k])
                 + upwind(vz[k], zu[k], h, zd[k]);
-            line[k] = rho_dt * h - rho * (sum * inv_h) + f[k];
+            line[k] = T::of(rho_dt * h - rho * (sum * inv_h) + f[k]);
         }
     }
 }
@@ -772,6 +923,7 @@ mod tests {
             dt: 5e-6,
             inertia: true,
             advection: true,
+            precision: Precision::Double,
         };
         assert!(FluidSolver::new(grid, ok).is_ok());
         let bad = [

@@ -8,6 +8,7 @@ use super::table2::{
     case_figures, cases, fmt_opt, list_e, probes_table, theory_of, OUTCOME_COLUMNS,
 };
 use super::{paper, Report, StudyView};
+use crate::stages::TWIRL_MAX_BEND_DEG;
 use crate::study::{Study, Task};
 use crate::Error;
 
@@ -78,19 +79,44 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         .filter(|c| c.outcome() == "twirling")
         .map(|c| c.value)
         .collect();
-    let over: Vec<f64> = cases
+    let of = |outcome: &str| -> Vec<f64> {
+        cases
+            .iter()
+            .filter(|c| c.outcome() == outcome)
+            .map(|c| c.value)
+            .collect()
+    };
+    let (over, whirl) = (of("overwhirling"), of("whirling"));
+    // Two end states from one warm-up at one force: the small bend near straight (twirling, or
+    // at least not leaving it), the large one in a large-amplitude motion.
+    let near_straight: Vec<f64> = cases
         .iter()
-        .filter(|c| c.outcome() == "overwhirling")
+        .filter(|c| {
+            c.outcome() == "twirling"
+                || (c.outcome() == "undecided"
+                    && c.num("final_bend_angle_deg")
+                        .is_some_and(|b| b < 2.0 * TWIRL_MAX_BEND_DEG))
+        })
         .map(|c| c.value)
         .collect();
     let shown = relax.iter().any(|r| over.iter().any(|o| r < o));
+    let two_states = near_straight
+        .iter()
+        .any(|r| over.iter().chain(&whirl).any(|o| r < o));
     report.finding(&format!(
-        "Bistability, study `{}` (c = {:e} dyne): bends {} /nm relax, {} /nm overwhirl, the rest undecided: {}.",
+        "Bistability, study `{}` (c = {:e} dyne): bends {} /nm relax to twirling, {} /nm overwhirl, {} /nm settle into a steady large-amplitude whirl (the paper never saw one), the rest undecided: {}.",
         view.study.name,
         scene.motor_force_dyne,
         list_e(&relax),
         list_e(&over),
-        if shown { "small bends relax and large ones overwhirl at the same force, reproduced" } else { "not shown by these runs" }
+        list_e(&whirl),
+        if shown {
+            "small bends relax and large ones overwhirl at the same force, reproduced"
+        } else if two_states {
+            "two end states at one force (small bends stay near straight, large ones end in a large-amplitude motion): bistability, but not the paper's relax-or-overwhirl"
+        } else {
+            "not shown by these runs"
+        }
     ));
     if let Some(&i) = view.nodes("critical").first() {
         match view.result(i)? {
@@ -112,8 +138,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         report,
         &cases,
         ("bistability", "motor angle of the bent branches"),
-        ["relaxes", "overwhirls"],
-        |c, name| format!("bend {:e} /nm {name}", c.value),
+        |c, name| format!("bend {:e} /nm, {name}", c.value),
     )?;
     Ok(())
 }

@@ -46,22 +46,26 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             turned.push(format!("{} at c = {:e}", law(&c.scene.spring), c.force));
         }
     }
-    let undecided: Vec<String> = cases
-        .iter()
-        .filter(|c| c.outcome() == "undecided")
-        .map(|c| {
-            format!(
-                "{} at c = {:e} (final bend {} deg)",
-                law(&c.scene.spring),
-                c.force,
-                fmt_opt(c.num("final_bend_angle_deg"), 1)
-            )
-        })
-        .collect();
+    let of = |outcome: &str| -> Vec<String> {
+        cases
+            .iter()
+            .filter(|c| c.outcome() == outcome)
+            .map(|c| {
+                format!(
+                    "{} at c = {:e} (final bend {} deg)",
+                    law(&c.scene.spring),
+                    c.force,
+                    fmt_opt(c.num("final_bend_angle_deg"), 1)
+                )
+            })
+            .collect()
+    };
+    let (undecided, whirling) = (of("undecided"), of("whirling"));
     report.finding(&format!(
-        "Nonlinear springs, study `{}`: overwhirling turned into twirling by {}; {} runs undecided (no steady whirl shown).",
+        "Nonlinear springs, study `{}`: overwhirling turned into twirling by {}; steady whirling (the paper: never stabilised) {}; {} runs undecided.",
         view.study.name,
         if turned.is_empty() { "no nonlinear law in these runs".to_string() } else { turned.join("; ") },
+        if whirling.is_empty() { "in no run".to_string() } else { whirling.join("; ") },
         undecided.len()
     ));
     report.paragraph(&format!(

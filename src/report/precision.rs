@@ -22,7 +22,9 @@
 //! `scene.dt_s`, the analysis of the motor runs), `motor_grid`, `outcome_grid` and `relax_grid`
 //! (the grid ladder: swept over `scene.grid`), and optionally `motor_full` with `outcome_full`
 //! (a motor run in the paper's full scheme, with inertia and advection, compared with the
-//! dt-ladder rung of the same dt and grid). Nothing is computed here but differences, norms and
+//! dt-ladder rung of the same dt and grid), and optionally `motor_f32` with `outcome_f32` and
+//! `relax_f32` (the same motor and relaxation runs with f32 transforms, compared with the f64
+//! dt-ladder rungs of the same setting). Nothing is computed here but differences, norms and
 //! orders of stored values.
 
 use super::{Report, StudyView};
@@ -165,81 +167,84 @@ fn setting(view: &StudyView, i: usize) -> String {
     format!("m = {}, dt = {:e} s", scene.grid, scene.dt_s)
 }
 
-/// The frequency rungs of `ladder` (coarse to fine); what is missing goes to `missing`.
-fn frequency_rungs(
-    view: &StudyView,
-    ladder: &Ladder,
-    missing: &mut Vec<String>,
-) -> Result<Vec<Rung>, Error> {
-    let mut rungs = Vec::new();
-    for j in view.nodes(ladder.outcome) {
-        let Some((p, _)) = view.study.nodes[j].input else {
-            continue;
-        };
-        let (Some(cp), Some(info)) = (view.result(j)?, view.run_info(p)?) else {
-            missing.push(view.missing(j));
-            continue;
-        };
-        let Some(f) = cp.attrs.get("motor_frequency_hz").and_then(|v| v.as_f64()) else {
-            missing.push(format!(
-                "`{}` has no motor frequency (too few samples in its window)",
-                view.study.nodes[j].id
-            ));
-            continue;
-        };
-        rungs.push(Rung {
-            step_size: step_size(view, p, ladder.grid),
-            setting: setting(view, p),
-            steps: info.steps,
-            wall_s: info.wall_s,
-            cpu_s: info.cpu_s,
-            value: vec![f],
-            outcome: cp
-                .attrs
-                .get("outcome")
-                .and_then(|v| v.as_str())
-                .map(String::from),
-            start: Vec::new(),
-        });
-    }
-    rungs.sort_by(|a, b| b.step_size.total_cmp(&a.step_size));
-    Ok(rungs)
+/// The frequency rung of the analysis node `j` (of a motor run), or what is missing.
+fn frequency_rung(view: &StudyView, j: usize, grid: bool) -> Result<Result<Rung, String>, Error> {
+    let Some((p, _)) = view.study.nodes[j].input else {
+        return Ok(Err(format!(
+            "`{}` has no input run",
+            view.study.nodes[j].id
+        )));
+    };
+    let (Some(cp), Some(info)) = (view.result(j)?, view.run_info(p)?) else {
+        return Ok(Err(view.missing(j)));
+    };
+    let Some(f) = cp.attrs.get("motor_frequency_hz").and_then(|v| v.as_f64()) else {
+        return Ok(Err(format!(
+            "`{}` has no motor frequency (too few samples in its window)",
+            view.study.nodes[j].id
+        )));
+    };
+    Ok(Ok(Rung {
+        step_size: step_size(view, p, grid),
+        setting: setting(view, p),
+        steps: info.steps,
+        wall_s: info.wall_s,
+        cpu_s: info.cpu_s,
+        value: vec![f],
+        outcome: cp
+            .attrs
+            .get("outcome")
+            .and_then(|v| v.as_str())
+            .map(String::from),
+        start: Vec::new(),
+    }))
 }
 
-/// The tip rungs of `ladder` (coarse to fine); what is missing goes to `missing`.
-fn tip_rungs(
+/// The tip rung of the relaxation run node `i`, or what is missing.
+fn tip_rung(view: &StudyView, i: usize, grid: bool) -> Result<Result<Rung, String>, Error> {
+    let info = match view.state(i) {
+        NodeState::Done => view.run_info(i)?,
+        _ => None,
+    };
+    let (Some(info), Some(series)) = (info, view.series(i)?) else {
+        return Ok(Err(view.missing(i)));
+    };
+    let columns: Option<Vec<&[f64]>> = ["tip_x_nm", "tip_y_nm", "tip_z_nm"]
+        .iter()
+        .map(|c| series.column(c))
+        .collect();
+    let Some(columns) = columns.filter(|c| !c[0].is_empty()) else {
+        return Ok(Err(format!(
+            "`{}` has no tip samples",
+            view.study.nodes[i].id
+        )));
+    };
+    Ok(Ok(Rung {
+        step_size: step_size(view, i, grid),
+        setting: setting(view, i),
+        steps: info.steps,
+        wall_s: info.wall_s,
+        cpu_s: info.cpu_s,
+        value: columns.iter().map(|c| c[c.len() - 1]).collect(),
+        outcome: None,
+        start: columns.iter().map(|c| c[0]).collect(),
+    }))
+}
+
+/// The rungs `read` finds on the nodes of stage `id` (coarse to fine); what is missing goes to
+/// `missing`.
+fn rungs(
     view: &StudyView,
-    ladder: &Ladder,
+    id: &str,
     missing: &mut Vec<String>,
+    read: impl Fn(usize) -> Result<Result<Rung, String>, Error>,
 ) -> Result<Vec<Rung>, Error> {
     let mut rungs = Vec::new();
-    for i in view.nodes(ladder.relax) {
-        let info = match view.state(i) {
-            NodeState::Done => view.run_info(i)?,
-            _ => None,
-        };
-        let (Some(info), Some(series)) = (info, view.series(i)?) else {
-            missing.push(view.missing(i));
-            continue;
-        };
-        let columns: Option<Vec<&[f64]>> = ["tip_x_nm", "tip_y_nm", "tip_z_nm"]
-            .iter()
-            .map(|c| series.column(c))
-            .collect();
-        let Some(columns) = columns.filter(|c| !c[0].is_empty()) else {
-            missing.push(format!("`{}` has no tip samples", view.study.nodes[i].id));
-            continue;
-        };
-        rungs.push(Rung {
-            step_size: step_size(view, i, ladder.grid),
-            setting: setting(view, i),
-            steps: info.steps,
-            wall_s: info.wall_s,
-            cpu_s: info.cpu_s,
-            value: columns.iter().map(|c| c[c.len() - 1]).collect(),
-            outcome: None,
-            start: columns.iter().map(|c| c[0]).collect(),
-        });
+    for node in view.nodes(id) {
+        match read(node)? {
+            Ok(rung) => rungs.push(rung),
+            Err(message) => missing.push(message),
+        }
     }
     rungs.sort_by(|a, b| b.step_size.total_cmp(&a.step_size));
     Ok(rungs)
@@ -275,8 +280,14 @@ pub fn ladders(view: &StudyView) -> Result<(Vec<LadderResult>, Vec<String>), Err
     let mut missing = Vec::new();
     let mut out = Vec::new();
     for ladder in &LADDERS {
-        let frequency = measure(frequency_rungs(view, ladder, &mut missing)?, false);
-        let tip = measure(tip_rungs(view, ladder, &mut missing)?, true);
+        let grid = ladder.grid;
+        let frequency = rungs(view, ladder.outcome, &mut missing, |j| {
+            frequency_rung(view, j, grid)
+        })?;
+        let tip = rungs(view, ladder.relax, &mut missing, |i| {
+            tip_rung(view, i, grid)
+        })?;
+        let (frequency, tip) = (measure(frequency, false), measure(tip, true));
         out.push(LadderResult {
             name: ladder.name,
             grid: ladder.grid,
@@ -459,6 +470,132 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     recommendation(&found, report);
     refinement(&found, report);
     full_scheme(view, &found, report)?;
+    mixed_precision(view, &found, report)?;
+    Ok(())
+}
+
+/// The error f32 transforms add is called negligible when it is below this fraction of the
+/// scheme's own error at the same setting (the dt ladder's error of that rung).
+pub const NEGLIGIBLE_FRACTION: f64 = 0.1;
+
+/// The f32-transform runs `outcome_f32` (of `motor_f32`) and `relax_f32` against the f64
+/// dt-ladder rungs of the same setting: the difference they make, beside the scheme's own error
+/// there, and their cost.
+fn mixed_precision(
+    view: &StudyView,
+    found: &[LadderResult],
+    report: &mut Report,
+) -> Result<(), Error> {
+    if view.nodes("outcome_f32").is_empty() && view.nodes("relax_f32").is_empty() {
+        return Ok(());
+    }
+    let mut missing = Vec::new();
+    let frequency = rungs(view, "outcome_f32", &mut missing, |j| {
+        frequency_rung(view, j, false)
+    })?;
+    let tip = rungs(view, "relax_f32", &mut missing, |i| {
+        tip_rung(view, i, false)
+    })?;
+    let Some(dt) = found.iter().find(|l| !l.grid) else {
+        return Ok(());
+    };
+    let grid = found.iter().find(|l| l.grid);
+    let mut text = Vec::new();
+    let mut rows = Vec::new();
+    for (single, ladder, grid_ladder, quantity) in [
+        (
+            frequency.first(),
+            &dt.frequency,
+            grid.map(|g| &g.frequency),
+            "frequency",
+        ),
+        (tip.first(), &dt.tip, grid.map(|g| &g.tip), "tip"),
+    ] {
+        let Some(single) = single else { continue };
+        let Some(k) = ladder
+            .rungs
+            .iter()
+            .position(|r| r.setting == single.setting)
+        else {
+            text.push(format!(
+                "{quantity}: no f64 dt-ladder rung at {} to compare with",
+                single.setting
+            ));
+            continue;
+        };
+        let double = &ladder.rungs[k];
+        let difference = single
+            .value
+            .iter()
+            .zip(&double.value)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
+        // Relative as the ladder's errors are: to |f| or to the tip's displacement.
+        let scale = ladder.conv.error[k] / ladder.relative[k];
+        let added = difference / scale;
+        let own = ladder.relative[k];
+        let reference = k + 1 == ladder.rungs.len();
+        // The grid ladder's error of the same setting, unless that rung is its reference.
+        let grid_error = grid_ladder.and_then(|g| {
+            let i = g.rungs.iter().position(|r| r.setting == single.setting)?;
+            (i + 1 < g.rungs.len()).then(|| g.relative[i])
+        });
+        rows.push(vec![
+            quantity.to_string(),
+            single.setting.clone(),
+            format!("{added:.2e}"),
+            if reference {
+                "reference rung (0 by construction)".to_string()
+            } else {
+                format!("{own:.2e}")
+            },
+            if reference || own == 0.0 {
+                "-".to_string()
+            } else {
+                format!("{:.1e}", added / own)
+            },
+            grid_error.map_or("-".to_string(), |e| format!("{e:.2e}")),
+            format!("{:.1} / {:.1}", single.cpu_s, double.cpu_s),
+        ]);
+        if !reference && own > 0.0 {
+            text.push(format!(
+                "{quantity}: f32 adds {} of the scheme's own error at {} ({})",
+                pct(added / own),
+                single.setting,
+                if added < NEGLIGIBLE_FRACTION * own {
+                    "negligible"
+                } else {
+                    "not negligible"
+                }
+            ));
+        }
+    }
+    report.heading(4, "Mixed precision: f32 transforms");
+    report.paragraph(&format!(
+        "The same runs with `transform_precision = \"f32\"` (the fluid solver transforms and projects in f32; grid fields, forces and positions stay f64), against the f64 dt-ladder rung of the same setting. Added error: |q_f32 - q_f64|, relative as in the ladder table; the scheme's own error: that rung's dt-ladder error against the finest rung (the stricter measure: the grid error of the same setting, where the grid ladder has one, is larger). Negligible means below {} of the dt error.",
+        pct(NEGLIGIBLE_FRACTION)
+    ));
+    if !rows.is_empty() {
+        report.table(
+            &[
+                "quantity",
+                "setting",
+                "added by f32 (relative)",
+                "dt error there (relative)",
+                "ratio",
+                "grid error there (relative)",
+                "CPU s: f32 / f64",
+            ],
+            &rows,
+        );
+    }
+    if !text.is_empty() {
+        report.paragraph(&format!("Measured: {}.", text.join("; ")));
+    }
+    for m in &missing {
+        report.paragraph(&format!("Missing: {m}."));
+    }
     Ok(())
 }
 

@@ -292,16 +292,22 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             .map(|c| c.force)
             .collect()
     };
-    let (tw, ow, un) = (of("twirling"), of("overwhirling"), of("undecided"));
+    let (tw, ow, wh, un) = (
+        of("twirling"),
+        of("overwhirling"),
+        of("whirling"),
+        of("undecided"),
+    );
     let ordered = !tw.is_empty()
         && !ow.is_empty()
         && tw.iter().copied().fold(f64::MIN, f64::max)
-            < ow.iter().copied().fold(f64::MAX, f64::min);
+            < ow.iter().chain(&wh).copied().fold(f64::MAX, f64::min);
     report.finding(&format!(
-        "Table 2, study `{}`: twirling at c = {}, overwhirling at c = {}, undecided at c = {} (dyne): twirling below and overwhirling above a critical force {}.",
+        "Table 2, study `{}`: twirling at c = {}, overwhirling at c = {}, steady whirling (never seen in the paper) at c = {}, undecided at c = {} (dyne): twirling below and overwhirling above a critical force {}.",
         view.study.name,
         list_e(&tw),
         list_e(&ow),
+        list_e(&wh),
         list_e(&un),
         if ordered { "is reproduced" } else { "is not shown by these runs" }
     ));
@@ -319,22 +325,20 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             "table2",
             "Fig. 9: motor angle against time, with the fitted windows",
         ),
-        ["twirling", "overwhirling"],
         |c, name| format!("{name}, c = {:e} dyne", c.force),
     )?;
     Ok(())
 }
 
 /// The figures of a set of cases: their motor angles (Fig. 9) in `<prefix>_motor_angle.png`
-/// with `caption`, and side and top views (Figs. 10-11) of the first twirling and the last
-/// overwhirling case, named `<prefix>_<names[0]>` and `<prefix>_<names[1]>` and labelled by
-/// `label(case, name)`.
+/// with `caption`, and side and top views (Figs. 10-11) of the first twirling case and of the
+/// last case that left twirling (overwhirling, or else a steady whirl), named
+/// `<prefix>_<outcome>` and labelled by `label(case, outcome)`.
 pub fn case_figures(
     view: &StudyView,
     report: &mut Report,
     cases: &[Case],
     (prefix, caption): (&str, &str),
-    names: [&str; 2],
     label: impl Fn(&Case, &str) -> String,
 ) -> Result<(), Error> {
     let curves: Vec<AngleCurve> = cases
@@ -354,21 +358,21 @@ pub fn case_figures(
         )?;
     }
     let twirl = cases.iter().find(|c| c.outcome() == "twirling");
-    let over = cases.iter().rev().find(|c| c.outcome() == "overwhirling");
-    for (case, name) in [(twirl, names[0]), (over, names[1])] {
-        if let Some(c) = case {
-            filament_views(
-                report,
-                view.store,
-                &RunRef {
-                    label: label(c, name),
-                    key: c.key.clone(),
-                    scene: c.scene.clone(),
-                },
-                &format!("{prefix}_{name}"),
-                6,
-            )?;
-        }
+    let last = |outcome: &str| cases.iter().rev().find(|c| c.outcome() == outcome);
+    let left = last("overwhirling").or_else(|| last("whirling"));
+    for c in [twirl, left].into_iter().flatten() {
+        let name = c.outcome();
+        filament_views(
+            report,
+            view.store,
+            &RunRef {
+                label: label(c, name),
+                key: c.key.clone(),
+                scene: c.scene.clone(),
+            },
+            &format!("{prefix}_{name}"),
+            6,
+        )?;
     }
     Ok(())
 }
