@@ -141,6 +141,7 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
         "table2_motor_angle.png",
         "table2_twirling_side.png",
         "table2_overwhirling_top.png",
+        "table2_bend_angle.png",
     ] {
         let bytes = std::fs::read(out.join(fig)).unwrap();
         assert!(bytes.starts_with(b"\x89PNG"), "{fig}");

@@ -101,6 +101,54 @@ pub fn motor_angle_figure(
     .map_err(Error::Output)
 }
 
+/// The bend angle (deg) against time (s) of each run, the quantity the outcome criterion reads
+/// (with the tip height): one curve per `(label, series)`.
+pub fn bend_angle_figure(
+    report: &mut Report,
+    file: &str,
+    caption: &str,
+    curves: &[(&str, &TimeSeries)],
+) -> Result<(), Error> {
+    let data: Vec<(&str, Vec<(f64, f64)>)> = curves
+        .iter()
+        .filter_map(|&(label, series)| {
+            let bend = series.column("bend_angle_deg")?;
+            Some((
+                label,
+                series
+                    .times()
+                    .iter()
+                    .copied()
+                    .zip(bend.iter().copied())
+                    .collect(),
+            ))
+        })
+        .collect();
+    if data.is_empty() {
+        return Ok(());
+    }
+    let series: Vec<Series> = data
+        .iter()
+        .map(|(label, points)| Series {
+            label,
+            points,
+            markers: false,
+        })
+        .collect();
+    let path = report.figure(file, caption);
+    line_plot(
+        &path,
+        &Axes {
+            title: "bend angle of the free part",
+            x: "time (s)",
+            y: "bend angle (deg)",
+            equal_aspect: false,
+        },
+        &series,
+    )
+    .map_err(Error::Output)
+}
+
 /// The centre line of the filament (nm, relative to the axis at the base): the mean of each
 /// run of 11 consecutive outer subunits (two turns of the 1-start helix, a full ring).
 fn centre_line(scene: &Scene, positions: &[[f64; 3]], base: [f64; 3]) -> Vec<[f64; 3]> {

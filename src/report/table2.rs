@@ -3,7 +3,7 @@
 //! beside the paper's numbers. Reads the stages `moduli` (for A and C), `outcome` (the analyses
 //! of the swept runs) and `critical` (the bisection on the motor force).
 
-use super::figures::{filament_views, motor_angle_figure, AngleCurve, RunRef};
+use super::figures::{bend_angle_figure, filament_views, motor_angle_figure, AngleCurve, RunRef};
 use super::{paper, Report, StudyView};
 use crate::elastic::moduli::critical_frequencies;
 use crate::scene::Scene;
@@ -357,6 +357,16 @@ pub fn case_figures(
             &curves,
         )?;
     }
+    let bends: Vec<(&str, &TimeSeries)> = cases
+        .iter()
+        .map(|c| (c.label.as_str(), &c.series))
+        .collect();
+    bend_angle_figure(
+        report,
+        &format!("{prefix}_bend_angle.png"),
+        "bend angle against time (with the tip height, what the outcome criterion reads)",
+        &bends,
+    )?;
     let twirl = cases.iter().find(|c| c.outcome() == "twirling");
     let last = |outcome: &str| cases.iter().rev().find(|c| c.outcome() == outcome);
     let left = last("overwhirling").or_else(|| last("whirling"));
