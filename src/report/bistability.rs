@@ -5,7 +5,7 @@
 //! `critical` (the bisection on the bend).
 
 use super::table2::{
-    case_figures, cases, fmt_opt, list_e, probes_table, theory_of, OUTCOME_COLUMNS,
+    case_figures, cases, fmt_opt, list_e, probes_table, theory_of, values_of, OUTCOME_COLUMNS,
 };
 use super::{paper, Report, StudyView};
 use crate::stages::TWIRL_MAX_BEND_DEG;
@@ -74,19 +74,11 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         .chain(OUTCOME_COLUMNS)
         .collect();
     report.table(&header, &rows);
-    let relax: Vec<f64> = cases
-        .iter()
-        .filter(|c| c.outcome() == "twirling")
-        .map(|c| c.value)
-        .collect();
-    let of = |outcome: &str| -> Vec<f64> {
-        cases
-            .iter()
-            .filter(|c| c.outcome() == outcome)
-            .map(|c| c.value)
-            .collect()
-    };
-    let (over, whirl) = (of("overwhirling"), of("whirling"));
+    let (relax, over, whirl) = (
+        values_of(&cases, "twirling"),
+        values_of(&cases, "overwhirling"),
+        values_of(&cases, "whirling"),
+    );
     // Two end states from one warm-up at one force: the small bend near straight (twirling, or
     // at least not leaving it), the large one in a large-amplitude motion.
     let near_straight: Vec<f64> = cases

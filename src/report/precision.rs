@@ -258,6 +258,8 @@ pub struct Measured {
     pub rungs: Vec<Rung>,
     /// The error relative to |f_ref| (frequency) or to the reference's tip displacement (tip).
     pub relative: Vec<f64>,
+    /// What `relative` divides by: |f_ref|, or the reference's tip displacement.
+    pub scale: f64,
     /// Absolute errors and observed orders.
     pub conv: Convergence,
 }
@@ -318,6 +320,7 @@ fn measure(rungs: Vec<Rung>, tip: bool) -> Measured {
     Measured {
         rungs,
         relative,
+        scale,
         conv,
     }
 }
@@ -532,8 +535,7 @@ fn mixed_precision(
             .sum::<f64>()
             .sqrt();
         // Relative as the ladder's errors are: to |f| or to the tip's displacement.
-        let scale = ladder.conv.error[k] / ladder.relative[k];
-        let added = difference / scale;
+        let added = difference / ladder.scale;
         let own = ladder.relative[k];
         let reference = k + 1 == ladder.rungs.len();
         // The grid ladder's error of the same setting, unless that rung is its reference.

@@ -107,6 +107,15 @@ pub const OUTCOME_COLUMNS: [&str; 6] = [
     "run (s)",
 ];
 
+/// The values (see [`cases`]) of the cases whose outcome is `outcome`.
+pub fn values_of(cases: &[Case], outcome: &str) -> Vec<f64> {
+    cases
+        .iter()
+        .filter(|c| c.outcome() == outcome)
+        .map(|c| c.value)
+        .collect()
+}
+
 /// One analysed run: its motor force, the value that orders it, its analysis and trajectory.
 pub struct Case {
     /// Motor force c (dyne per outer motor point).
@@ -285,13 +294,8 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             ]
         })
         .collect();
-    let of = |o: &str| -> Vec<f64> {
-        cases
-            .iter()
-            .filter(|c| c.outcome() == o)
-            .map(|c| c.force)
-            .collect()
-    };
+    // The cases are ordered by their motor force.
+    let of = |outcome: &str| values_of(&cases, outcome);
     let (tw, ow, wh, un) = (
         of("twirling"),
         of("overwhirling"),
