@@ -35,6 +35,23 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The fewest allocations counted in any of five windows of three calls of `step`. The counter
+/// sees every thread of the process, and on a loaded machine the test harness's own threads
+/// were seen to allocate at random moments (4 allocations in one window in one run of three);
+/// an allocation in `step` itself shows in every window.
+fn fewest_allocations_per_window(mut step: impl FnMut()) -> usize {
+    (0..5)
+        .map(|_| {
+            let before = ALLOCATIONS.load(Ordering::Relaxed);
+            for _ in 0..3 {
+                step();
+            }
+            ALLOCATIONS.load(Ordering::Relaxed) - before
+        })
+        .min()
+        .unwrap()
+}
+
 /// The transfer and the fluid solve alone.
 fn transfer_and_solve_allocate_nothing() {
     let h = 460e-7 / 64.0;
@@ -59,20 +76,17 @@ fn transfer_and_solve_allocate_nothing() {
         let params = support::paper_fluid(inertia, advection);
         let setup = ALLOCATIONS.load(Ordering::Relaxed);
         let mut solver = FluidSolver::new(grid, params).unwrap();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        assert!(before > setup, "the counter sees the solver's buffers");
-        for _ in 0..3 {
+        assert!(
+            ALLOCATIONS.load(Ordering::Relaxed) > setup,
+            "the counter sees the solver's buffers"
+        );
+        let allocations = fewest_allocations_per_window(|| {
             stencils.update(&positions);
             stencils.spread(&forces, &mut f);
             solver.solve(&f, &mut u);
             stencils.interpolate(&u, &mut velocities);
-        }
-        let after = ALLOCATIONS.load(Ordering::Relaxed);
-        assert_eq!(
-            after - before,
-            0,
-            "inertia {inertia}, advection {advection}"
-        );
+        });
+        assert_eq!(allocations, 0, "inertia {inertia}, advection {advection}");
         assert!(velocities.iter().flatten().any(|&v| v != 0.0));
     }
 }
@@ -84,17 +98,9 @@ fn model_step_allocates_nothing() {
         let mut model = Model::new(&scene).unwrap();
         let mut state = model.initial_state();
         model.step(&mut state).unwrap();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
-        for _ in 0..3 {
-            model.step(&mut state).unwrap();
-        }
-        let after = ALLOCATIONS.load(Ordering::Relaxed);
-        assert_eq!(
-            after - before,
-            0,
-            "inertia {inertia}, advection {advection}"
-        );
-        assert_eq!(state.step, 4);
+        let allocations = fewest_allocations_per_window(|| model.step(&mut state).unwrap());
+        assert_eq!(allocations, 0, "inertia {inertia}, advection {advection}");
+        assert_eq!(state.step, 16);
     }
 }
 

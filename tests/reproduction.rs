@@ -143,8 +143,10 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
         "table2_overwhirling_top.png",
         "table2_bend_angle.png",
     ] {
-        let bytes = std::fs::read(out.join(fig)).unwrap();
+        // Each study's figures in its own subfolder, linked from the Markdown.
+        let bytes = std::fs::read(out.join("table2-quick").join(fig)).unwrap();
         assert!(bytes.starts_with(b"\x89PNG"), "{fig}");
+        assert!(md.contains(&format!("](table2-quick/{fig})")), "{fig}");
     }
 }
 
@@ -185,4 +187,63 @@ fn bistability_quick_one_warmup_small_bend_stays_straight_large_bend_whirls_stea
         num(large, "motor_frequency_hz"),
     );
     assert!((fs - fl).abs() < 0.2 * fs, "{fs} Hz, {fl} Hz");
+}
+
+/// Pumping quick (c = 7e-12 dyne, just past onset): the markers on six rings around the
+/// filament are carried along its axis while the bend grows. What is asserted is what we
+/// measured (README, "Reproducing the paper"), not the paper's Fig. 12: the rings beside the
+/// motor part move toward the free end, those beside the free end move toward the motor, faster,
+/// so the mean drift is toward the motor, opposite to the paper's. A change in these signs is a
+/// change in the flow the filament makes, to be explained before the test is changed.
+#[test]
+fn pumping_quick_markers_rise_beside_the_motor_and_sink_beside_the_free_end() {
+    let dir = Dir::new("pumping-quick");
+    let store = dir.store();
+    let file = study("pumping-quick.toml");
+    let f = file.to_str().unwrap();
+    assert_eq!(run(&store, &[f]), 50_000);
+    let rows = show(&store, &file, "outcome");
+    let outcome = result(&rows, "outcome");
+    let num = |k: &str| {
+        outcome[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{k} in {outcome}"))
+    };
+    // Past onset: the bend grows instead of relaxing.
+    assert_ne!(outcome["outcome"], "twirling", "{outcome}");
+    assert!(num("final_bend_angle_deg") > 1.5 * num("initial_bend_angle_deg"));
+
+    let out = dir.0.join("report");
+    let o = whirl(&store, &["report", f, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    // The per-ring table: | ring | height / filament length | displacement (nm) | rate (nm/s) |
+    let rings: Vec<(f64, f64)> = md
+        .lines()
+        .filter_map(|l| {
+            let cells: Vec<&str> = l.trim_matches('|').split('|').map(str::trim).collect();
+            let ring = cells.first()?.parse::<usize>().ok()?;
+            (cells.len() == 4).then(|| {
+                let height: f64 = cells[1].parse().unwrap();
+                assert!((height - (ring as f64 - 0.5) / 6.0).abs() < 1e-3, "{l}");
+                (height, cells[3].parse().unwrap())
+            })
+        })
+        .collect();
+    assert_eq!(rings.len(), 6, "{md}");
+    let rates: Vec<f64> = rings.iter().map(|r| r.1).collect();
+    assert!(rates[0] > 0.0 && rates[1] > 0.0, "{rates:?}");
+    assert!(rates[4] < 0.0 && rates[5] < 0.0, "{rates:?}");
+    assert!(rates[5].abs() > 3.0 * rates[0].abs(), "{rates:?}");
+    let mean = md
+        .lines()
+        .find_map(|l| l.split("mean axial marker drift ").nth(1))
+        .and_then(|r| r.split(' ').next())
+        .and_then(|r| r.parse::<f64>().ok())
+        .unwrap_or_else(|| panic!("no mean drift in\n{md}"));
+    assert!(mean < 0.0, "{mean} nm/s");
+    for fig in ["pumping_drift_1.png", "pumping_trails_1.png"] {
+        let bytes = std::fs::read(out.join("pumping-quick").join(fig)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG"), "{fig}");
+    }
 }

@@ -231,6 +231,6 @@ fn a_dt_ladder_in_stokes_converges_at_first_order_and_the_report_shows_it() {
         .find(|l| l.starts_with("Measured: frequency: f32 adds"))
         .unwrap_or_else(|| panic!("{md}"));
     assert_eq!(verdict.matches("(negligible)").count(), 2, "{verdict}");
-    let png = std::fs::read(out_dir.join("precision_work.png")).unwrap();
+    let png = std::fs::read(out_dir.join("small-ladders").join("precision_work.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
 }

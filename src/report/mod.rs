@@ -4,7 +4,8 @@
 //! the store, except the paper's own values ([`paper`]), which are labelled as the paper's.
 //!
 //! Every study gets a table of its runs (steps, simulated time, wall time); a study whose file
-//! names a section (`report = "table2"`, ...) also gets that section ([`ReportKind`]).
+//! names a section (`report = "table2"`, ...) also gets that section ([`ReportKind`]). The figures
+//! of a study go to a subfolder named after it ([`Report::study`]).
 
 pub mod bistability;
 pub mod figures;
@@ -28,6 +29,9 @@ use crate::Error;
 /// The report being written: Markdown text and the folder its figures go to.
 pub struct Report {
     dir: PathBuf,
+    /// The subfolder of `dir` for the current study's figures (its name, made safe for a path),
+    /// so that two studies with the same sections (table2 and table2-quick) keep their own.
+    figures: String,
     markdown: String,
     /// One line per claim of the paper checked, for the summary at the top.
     findings: Vec<String>,
@@ -42,6 +46,7 @@ impl Report {
         })?;
         Ok(Report {
             dir: dir.to_path_buf(),
+            figures: String::new(),
             markdown: String::new(),
             findings: Vec::new(),
         })
@@ -51,6 +56,31 @@ impl Report {
     /// whether it was reproduced and by which study (variant).
     pub fn finding(&mut self, text: &str) {
         self.findings.push(text.to_string());
+    }
+
+    /// Starts the part of `study`: its heading, and the subfolder its figures go to, named
+    /// after the study (characters other than letters, digits, `-` and `_` become `_`).
+    pub fn study(&mut self, study: &Study) -> Result<(), Error> {
+        self.heading(
+            2,
+            &format!("Study `{}` ({})", study.name, study.path.display()),
+        );
+        self.figures = study
+            .name
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || "-_".contains(c) {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        let dir = self.dir.join(&self.figures);
+        std::fs::create_dir_all(&dir).map_err(|source| Error::Io {
+            context: format!("creating the figure folder {}", dir.display()),
+            source,
+        })
     }
 
     /// A heading of `level` (1 = the title).
@@ -76,8 +106,12 @@ impl Report {
     /// The path a figure named `file` (e.g. `table2_motor_angle.png`) is drawn to; the figure
     /// is referenced in the text with `caption`.
     pub fn figure(&mut self, file: &str, caption: &str) -> PathBuf {
-        let _ = writeln!(self.markdown, "![{caption}]({file})\n\n*{caption}*\n");
-        self.dir.join(file)
+        let _ = writeln!(
+            self.markdown,
+            "![{caption}]({}/{file})\n\n*{caption}*\n",
+            self.figures
+        );
+        self.dir.join(&self.figures).join(file)
     }
 
     /// Writes `report.md` (atomically: a temporary file renamed over the old one); returns its path.
@@ -282,10 +316,7 @@ pub fn write(store: &Store, studies: &[Study], out: &Path) -> Result<PathBuf, Er
     ));
     for study in studies {
         let view = StudyView::new(store, study)?;
-        report.heading(
-            2,
-            &format!("Study `{}` ({})", study.name, study.path.display()),
-        );
+        report.study(study)?;
         if let Some(kind) = study.report {
             section(kind, &view, &mut report)?;
         }

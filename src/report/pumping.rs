@@ -5,6 +5,7 @@
 use super::figures::{marker_trails, RunRef};
 use super::table2::fmt_opt;
 use super::{Report, StudyView};
+use crate::diagnostics::slope;
 use crate::plot::{line_plot, Axes, Series};
 use crate::units::to_nm;
 use crate::Error;
@@ -18,8 +19,10 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             report.paragraph(&view.missing(i));
             continue;
         };
-        // Mean axial displacement of the markers (nm) at each saved step.
-        let mut drift: Vec<(f64, f64)> = Vec::new();
+        // The axial displacement (nm) of every marker from its first saved position, at each
+        // saved step.
+        let mut times: Vec<f64> = Vec::new();
+        let mut displacements: Vec<Vec<f64>> = Vec::new();
         let mut start: Option<Vec<[f64; 3]>> = None;
         for step in view.checkpoint_steps(i)? {
             let Some(cp) = view.checkpoint(i, step)? else {
@@ -29,27 +32,34 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 continue;
             };
             let m0 = start.get_or_insert_with(|| m.clone());
-            let dz = m
-                .iter()
-                .zip(m0.iter())
-                .map(|(p, q)| to_nm(p[2] - q[2]))
-                .sum::<f64>()
-                / m.len().max(1) as f64;
-            drift.push((step as f64 * node.scene.dt_s, dz));
+            times.push(step as f64 * node.scene.dt_s);
+            displacements.push(
+                m.iter()
+                    .zip(m0.iter())
+                    .map(|(p, q)| to_nm(p[2] - q[2]))
+                    .collect(),
+            );
         }
-        if drift.len() < 2 {
+        let whole_run = [f64::NEG_INFINITY, f64::INFINITY];
+        // Mean displacement of the markers numbered `range` at each saved step, and its
+        // least-squares rate over the run (nm/s).
+        let drift_of = |range: std::ops::Range<usize>| {
+            let mean: Vec<f64> = displacements
+                .iter()
+                .map(|d| d[range.clone()].iter().sum::<f64>() / range.len().max(1) as f64)
+                .collect();
+            let rate = slope(&times, &mean, whole_run);
+            (mean, rate)
+        };
+        let count = displacements.first().map_or(0, Vec::len);
+        let (mean, Some(rate)) = drift_of(0..count) else {
             report.paragraph(&format!(
-                "`{}` has no markers in its checkpoints; give its scene `markers`.",
+                "`{}` has fewer than two checkpoints with markers; give its scene `markers`.",
                 node.id
             ));
             continue;
-        }
-        let n = drift.len() as f64;
-        let (mt, mz) = drift
-            .iter()
-            .fold((0.0, 0.0), |s, p| (s.0 + p.0 / n, s.1 + p.1 / n));
-        let sxx: f64 = drift.iter().map(|p| (p.0 - mt).powi(2)).sum();
-        let rate = drift.iter().map(|p| (p.0 - mt) * (p.1 - mz)).sum::<f64>() / sxx;
+        };
+        let drift: Vec<(f64, f64)> = times.iter().copied().zip(mean).collect();
         let outcome = view
             .nodes("outcome")
             .into_iter()
@@ -79,6 +89,35 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 fmt_opt(cp.attrs["max_bend_angle_deg"].as_f64(), 1)
             )),
         ));
+        // Per ring (the markers are laid out ring by ring from the motor end, src/model.rs):
+        // where along the filament the markers move.
+        if let Some(m) = node
+            .scene
+            .markers
+            .as_ref()
+            .filter(|m| m.around * m.along == count)
+        {
+            let rows: Vec<Vec<String>> = (0..m.along)
+                .map(|j| {
+                    let (ring, rate) = drift_of(j * m.around..(j + 1) * m.around);
+                    vec![
+                        format!("{}", j + 1),
+                        format!("{:.3}", (j as f64 + 0.5) / m.along as f64),
+                        fmt_opt(ring.last().copied(), 2),
+                        fmt_opt(rate, 1),
+                    ]
+                })
+                .collect();
+            report.table(
+                &[
+                    "ring",
+                    "height / filament length",
+                    "mean axial displacement (nm)",
+                    "drift rate (nm/s)",
+                ],
+                &rows,
+            );
+        }
         let path = report.figure(
             &format!("pumping_drift_{i}.png"),
             &format!("{}: mean axial marker displacement", node.id),
