@@ -150,10 +150,11 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     }
 }
 
-/// At 0.94 M_c of the theory (sub-critical) one warm-up, two restarts: the small bend stays near
-/// straight while the large one settles into a steady large-amplitude whirl (the `whirling`
-/// outcome). Two end states at one force from two initial bends: the bistability of a
-/// subcritical bifurcation, with a steady whirl where the paper saw overwhirling.
+/// At 0.94 M_c of the theory (sub-critical by the theory) one warm-up, two restarts: the small
+/// bend stays near straight (in the small steady whirl a straight start also grows into) while
+/// the large one settles into a steady large-amplitude whirl (the `whirling` outcome). Two end
+/// states at one force from two initial bends, with a steady whirl where the paper saw
+/// overwhirling (longer filaments overwhirl: README, "Reproducing the paper").
 #[test]
 fn bistability_quick_one_warmup_small_bend_stays_straight_large_bend_whirls_steadily() {
     let dir = Dir::new("bistability-quick");

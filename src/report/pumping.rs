@@ -32,6 +32,9 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 continue;
             };
             let m0 = start.get_or_insert_with(|| m.clone());
+            if m.len() != m0.len() {
+                continue; // not this scene's markers: a damaged checkpoint, left out
+            }
             times.push(step as f64 * node.scene.dt_s);
             displacements.push(
                 m.iter()
