@@ -8,15 +8,16 @@ OUT ?= out
 STORE ?= whirl-store
 
 .PHONY: build demo test slurm-test check fmt clippy fig8 precision precision-quick stability stability-quick schemas clean paper paper-quick report report-quick \
-	table2 table2-quick bistability bistability-quick nonlinear nonlinear-quick pumping pumping-quick
+	table2 table2-quick bistability bistability-quick bistability-three-quarter nonlinear nonlinear-quick pumping pumping-quick
 
 # The reproduction of the paper: full variants (the paper's scene and run length: hours to
 # days on two cores, resumable) and quick variants (a few minutes each: the half-length
-# filament far from onset). `make paper` runs every full study and writes the report; rerun it
-# after an interruption and it continues where it was.
+# filament far from onset, and a three-quarter-length one for the bistability). `make paper`
+# runs every full study and writes the report; rerun it after an interruption and it
+# continues where it was.
 PAPER_STUDIES := studies/moduli.toml studies/table2.toml studies/bistability.toml studies/nonlinear.toml studies/pumping.toml \
 	studies/precision.toml studies/stability.toml
-QUICK_STUDIES := studies/moduli.toml studies/table2-quick.toml studies/bistability-quick.toml studies/nonlinear-quick.toml studies/pumping-quick.toml \
+QUICK_STUDIES := studies/moduli.toml studies/table2-quick.toml studies/bistability-quick.toml studies/bistability-three-quarter.toml studies/nonlinear-quick.toml studies/pumping-quick.toml \
 	studies/precision-quick.toml studies/stability-quick.toml
 
 build:
@@ -35,13 +36,13 @@ fig8: build
 	$(WHIRL) --store $(STORE) run studies/moduli.toml
 	$(WHIRL) --store $(STORE) report studies/moduli.toml --out $(OUT)/fig8
 
-table2 bistability nonlinear pumping table2-quick bistability-quick nonlinear-quick pumping-quick: build
+table2 bistability nonlinear pumping table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick: build
 	$(WHIRL) --store $(STORE) run studies/$@.toml
 	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
 
 paper: fig8 table2 bistability nonlinear pumping precision stability report
 
-paper-quick: fig8 table2-quick bistability-quick nonlinear-quick pumping-quick precision-quick stability-quick report-quick
+paper-quick: fig8 table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick precision-quick stability-quick report-quick
 
 # The report of what the store holds (computes nothing; missing stages say how to run them).
 report: build

@@ -190,6 +190,48 @@ fn bistability_quick_one_warmup_small_bend_stays_straight_large_bend_whirls_stea
     assert!((fs - fl).abs() < 0.2 * fs, "{fs} Hz, {fl} Hz");
 }
 
+/// The three-quarter-length filament at 0.95 c_c of the theory (sub-critical: a small bend does
+/// not grow): one warm-up, two restarts; the small bend stays near straight while the large one
+/// overwhirls, the tip falling below the motor: the paper's two outcomes at one force from two
+/// initial bends (section 6), on a filament slender enough not to hold a steady whirl.
+#[test]
+fn bistability_three_quarter_small_bend_stays_straight_large_bend_overwhirls() {
+    let dir = Dir::new("bistability-three-quarter");
+    let store = dir.store();
+    let file = study("bistability-three-quarter.toml");
+    let f = file.to_str().unwrap();
+    // The warm-up (20000 steps of 1e-5 s) once, then the two branches (140000 steps each).
+    assert_eq!(
+        run(&store, &[f, "--stage", "outcome"]),
+        20_000 + 2 * 140_000
+    );
+    let rows = show(&store, &file, "outcome");
+    let small = result(&rows, "0.00106");
+    let large = result(&rows, "0.0154");
+    let num = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"));
+    assert!(num(small, "initial_bend_angle_deg") < 12.0, "{small}");
+    assert!(num(large, "initial_bend_angle_deg") > 120.0, "{large}");
+    // The small bend does not grow and does not leave the near-straight state.
+    assert!(num(small, "max_bend_angle_deg") < 12.0, "{small}");
+    assert!(num(small, "min_tip_height_nm") > 150.0, "{small}");
+    assert!(!["whirling", "overwhirling"].contains(&small["outcome"].as_str().unwrap()));
+    // The large one overwhirls: the tip below the top of the motor part, after the bend has
+    // dropped to about 90 degrees and held (so not at once: the state is a transient).
+    assert_eq!(large["outcome"], "overwhirling", "{large}");
+    let t = num(large, "overwhirl_time_s");
+    assert!((0.5..1.4).contains(&t), "{large}");
+    assert!(num(large, "min_tip_height_nm") < 0.0, "{large}");
+
+    let out = dir.0.join("report");
+    let o = whirl(&store, &["report", f, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("small bends stay near straight and large ones overwhirl at the same force"),
+        "{md}"
+    );
+}
+
 /// Pumping quick (c = 7e-12 dyne, just past onset): the markers on six rings around the
 /// filament are carried along its axis while the bend grows. What is asserted is what we
 /// measured (README, "Reproducing the paper"), not the paper's Fig. 12: the rings beside the

@@ -92,9 +92,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         .map(|c| c.value)
         .collect();
     let shown = relax.iter().any(|r| over.iter().any(|o| r < o));
-    let two_states = near_straight
-        .iter()
-        .any(|r| over.iter().chain(&whirl).any(|o| r < o));
+    let below = |large: &[f64]| near_straight.iter().any(|r| large.iter().any(|o| r < o));
     report.finding(&format!(
         "Bistability, study `{}` (c = {:e} dyne): bends {} /nm relax to twirling, {} /nm overwhirl, {} /nm settle into a steady large-amplitude whirl (the paper never saw one), the rest undecided: {}.",
         view.study.name,
@@ -104,8 +102,10 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         list_e(&whirl),
         if shown {
             "small bends relax and large ones overwhirl at the same force, reproduced"
-        } else if two_states {
-            "two end states at one force (small bends stay near straight, large ones end in a large-amplitude motion): bistability, but not the paper's relax-or-overwhirl"
+        } else if below(&over) {
+            "small bends stay near straight and large ones overwhirl at the same force: the paper's bistability, except that the small bends were not seen to relax to half their bend within the run"
+        } else if below(&whirl) {
+            "two end states at one force (small bends stay near straight, large ones whirl steadily): bistability, but not the paper's relax-or-overwhirl"
         } else {
             "not shown by these runs"
         }
