@@ -42,6 +42,40 @@ fn result<'a>(rows: &'a [Value], part: &str) -> &'a Value {
     &row["result"]
 }
 
+/// The number `key` of an analysis result.
+fn num(result: &Value, key: &str) -> f64 {
+    result[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} in {result}"))
+}
+
+/// Runs `file` up to its `outcome` stage in `store`, asserting that `steps` steps were
+/// executed, and returns the analysis results of the branches whose ids contain `small` and
+/// `large` (one warm-up, two bent restarts).
+fn two_branches(store: &Path, file: &Path, steps: u64, small: &str, large: &str) -> (Value, Value) {
+    let f = file.to_str().unwrap();
+    assert_eq!(run(store, &[f, "--stage", "outcome"]), steps);
+    let rows = show(store, file, "outcome");
+    (result(&rows, small).clone(), result(&rows, large).clone())
+}
+
+/// `whirl report` of `file` from `store` into `dir`/report: the folder and its report.md.
+fn report(dir: &Dir, store: &Path, file: &Path) -> (PathBuf, String) {
+    let out = dir.0.join("report");
+    let o = whirl(
+        store,
+        &[
+            "report",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    (out, md)
+}
+
 #[test]
 fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() {
     let dir = Dir::new("table2-quick");
@@ -121,10 +155,7 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     assert_eq!(run(&store, &[f]), 0);
 
     // The report holds both cases, the paper's table and the figures, from the store alone.
-    let out = dir.0.join("report");
-    let o = whirl(&store, &["report", f, "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let (out, md) = report(&dir, &store, &file);
     for needle in [
         "| 2.5000e-12 |",
         "| 1.5000e-11 |",
@@ -160,16 +191,9 @@ fn bistability_quick_one_warmup_small_bend_stays_straight_large_bend_whirls_stea
     let dir = Dir::new("bistability-quick");
     let store = dir.store();
     let file = study("bistability-quick.toml");
-    let f = file.to_str().unwrap();
     // The warm-up (20000 steps) once, then the two branches (100000 steps each) from its end.
-    assert_eq!(
-        run(&store, &[f, "--stage", "outcome"]),
-        20_000 + 2 * 100_000
-    );
-    let rows = show(&store, &file, "outcome");
-    let small = result(&rows, "0.002");
-    let large = result(&rows, "0.026");
-    let num = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"));
+    let (small, large) = two_branches(&store, &file, 20_000 + 2 * 100_000, "0.002", "0.026");
+    let (small, large) = (&small, &large);
     assert!(num(small, "initial_bend_angle_deg") < 15.0, "{small}");
     assert!(num(large, "initial_bend_angle_deg") > 120.0, "{large}");
     // The small bend neither grows nor leaves twirling.
@@ -199,16 +223,9 @@ fn bistability_three_quarter_small_bend_stays_straight_large_bend_overwhirls() {
     let dir = Dir::new("bistability-three-quarter");
     let store = dir.store();
     let file = study("bistability-three-quarter.toml");
-    let f = file.to_str().unwrap();
     // The warm-up (20000 steps of 1e-5 s) once, then the two branches (140000 steps each).
-    assert_eq!(
-        run(&store, &[f, "--stage", "outcome"]),
-        20_000 + 2 * 140_000
-    );
-    let rows = show(&store, &file, "outcome");
-    let small = result(&rows, "0.00106");
-    let large = result(&rows, "0.0154");
-    let num = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"));
+    let (small, large) = two_branches(&store, &file, 20_000 + 2 * 140_000, "0.00106", "0.0154");
+    let (small, large) = (&small, &large);
     assert!(num(small, "initial_bend_angle_deg") < 12.0, "{small}");
     assert!(num(large, "initial_bend_angle_deg") > 120.0, "{large}");
     // The small bend does not grow and does not leave the near-straight state.
@@ -222,10 +239,7 @@ fn bistability_three_quarter_small_bend_stays_straight_large_bend_overwhirls() {
     assert!((0.5..1.4).contains(&t), "{large}");
     assert!(num(large, "min_tip_height_nm") < 0.0, "{large}");
 
-    let out = dir.0.join("report");
-    let o = whirl(&store, &["report", f, "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let (_, md) = report(&dir, &store, &file);
     assert!(
         md.contains("small bends stay near straight and large ones overwhirl at the same force"),
         "{md}"
@@ -247,19 +261,11 @@ fn pumping_quick_markers_rise_beside_the_motor_and_sink_beside_the_free_end() {
     assert_eq!(run(&store, &[f]), 50_000);
     let rows = show(&store, &file, "outcome");
     let outcome = result(&rows, "outcome");
-    let num = |k: &str| {
-        outcome[k]
-            .as_f64()
-            .unwrap_or_else(|| panic!("{k} in {outcome}"))
-    };
     // Past onset: the bend grows instead of relaxing.
     assert_ne!(outcome["outcome"], "twirling", "{outcome}");
-    assert!(num("final_bend_angle_deg") > 1.5 * num("initial_bend_angle_deg"));
+    assert!(num(outcome, "final_bend_angle_deg") > 1.5 * num(outcome, "initial_bend_angle_deg"));
 
-    let out = dir.0.join("report");
-    let o = whirl(&store, &["report", f, "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let (out, md) = report(&dir, &store, &file);
     // The per-ring table: | ring | height / filament length | displacement (nm) | rate (nm/s) |
     let rings: Vec<(f64, f64)> = md
         .lines()
