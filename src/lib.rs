@@ -25,6 +25,7 @@
 //! | the state and the one step function            | [`model`]       |
 //! | the stability estimate (largest stable dt)     | [`stability`]   |
 //! | time-series diagnostics                        | [`diagnostics`] |
+//! | the mean flow around the filament (pumping)    | [`flow`]        |
 //! | study files, validation, the DAG and sweeps   | [`study`]       |
 //! | what each stage kind computes and stores       | [`stages`]      |
 //! | running a study's DAG against the store; keys  | [`runner`]      |
@@ -48,6 +49,7 @@ pub mod diagnostics;
 pub mod elastic;
 pub mod error;
 pub mod export;
+pub mod flow;
 pub mod fluid;
 pub mod ib;
 pub mod interrupt;

@@ -372,6 +372,51 @@ impl Model {
         }
     }
 
+    /// Steps 1 and 2 of [`Model::step`]: the total force F^n (4.8) at `positions` into the force
+    /// scratch and spread to the grid, f^n = sum_k F_k^n delta_h(x - X_k^n) (4.9), clearing only
+    /// the z lines the last spread occupied. Returns the elastic energy (erg).
+    fn spread_total_force(&mut self, positions: &[[f64; 3]]) -> Result<f64, SpringError> {
+        let mut forces = std::mem::take(&mut self.forces);
+        let energy = self.total_force(positions, &mut forces);
+        self.forces = forces;
+        let energy = energy?;
+        self.spread_footprint.zero(&mut self.force_field);
+        self.spread_footprint.clear();
+        self.stencils.update(positions);
+        self.stencils.add_to_footprint(&mut self.spread_footprint);
+        self.spread_footprint.finish();
+        self.stencils
+            .spread_add_on(self.fluid.pool(), &self.forces, &mut self.force_field);
+        Ok(energy)
+    }
+
+    /// The fluid velocity (cm/s) of `state` at the points `probes`, interpolated with the
+    /// 4-point kernel as (4.13) interpolates it at the IB points: with inertia the state's own
+    /// u^n; in a Stokes scene the steady Stokes flow of the force F^n (4.8) at X^n, i.e. the
+    /// u^{n+1} with which [`Model::step`] moves the points from `state`. Leaves `state` as it is.
+    pub fn velocity_at(
+        &mut self,
+        state: &State,
+        probes: &[[f64; 3]],
+    ) -> Result<Vec<[f64; 3]>, SpringError> {
+        let mut stencils = Stencils::new(self.grid);
+        stencils.update(probes);
+        let mut out = vec![[0.0; 3]; probes.len()];
+        match &state.velocity {
+            Some(u) => stencils.interpolate_on(self.fluid.pool(), u, &mut out),
+            None => {
+                self.spread_total_force(&state.positions)?;
+                self.fluid.solve_on(
+                    &self.force_field,
+                    &Footprint::full(&self.grid),
+                    &mut self.velocity_scratch,
+                );
+                stencils.interpolate_on(self.fluid.pool(), &self.velocity_scratch, &mut out);
+            }
+        }
+        Ok(out)
+    }
+
     /// One time step of the IB method (section 4), from step n to n + 1:
     ///
     /// 1. compute the elastic force F_e^n (4.4) from X^n and add the motor force F_mot^n (4.7)
@@ -392,27 +437,16 @@ impl Model {
             time: state.time,
             tripped,
         };
-        // 1. forces
-        let mut forces = std::mem::take(&mut self.forces);
+        // 1. forces, 2. spread
         let energy = self
-            .total_force(&state.positions, &mut forces)
-            .map_err(|e| fail(e.into()));
-        self.forces = forces;
-        let energy = energy?;
+            .spread_total_force(&state.positions)
+            .map_err(|e| fail(e.into()))?;
         if energy > self.energy_limit || !energy.is_finite() {
             return Err(fail(Tripped::RunawayEnergy {
                 energy,
                 limit: self.energy_limit,
             }));
         }
-        // 2. spread, clearing only the lines the last step's force occupied
-        self.spread_footprint.zero(&mut self.force_field);
-        self.spread_footprint.clear();
-        self.stencils.update(&state.positions);
-        self.stencils.add_to_footprint(&mut self.spread_footprint);
-        self.spread_footprint.finish();
-        self.stencils
-            .spread_add_on(self.fluid.pool(), &self.forces, &mut self.force_field);
         if let Some(markers) = &state.markers {
             self.marker_stencils.update(markers);
         }

@@ -10,7 +10,7 @@
 //! | moduli  | the fit parameters, the lattice output's content digest                    |
 //! | run     | the whole scene (physics, grid, scheme, guard, diagnostics cadence), the content digest of the initial state (the lattice output, a perturb output, or a checkpoint of another run) |
 //! | perturb | the bend, the scene, the input state's content digest                      |
-//! | analyze | the analysis version, the window, the run's key and its last step          |
+//! | analyze | the analysis version, the window, the run's key and its last step; for a run with markers the mean-flow version and the run's checkpoint cadence |
 //! | bisect  | the analysis version, the parameter, bracket, iterations, probe steps and window, the scene, the input state's content digest |
 //!
 //! Never in a key: paths, times of day, thread counts, verbosity, a run's duration (a run is a
@@ -23,6 +23,7 @@ use std::collections::{HashMap, HashSet};
 use serde::Serialize;
 use serde_json::json;
 
+use crate::flow;
 use crate::model::{Model, State};
 use crate::scene::Scene;
 use crate::stability::{self, StabilityEstimate};
@@ -32,6 +33,20 @@ use crate::store::{
 };
 use crate::study::{At, BisectParameter, Node, Study, Task};
 use crate::Error;
+
+/// The checkpoint cadence (steps) of the run that analyze node `node` reads, if that run's scene
+/// has fluid markers: then the analysis also measures the mean flow over the run's checkpoints
+/// in its window, and the cadence, which picks those checkpoints, enters its key.
+fn mean_flow_cadence(study: &Study, node: &Node) -> Option<u64> {
+    let (p, _) = node.input?;
+    let run = &study.nodes[p];
+    match run.task {
+        Task::Run {
+            checkpoint_every, ..
+        } if run.scene.markers.is_some() => Some(checkpoint_every),
+        _ => None,
+    }
+}
 
 /// Power iterations of the stability estimates of `whirl plan` and `whirl run`: the value
 /// converges long before the vector (see [`stability::estimate`]).
@@ -433,11 +448,44 @@ impl<'a> Runner<'a> {
                 else {
                     unreachable!("analyze starts from a run")
                 };
-                key_of(
-                    json!({"kind": "analyze", "analysis": stages::ANALYSIS_VERSION, "window_s": window_s, "run": out.key.as_str(), "steps": steps}),
-                )
+                let mut fields = json!({"kind": "analyze", "analysis": stages::ANALYSIS_VERSION, "window_s": window_s, "run": out.key.as_str(), "steps": steps});
+                if let Some(every) = mean_flow_cadence(study, node) {
+                    fields["mean_flow"] =
+                        json!({"version": flow::MEAN_FLOW_VERSION, "checkpoint_every": every});
+                }
+                key_of(fields)
             }
         }
+    }
+
+    /// The mean flow ([`flow::MeanFlow`]) of run node `p` over its checkpoints (every `every`
+    /// steps, up to `steps`) whose times lie in `window_s`; a checkpoint missing from the store
+    /// is recomputed.
+    fn mean_flow(
+        &mut self,
+        study: &Study,
+        p: usize,
+        run: &Output,
+        window_s: [f64; 2],
+        steps: u64,
+        every: u64,
+    ) -> Result<flow::MeanFlow, Error> {
+        let node = &study.nodes[p];
+        let mut model = Model::new(&node.scene)?;
+        let mut mean = flow::MeanFlow::new(&model);
+        let dt = node.scene.dt_s;
+        for step in (0..=steps).step_by(every.max(1) as usize) {
+            let t = step as f64 * dt;
+            if t < window_s[0] || t > window_s[1] {
+                continue;
+            }
+            let cp = self.run_checkpoint(study, p, run, step)?;
+            let what = format!("checkpoint {step} of `{}`", node.id);
+            let state = stages::checkpoint_to_state(&model, &cp, &what)?;
+            mean.add(&mut model, &state)
+                .map_err(|e| Error::Input(format!("{what}: {e}")))?;
+        }
+        Ok(mean)
     }
 
     /// The digest of node `p`'s output at `at`, computing a run's step if it is not saved.
@@ -522,9 +570,16 @@ impl<'a> Runner<'a> {
                 let Task::Run { steps, .. } = study.nodes[p].task else {
                     unreachable!("analyze starts from a run")
                 };
-                let run_key = &input.as_ref().expect("checked").0.key;
-                let series = self.store.trajectory(run_key).series(Some(steps))?;
-                stages::analyze(&series, *window_s)?
+                let run = &input.as_ref().expect("checked").0;
+                let series = self.store.trajectory(&run.key).series(Some(steps))?;
+                let analysis = stages::analyze(&series, *window_s)?;
+                match mean_flow_cadence(study, node) {
+                    Some(every) => {
+                        let flow = self.mean_flow(study, p, run, *window_s, steps, every)?;
+                        stages::with_mean_flow(analysis, &flow, *window_s)
+                    }
+                    None => analysis,
+                }
             }
             Task::Bisect {
                 parameter,

@@ -10,6 +10,7 @@ use std::process::{Command, Stdio};
 
 use serde_json::Value;
 use support::{run_steps as run, whirl, Dir};
+use whirl::store::{Key, Lookup, Store};
 
 /// A study file of the repository.
 fn study(name: &str) -> PathBuf {
@@ -247,13 +248,15 @@ fn bistability_three_quarter_small_bend_stays_straight_large_bend_overwhirls() {
 }
 
 /// Pumping quick (c = 7e-12 dyne, just past onset): the markers on six rings around the
-/// filament are carried along its axis while the bend grows. What is asserted is what we
-/// measured (README, "Reproducing the paper"), not the paper's Fig. 12: the rings beside the
-/// motor part move toward the free end, those beside the free end move toward the motor, faster,
-/// so the mean drift is toward the motor, opposite to the paper's. A change in these signs is a
-/// change in the flow the filament makes, to be explained before the test is changed.
+/// filament are carried along its axis while the bend grows, and the analysis measures the mean
+/// flow (src/flow.rs). What is asserted is what we measured (README, "Reproducing the paper"):
+/// the fluid beside the free part flows toward the free end (the paper's Fig. 12), while the
+/// markers, 30 nm from the axis, drift the other way beside the free end: the rings beside the
+/// motor part move toward the free end, those beside the free end toward the motor, faster, so
+/// their mean drift is toward the motor. A change in these signs is a change in the flow the
+/// filament makes, to be explained before the test is changed.
 #[test]
-fn pumping_quick_markers_rise_beside_the_motor_and_sink_beside_the_free_end() {
+fn pumping_quick_fluid_flows_toward_the_free_end_while_markers_sink_beside_it() {
     let dir = Dir::new("pumping-quick");
     let store = dir.store();
     let file = study("pumping-quick.toml");
@@ -265,7 +268,47 @@ fn pumping_quick_markers_rise_beside_the_motor_and_sink_beside_the_free_end() {
     assert_ne!(outcome["outcome"], "twirling", "{outcome}");
     assert!(num(outcome, "final_bend_angle_deg") > 1.5 * num(outcome, "initial_bend_angle_deg"));
 
+    // The mean flow <u_z>(r, z) (nm/s) averaged over the free part's height, where the
+    // straight filament's free part lies (0 to 93.5 nm above the motor part), in bands of r.
+    let key: Key = rows[0]["key"].as_str().unwrap().parse().unwrap();
+    let Lookup::Found(analysis) = Store::open_existing(&store)
+        .unwrap()
+        .load_result(&key)
+        .unwrap()
+    else {
+        panic!("no analysis {key}")
+    };
+    assert_eq!(analysis.attrs["flow_states"], 17, "{}", analysis.attrs);
+    let array = |name: &str| analysis.array(name).unwrap().as_f64().unwrap().to_vec();
+    let (radius, height, axial) = (
+        array("flow_radius"),
+        array("flow_height"),
+        array("flow_axial_velocity"),
+    );
+    let band = |r: [f64; 2]| {
+        let mut cells = Vec::new();
+        for (row, &z) in axial.chunks(radius.len()).zip(&height) {
+            for (&u, &rj) in row.iter().zip(&radius) {
+                if (0.0..93.5e-7).contains(&z) && (r[0] * 1e-7..=r[1] * 1e-7).contains(&rj) {
+                    cells.push(u * 1e7);
+                }
+            }
+        }
+        cells.iter().sum::<f64>() / cells.len() as f64
+    };
+    // Two to five filament radii from the axis: toward the free end (measured +2.5 nm/s); at the
+    // markers' 30 nm as well (+2.8); inside the filament's radius, toward the motor (-15).
+    let (beside, at_markers, inside) = (band([23.0, 57.5]), band([28.0, 32.0]), band([0.0, 11.5]));
+    assert!(beside > 1.0, "{beside} nm/s");
+    assert!(at_markers > 1.0, "{at_markers} nm/s");
+    assert!(inside < -5.0, "{inside} nm/s");
+
     let (out, md) = report(&dir, &store, &file);
+    assert!(
+        md.contains("the mean flow (the fluid's own velocity")
+            && md.contains("the paper's direction"),
+        "{md}"
+    );
     // The per-ring table: | ring | height / filament length | displacement (nm) | rate (nm/s) |
     let rings: Vec<(f64, f64)> = md
         .lines()
@@ -291,7 +334,11 @@ fn pumping_quick_markers_rise_beside_the_motor_and_sink_beside_the_free_end() {
         .and_then(|r| r.parse::<f64>().ok())
         .unwrap_or_else(|| panic!("no mean drift in\n{md}"));
     assert!(mean < 0.0, "{mean} nm/s");
-    for fig in ["pumping_drift_1.png", "pumping_trails_1.png"] {
+    for fig in [
+        "pumping_drift_1.png",
+        "pumping_trails_1.png",
+        "pumping_mean_flow_1.png",
+    ] {
         let bytes = std::fs::read(out.join("pumping-quick").join(fig)).unwrap();
         assert!(bytes.starts_with(b"\x89PNG"), "{fig}");
     }

@@ -1,12 +1,17 @@
 //! The pumping section (Fig. 12): fluid markers around a filament near the critical initial
 //! bend; while it whirls the markers drift along the axis. Reads the run stage `pumping` (with
-//! markers) and the analysis `outcome` of it, if any.
+//! markers) and the analysis `outcome` of it, if any, with the mean flow (src/flow.rs) that the
+//! analysis of a run with markers measures: the fluid's own axial velocity beside the filament.
 
 use super::figures::{marker_trails, RunRef};
 use super::table2::fmt_opt;
 use super::{Report, StudyView};
 use crate::diagnostics::slope;
+use crate::flow::flow_rate;
+use crate::lattice::Lattice;
 use crate::plot::{line_plot, Axes, Series};
+use crate::store::Checkpoint;
+use crate::study::Node;
 use crate::units::to_nm;
 use crate::Error;
 
@@ -77,7 +82,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             if rate > 0.0 {
                 "toward the free end, as the paper's Fig. 12 shows"
             } else {
-                "toward the motor, opposite to the paper's Fig. 12, where the markers move up along the filament toward its free end"
+                "toward the motor; in the paper's Fig. 12 the markers move up along the filament toward its free end"
             }
         ));
         report.paragraph(&format!(
@@ -86,7 +91,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             node.scene.markers.as_ref().map_or(0, |m| m.around * m.along),
             fmt_opt(drift.last().map(|d| d.1), 2),
             drift.last().map_or(0.0, |d| d.0),
-            outcome.map_or(String::new(), |cp| format!(
+            outcome.as_ref().map_or(String::new(), |cp| format!(
                 "; the filament: {} (largest bend {} deg)",
                 cp.attrs["outcome"].as_str().unwrap_or("?"),
                 fmt_opt(cp.attrs["max_bend_angle_deg"].as_f64(), 1)
@@ -121,6 +126,9 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 &rows,
             );
         }
+        if let Some(cp) = &outcome {
+            mean_flow(report, &view.study.name, node, cp, rate, i)?;
+        }
         let path = report.figure(
             &format!("pumping_drift_{i}.png"),
             &format!("{}: mean axial marker displacement", node.id),
@@ -153,4 +161,125 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         )?;
     }
     Ok(())
+}
+
+/// The band of distances from the axis, in filament radii, where the report gives the mean flow
+/// "beside the filament": outside the filament, inside the markers' usual cylinders.
+const BESIDE: [f64; 2] = [2.0, 5.0];
+
+/// The mean flow of the analysis `analysis` of run node `node` of study `study` (src/flow.rs): its radial profile
+/// averaged over the height of the free part, as a finding (the fastest flow each way and the
+/// flow at the markers' radius beside the markers' drift `marker_rate`, nm/s), a table at
+/// multiples of the filament radius and a figure.
+fn mean_flow(
+    report: &mut Report,
+    study: &str,
+    node: &Node,
+    analysis: &Checkpoint,
+    marker_rate: f64,
+    i: usize,
+) -> Result<(), Error> {
+    let array = |name: &str| analysis.array(name).and_then(|a| a.as_f64());
+    let (Some(radius), Some(height), Some(axial)) = (
+        array("flow_radius"),
+        array("flow_height"),
+        array("flow_axial_velocity"),
+    ) else {
+        report.paragraph(&format!(
+            "The analysis of `{}` has no mean flow: it averages the checkpoints inside its window; give the run a `checkpoint_every_s` shorter than the window.",
+            node.id
+        ));
+        return Ok(());
+    };
+    let lattice = Lattice::build(&node.scene.lattice)?;
+    let free = lattice.free_length();
+    let radius: Vec<f64> = radius.iter().map(|&r| to_nm(r)).collect();
+    // <u_z>(r) averaged over the probe heights 0 <= z <= free length (nm/s).
+    let rows: Vec<&[f64]> = axial
+        .chunks(radius.len())
+        .zip(height)
+        .filter(|(_, &z)| (0.0..=free).contains(&z))
+        .map(|(row, _)| row)
+        .collect();
+    let profile: Vec<f64> = (0..radius.len())
+        .map(|j| to_nm(rows.iter().map(|row| row[j]).sum::<f64>()) / rows.len().max(1) as f64)
+        .collect();
+    let rate = flow_rate(&radius, &profile);
+    let at = |j: usize| (radius[j], profile[j]);
+    let extreme = |better: fn(f64, f64) -> bool| {
+        (1..profile.len()).fold(0, |b, j| if better(profile[j], profile[b]) { j } else { b })
+    };
+    let (r_up, up) = at(extreme(|a, b| a > b));
+    let (r_down, down) = at(extreme(|a, b| a < b));
+    let nearest = |r: f64| {
+        (0..radius.len())
+            .min_by(|&a, &b| (radius[a] - r).abs().total_cmp(&(radius[b] - r).abs()))
+            .unwrap_or(0)
+    };
+    let a = node.scene.lattice.outer_radius_nm;
+    let markers_r = node.scene.markers.as_ref().map_or(0.0, |m| m.radius_nm);
+    let (_, at_markers) = at(nearest(markers_r));
+    let beside: Vec<f64> = (0..radius.len())
+        .filter(|&j| (BESIDE[0] * a..=BESIDE[1] * a).contains(&radius[j]))
+        .map(|j| profile[j])
+        .collect();
+    let beside = beside.iter().sum::<f64>() / beside.len().max(1) as f64;
+    report.finding(&format!(
+        "Pumping, study `{study}`, `{}`: the mean flow (the fluid's own velocity averaged over the azimuth, {} saved states and the free part's height) beside the filament, {} to {} filament radii from the axis, is {beside:+.1} nm/s: {}. Over all radii it runs toward the free end at up to {up:.1} nm/s (r = {r_up:.0} nm) and toward the motor at up to {:.1} nm/s (r = {r_down:.0} nm; the filament's radius is {a} nm). At the markers' radius ({markers_r:.0} nm) it is {at_markers:+.1} nm/s, while the markers drift {marker_rate:+.1} nm/s: a marker's drift is its own path through the flow, not the mean flow.",
+        node.id,
+        analysis.attrs["flow_states"],
+        BESIDE[0],
+        BESIDE[1],
+        if beside > 0.0 {
+            "toward the free end, the paper's direction (Fig. 12)"
+        } else {
+            "toward the motor, against the paper's Fig. 12"
+        },
+        -down,
+    ));
+    let table: Vec<Vec<String>> = (0..)
+        .map(|k| k as f64 * a)
+        .take_while(|&r| r <= radius[radius.len() - 1])
+        .map(|r| {
+            let j = nearest(r);
+            vec![
+                format!("{:.1}", radius[j]),
+                format!("{:.2}", radius[j] / a),
+                format!("{:+.2}", profile[j]),
+                format!("{:+.3e}", rate[j]),
+            ]
+        })
+        .collect();
+    report.table(
+        &[
+            "r (nm)",
+            "r / filament radius",
+            "mean axial flow over the free part (nm/s, + toward the free end)",
+            "flow rate through the disc of radius r (nm^3/s)",
+        ],
+        &table,
+    );
+    let points: Vec<(f64, f64)> = radius.iter().copied().zip(profile).collect();
+    let path = report.figure(
+        &format!("pumping_mean_flow_{i}.png"),
+        &format!(
+            "{}: mean axial flow against the distance from the axis, averaged over the free part",
+            node.id
+        ),
+    );
+    line_plot(
+        &path,
+        &Axes {
+            title: "mean axial flow over the free part",
+            x: "distance from the motor axis (nm)",
+            y: "mean u_z (nm/s, + toward the free end)",
+            equal_aspect: false,
+        },
+        &[Series {
+            label: &node.id,
+            points: &points,
+            markers: true,
+        }],
+    )
+    .map_err(Error::Output)
 }

@@ -210,6 +210,19 @@ impl ArrayData {
         }
     }
 
+    /// A float64 array of shape `[rows, data.len() / rows]` from row-major `data`.
+    pub fn f64_2d(rows: usize, data: Vec<f64>) -> ArrayData {
+        assert!(
+            rows > 0 && data.len() % rows == 0,
+            "{} values do not fill {rows} rows",
+            data.len()
+        );
+        ArrayData::F64 {
+            shape: vec![rows as u64, (data.len() / rows) as u64],
+            data,
+        }
+    }
+
     /// A 1-D uint32 array.
     pub fn u32_1d(data: Vec<u32>) -> ArrayData {
         ArrayData::U32 {

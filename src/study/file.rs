@@ -75,7 +75,9 @@ pub enum StageKind {
     /// Bend the filament of a saved state (the free part, with the bend map of section 5); from
     /// a saved step of a run, or from a lattice.
     Perturb,
-    /// Results of a run: motor frequency over a window, twirling / overwhirling.
+    /// Results of a run: motor frequency over a window, twirling / overwhirling; for a run
+    /// whose scene has fluid markers also the mean flow around the filament (the fluid's axial
+    /// and radial velocity averaged over the azimuth and the run's checkpoints in the window).
     Analyze,
     /// Bisection on one parameter (the motor force, or the initial bend) for the boundary
     /// between twirling and overwhirling: runs of `duration_s` from its input state, each
@@ -211,7 +213,8 @@ pub struct StageSpec {
     /// `perturb`: curvature of the bend applied to the free part (1/nm).
     #[serde(default)]
     pub bend_per_nm: Option<f64>,
-    /// `analyze`, `bisect`: the window [start, end] (s) of the motor-frequency fit (Fig. 9).
+    /// `analyze`, `bisect`: the window [start, end] (s) of the motor-frequency fit (Fig. 9),
+    /// and of the mean flow of a run with markers.
     #[serde(default)]
     pub window_s: Option<[f64; 2]>,
     /// `bisect`: the parameter varied.
