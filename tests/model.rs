@@ -358,3 +358,53 @@ fn markers_are_carried_by_the_flow_around_the_turning_filament() {
         "the flow decays away from the filament"
     );
 }
+
+/// `Model::velocity_at` is the velocity a step moves with: in a Stokes scene, at the IB points,
+/// the steady Stokes flow of F^n at X^n equals (X^{n+1} - X^n) / dt of the step from the same
+/// state; with inertia it is the state's own u^n, which the next step's u^{n+1} differs from.
+#[test]
+fn velocity_at_the_points_is_the_velocity_the_step_moves_them_with() {
+    let stokes = Scene {
+        inertia: false,
+        advection: false,
+        ..small_scene()
+    };
+    let mut model = Model::new(&stokes).unwrap();
+    let mut state = model.initial_state();
+    run(&mut model, &mut state, 20);
+    let before = state.clone();
+    let u = model.velocity_at(&before, &before.positions).unwrap();
+    assert_eq!(state, before, "velocity_at leaves the state alone");
+    run(&mut model, &mut state, 1);
+    let dt = stokes.dt_s;
+    let speed = u
+        .iter()
+        .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+        .fold(0.0, f64::max);
+    assert!(speed > 0.0);
+    for ((v, x0), x1) in u.iter().zip(&before.positions).zip(&state.positions) {
+        for c in 0..3 {
+            let moved = (x1[c] - x0[c]) / dt;
+            assert!((v[c] - moved).abs() < 1e-9 * speed, "{} vs {moved}", v[c]);
+        }
+    }
+
+    let mut model = Model::new(&small_scene()).unwrap();
+    let mut state = model.initial_state();
+    run(&mut model, &mut state, 20);
+    let probe = [[
+        0.3 * model.grid.box_length(),
+        0.5 * model.grid.box_length(),
+        0.4 * model.grid.box_length(),
+    ]];
+    let u = model.velocity_at(&state, &probe).unwrap();
+    let mut stencils = Stencils::new(model.grid);
+    stencils.update(&probe);
+    let mut expected = [[0.0; 3]];
+    stencils.interpolate(state.velocity.as_ref().unwrap(), &mut expected);
+    assert!(
+        u[0].iter().any(|&c| c != 0.0),
+        "the fluid moves at the probe"
+    );
+    assert_eq!(u, expected.to_vec());
+}

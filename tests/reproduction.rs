@@ -250,8 +250,9 @@ fn bistability_three_quarter_small_bend_stays_straight_large_bend_overwhirls() {
 /// Pumping quick (c = 7e-12 dyne, just past onset): the markers on six rings around the
 /// filament are carried along its axis while the bend grows, and the analysis measures the mean
 /// flow (src/flow.rs). What is asserted is what we measured (README, "Reproducing the paper"):
-/// the fluid beside the free part flows toward the free end (the paper's Fig. 12), while the
-/// markers, 30 nm from the axis, drift the other way beside the free end: the rings beside the
+/// in a band around the whirling free part (25 to 90 nm from the axis) the fluid flows toward
+/// the free end (the paper's Fig. 12), while the markers, 30 nm from the axis, drift the other
+/// way beside the free end: the rings beside the
 /// motor part move toward the free end, those beside the free end toward the motor, faster, so
 /// their mean drift is toward the motor. A change in these signs is a change in the flow the
 /// filament makes, to be explained before the test is changed.

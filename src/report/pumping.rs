@@ -17,7 +17,7 @@ use crate::Error;
 
 /// The section.
 pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
-    report.heading(3, "Pumping: axial drift of fluid markers (Fig. 12)");
+    report.heading(3, "Pumping: fluid markers and the mean flow (Fig. 12)");
     for i in view.nodes("pumping") {
         let node = &view.study.nodes[i];
         let Some(key) = view.done_key(i) else {
@@ -163,14 +163,11 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     Ok(())
 }
 
-/// The band of distances from the axis, in filament radii, where the report gives the mean flow
-/// "beside the filament": outside the filament, inside the markers' usual cylinders.
-const BESIDE: [f64; 2] = [2.0, 5.0];
-
-/// The mean flow of the analysis `analysis` of run node `node` of study `study` (src/flow.rs): its radial profile
-/// averaged over the height of the free part, as a finding (the fastest flow each way and the
-/// flow at the markers' radius beside the markers' drift `marker_rate`, nm/s), a table at
-/// multiples of the filament radius and a figure.
+/// The mean flow of the analysis `analysis` of run node `node` of study `study` (src/flow.rs):
+/// its radial profile averaged over the height of the free part, as a finding (the band of
+/// radii around the fastest flow toward the free end where the flow runs that way, the fastest
+/// flow each way, and the flow at the markers' radius beside the markers' drift `marker_rate`,
+/// nm/s), a table at multiples of the filament radius and a figure.
 fn mean_flow(
     report: &mut Report,
     study: &str,
@@ -209,7 +206,8 @@ fn mean_flow(
     let extreme = |better: fn(f64, f64) -> bool| {
         (1..profile.len()).fold(0, |b, j| if better(profile[j], profile[b]) { j } else { b })
     };
-    let (r_up, up) = at(extreme(|a, b| a > b));
+    let j_up = extreme(|a, b| a > b);
+    let (r_up, up) = at(j_up);
     let (r_down, down) = at(extreme(|a, b| a < b));
     let nearest = |r: f64| {
         (0..radius.len())
@@ -219,23 +217,22 @@ fn mean_flow(
     let a = node.scene.lattice.outer_radius_nm;
     let markers_r = node.scene.markers.as_ref().map_or(0.0, |m| m.radius_nm);
     let (_, at_markers) = at(nearest(markers_r));
-    let beside: Vec<f64> = (0..radius.len())
-        .filter(|&j| (BESIDE[0] * a..=BESIDE[1] * a).contains(&radius[j]))
-        .map(|j| profile[j])
-        .collect();
-    let beside = beside.iter().sum::<f64>() / beside.len().max(1) as f64;
+    // The band of radii around j_up where the flow runs toward the free end.
+    let lo = (0..=j_up).rev().take_while(|&j| profile[j] > 0.0).last();
+    let hi = (j_up..radius.len())
+        .take_while(|&j| profile[j] > 0.0)
+        .last();
+    let upward = match (lo, hi) {
+        (Some(lo), Some(hi)) => format!(
+            "toward the free end, the paper's direction (Fig. 12), from {:.0} to {:.0} nm from the axis (up to {up:+.1} nm/s at r = {r_up:.0} nm)",
+            radius[lo], radius[hi]
+        ),
+        _ => "nowhere toward the free end, against the paper's Fig. 12".to_string(),
+    };
     report.finding(&format!(
-        "Pumping, study `{study}`, `{}`: the mean flow (the fluid's own velocity averaged over the azimuth, {} saved states and the free part's height) beside the filament, {} to {} filament radii from the axis, is {beside:+.1} nm/s: {}. Over all radii it runs toward the free end at up to {up:.1} nm/s (r = {r_up:.0} nm) and toward the motor at up to {:.1} nm/s (r = {r_down:.0} nm; the filament's radius is {a} nm). At the markers' radius ({markers_r:.0} nm) it is {at_markers:+.1} nm/s, while the markers drift {marker_rate:+.1} nm/s: a marker's drift is its own path through the flow, not the mean flow.",
+        "Pumping, study `{study}`, `{}`: the mean flow (the fluid's own velocity averaged over the azimuth, {} saved states and the free part's height) runs {upward}, and toward the motor elsewhere, fastest {down:+.1} nm/s at r = {r_down:.0} nm (the filament's radius is {a} nm). At the markers' radius ({markers_r:.0} nm) it is {at_markers:+.1} nm/s, while the markers drift {marker_rate:+.1} nm/s: a marker's drift is its own path through the flow, not the mean flow.",
         node.id,
         analysis.attrs["flow_states"],
-        BESIDE[0],
-        BESIDE[1],
-        if beside > 0.0 {
-            "toward the free end, the paper's direction (Fig. 12)"
-        } else {
-            "toward the motor, against the paper's Fig. 12"
-        },
-        -down,
     ));
     let table: Vec<Vec<String>> = (0..)
         .map(|k| k as f64 * a)
