@@ -576,7 +576,7 @@ impl<'a> Runner<'a> {
                 match mean_flow_cadence(study, node) {
                     Some(every) => {
                         let flow = self.mean_flow(study, p, run, *window_s, steps, every)?;
-                        stages::with_mean_flow(analysis, &flow, *window_s)
+                        stages::with_mean_flow(analysis, flow)
                     }
                     None => analysis,
                 }

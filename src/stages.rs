@@ -541,15 +541,14 @@ pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, St
     ))
 }
 
-/// The analysis `analysis` with the mean flow around the filament over `window_s` added: arrays
+/// The analysis `analysis` with the mean flow around the filament over its window added: arrays
 /// `flow_radius` [radii] and `flow_height` [heights] (cm, the height above the top of the motor
 /// part), `flow_axial_velocity` and `flow_radial_velocity` [heights, radii] (cm/s), and the
 /// attribute `flow_states`, the number of saved states averaged (0: no checkpoint in the
 /// window, and no arrays).
-pub fn with_mean_flow(analysis: Checkpoint, flow: &MeanFlow, window_s: [f64; 2]) -> Checkpoint {
+pub fn with_mean_flow(analysis: Checkpoint, flow: MeanFlow) -> Checkpoint {
     let mut cp = analysis;
     cp.attrs["flow_states"] = json!(flow.states);
-    cp.attrs["flow_window_s"] = json!(window_s);
     if flow.states == 0 {
         return cp;
     }
@@ -558,16 +557,10 @@ pub fn with_mean_flow(analysis: Checkpoint, flow: &MeanFlow, window_s: [f64; 2])
         "flow_axial_velocity": "cm/s", "flow_radial_velocity": "cm/s",
     });
     let rows = flow.height.len();
-    cp.with("flow_radius", ArrayData::f64_1d(flow.radius.clone()))
-        .with("flow_height", ArrayData::f64_1d(flow.height.clone()))
-        .with(
-            "flow_axial_velocity",
-            ArrayData::f64_2d(rows, flow.axial.clone()),
-        )
-        .with(
-            "flow_radial_velocity",
-            ArrayData::f64_2d(rows, flow.radial.clone()),
-        )
+    cp.with("flow_radius", ArrayData::f64_1d(flow.radius))
+        .with("flow_height", ArrayData::f64_1d(flow.height))
+        .with("flow_axial_velocity", ArrayData::f64_2d(rows, flow.axial))
+        .with("flow_radial_velocity", ArrayData::f64_2d(rows, flow.radial))
 }
 
 #[cfg(test)]

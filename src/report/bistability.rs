@@ -91,8 +91,8 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         })
         .map(|c| c.value)
         .collect();
-    let shown = relax.iter().any(|r| over.iter().any(|o| r < o));
-    let below = |large: &[f64]| near_straight.iter().any(|r| large.iter().any(|o| r < o));
+    // Some bend of `small` below some bend of `large`.
+    let below = |small: &[f64], large: &[f64]| small.iter().any(|r| large.iter().any(|o| r < o));
     report.finding(&format!(
         "Bistability, study `{}` (c = {:e} dyne): bends {} /nm relax to twirling, {} /nm overwhirl, {} /nm settle into a steady large-amplitude whirl (the paper never saw one), the rest undecided: {}.",
         view.study.name,
@@ -100,11 +100,11 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         list_e(&relax),
         list_e(&over),
         list_e(&whirl),
-        if shown {
+        if below(&relax, &over) {
             "small bends relax and large ones overwhirl at the same force, reproduced"
-        } else if below(&over) {
+        } else if below(&near_straight, &over) {
             "small bends stay near straight and large ones overwhirl at the same force: the paper's bistability, except that the small bends were not seen to relax to half their bend within the run"
-        } else if below(&whirl) {
+        } else if below(&near_straight, &whirl) {
             "two end states at one force (small bends stay near straight, large ones whirl steadily): bistability, but not the paper's relax-or-overwhirl"
         } else {
             "not shown by these runs"
