@@ -7,6 +7,14 @@ OUT ?= out
 
 STORE ?= whirl-store
 
+# `make paper JOBS=N`: each study's runs in N whirl processes at once, one solver thread each
+# (`whirl run --share` leaves to the others the runs they are computing), then one more pass
+# for what they left. The solver uses at most 2 threads, so on more cores JOBS > 1 runs more
+# branches at once. JOBS=1 (the default): one process.
+JOBS ?= 1
+RUN_STUDY = $(if $(filter-out 1,$(JOBS)),for i in $$(seq $(JOBS)); do $(WHIRL) --store $(STORE) run --share --threads 1 $(1) & done; wait;) \
+	$(WHIRL) --store $(STORE) run $(1)
+
 .PHONY: build demo test slurm-test check fmt clippy fig8 precision precision-quick stability stability-quick schemas clean paper paper-quick report report-quick \
 	table2 table2-quick bistability bistability-quick bistability-three-quarter nonlinear nonlinear-quick pumping pumping-quick
 
@@ -37,7 +45,7 @@ fig8: build
 	$(WHIRL) --store $(STORE) report studies/moduli.toml --out $(OUT)/fig8
 
 table2 bistability nonlinear pumping table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick: build
-	$(WHIRL) --store $(STORE) run studies/$@.toml
+	$(call RUN_STUDY,studies/$@.toml)
 	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
 
 paper: fig8 table2 bistability nonlinear pumping precision stability report
@@ -56,22 +64,22 @@ report-quick: build
 # the recommended settings) in $(OUT)/precision. About 20 CPU minutes; the quick variant
 # (shorter runs, 4 dt rungs, 3 grids) about 2.
 precision: build
-	$(WHIRL) --store $(STORE) run studies/precision.toml
+	$(call RUN_STUDY,studies/precision.toml)
 	$(WHIRL) --store $(STORE) report studies/precision.toml --out $(OUT)/precision
 
 precision-quick: build
-	$(WHIRL) --store $(STORE) run studies/precision-quick.toml
+	$(call RUN_STUDY,studies/precision-quick.toml)
 	$(WHIRL) --store $(STORE) report studies/precision-quick.toml --out $(OUT)/precision-quick
 
 # The stability estimate against runs: dt probes across the estimated limit for axis springs of
 # 1, 10, 25 and 100 S0 (the paper's scene; the quick variant a small one), then the report's
 # stability section in $(OUT)/stability. About a minute; the quick variant seconds.
 stability: build
-	$(WHIRL) --store $(STORE) run studies/stability.toml
+	$(call RUN_STUDY,studies/stability.toml)
 	$(WHIRL) --store $(STORE) report studies/stability.toml --out $(OUT)/stability
 
 stability-quick: build
-	$(WHIRL) --store $(STORE) run studies/stability-quick.toml
+	$(call RUN_STUDY,studies/stability-quick.toml)
 	$(WHIRL) --store $(STORE) report studies/stability-quick.toml --out $(OUT)/stability-quick
 
 test:

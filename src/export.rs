@@ -240,8 +240,8 @@ impl Topology {
 /// Exports node `i` (a done run node) into `dir`.
 fn export_node(view: &StudyView, i: usize, dir: &Path) -> Result<BranchExport, Error> {
     let node = &view.study.nodes[i];
-    let Task::Run { steps: target, .. } = node.task else {
-        unreachable!("export_vtk checks the stage kind")
+    let Some(target) = view.run_end(i) else {
+        unreachable!("export_vtk checks that the run is done")
     };
     // One thread: the thread count is not physics, and export solves no fluid.
     let model = Model::with_threads(&node.scene, 1)?;

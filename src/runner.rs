@@ -83,6 +83,18 @@ pub enum Event {
         /// Simulated time (s).
         time: f64,
     },
+    /// A run that ends at overwhirling (`end_at_overwhirling`) reached its first overwhirled
+    /// sample: it ends at this step, short of its target.
+    Overwhirled {
+        /// The node's id.
+        node: String,
+        /// The step it ends at.
+        step: u64,
+        /// The step it was heading for.
+        total: u64,
+        /// Simulated time (s).
+        time: f64,
+    },
     /// A node is done.
     Done {
         /// The node's id.
@@ -150,6 +162,10 @@ pub struct PlanRow {
     /// Its state.
     #[serde(flatten)]
     pub state: NodeState,
+    /// A done run's last step: its target, or the step where it ended at overwhirling
+    /// (`end_at_overwhirling`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub end_step: Option<u64>,
     /// Why it would run (or not).
     pub why: String,
     /// For run stages in [`Runner::plan_with_stability`]: the scene's warnings.
@@ -260,6 +276,7 @@ struct Probe<'n> {
     parameter: BisectParameter,
     steps: u64,
     checkpoint_every: u64,
+    end_at_overwhirling: bool,
     window_s: [f64; 2],
 }
 
@@ -328,8 +345,16 @@ pub struct Runner<'a> {
     /// Runs the guard stopped whose scene allows an unstable dt: their stop is their recorded
     /// outcome ([`NodeState::Stopped`]); now or in an earlier session.
     pub stopped: Vec<String>,
-    /// Nodes not computed because a run they need was stopped.
+    /// Nodes not computed because a run they need was stopped (or, with `share`, is busy).
     pub blocked: Vec<String>,
+    /// Threads of the fluid solve of each run (1 or 2); default [`crate::fluid::default_threads`].
+    pub threads: usize,
+    /// Leave a node whose trajectory another live process holds locked to that process and go
+    /// on with the rest (the nodes below it are left too), instead of failing: several runners
+    /// sharing one study's runs ([`Runner::busy`] lists what was left).
+    pub share: bool,
+    /// With `share`: the nodes left because another process held a trajectory they need.
+    pub busy: Vec<String>,
 }
 
 fn key_of(value: serde_json::Value) -> Result<Key, Error> {
@@ -342,6 +367,47 @@ fn key_of(value: serde_json::Value) -> Result<Key, Error> {
 /// for a run stage and a bisect probe, so they share trajectories.
 fn run_key(scene: &Scene, initial: Option<&str>) -> Result<Key, Error> {
     key_of(json!({"kind": "run", "scene": key_scene(scene), "initial": initial}))
+}
+
+/// The step a run heading for `target` on the trajectory `key` ends at: `target`, or, when it
+/// ends at overwhirling, the first stored overwhirled sample at or before `target`
+/// ([`stages::overwhirl_step`]), if it has reached one.
+fn end_step(
+    store: &Store,
+    key: &Key,
+    target: u64,
+    end_at_overwhirling: bool,
+) -> Result<u64, Error> {
+    if !end_at_overwhirling {
+        return Ok(target);
+    }
+    let series = match store.trajectory(key).series(Some(target)) {
+        Ok(series) => series,
+        // A damaged series tells nothing; resuming repairs it and meets the overwhirl again.
+        Err(StoreError::Corrupt(_)) => return Ok(target),
+        Err(e) => return Err(e.into()),
+    };
+    Ok(stages::overwhirl_step(&series).unwrap_or(target))
+}
+
+/// Whether run node `node` ends at overwhirling (`end_at_overwhirling`).
+fn ends_at_overwhirling(node: &Node) -> bool {
+    matches!(
+        node.task,
+        Task::Run {
+            end_at_overwhirling: true,
+            ..
+        }
+    )
+}
+
+/// The step run node `node` (trajectory `key`) ends at, as far as the store knows: its `steps`,
+/// or the step where it overwhirled ([`end_step`]).
+pub(crate) fn run_end(store: &Store, node: &Node, key: &Key) -> Result<u64, Error> {
+    let Task::Run { steps, .. } = node.task else {
+        unreachable!("a run node")
+    };
+    end_step(store, key, steps, ends_at_overwhirling(node))
 }
 
 /// The steps at which a run of `steps` steps saves a checkpoint, and must: every
@@ -361,6 +427,9 @@ impl<'a> Runner<'a> {
             reused: 0,
             stopped: Vec::new(),
             blocked: Vec::new(),
+            threads: crate::fluid::default_threads(),
+            share: false,
+            busy: Vec::new(),
         }
     }
 
@@ -389,16 +458,15 @@ impl<'a> Runner<'a> {
         order: &[usize],
     ) -> Result<Vec<Option<Output>>, Error> {
         let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
-        let mut stopped = vec![false; study.nodes.len()];
+        // Why a node without an output has none, for the messages of the nodes below it.
+        let mut missing: Vec<Option<&str>> = vec![None; study.nodes.len()];
         for &i in order {
             let node = &study.nodes[i];
             if let Some((p, _)) = node.input {
                 if outputs[p].is_none() {
-                    let why = if stopped[p] {
-                        "was stopped by the guard"
-                    } else {
-                        "is not computed (a run above it was stopped by the guard)"
-                    };
+                    let why = missing[p].unwrap_or(
+                        "is not computed (a run above it was stopped by the guard, or is being computed by another whirl)",
+                    );
                     self.blocked.push(node.id.clone());
                     self.emit(Event::Warning(format!(
                         "`{}` is not computed: its input `{}` {why}",
@@ -407,8 +475,21 @@ impl<'a> Runner<'a> {
                     continue;
                 }
             }
-            outputs[i] = self.compute(study, i, &outputs)?;
-            stopped[i] = outputs[i].is_none();
+            match self.compute(study, i, &outputs) {
+                Ok(out) => {
+                    missing[i] = out.is_none().then_some("was stopped by the guard");
+                    outputs[i] = out;
+                }
+                Err(Error::Store(StoreError::Locked { holder, .. })) if self.share => {
+                    self.busy.push(node.id.clone());
+                    self.emit(Event::Warning(format!(
+                        "`{}` needs a trajectory that pid {} on {} is computing: left to it (--share)",
+                        node.id, holder.pid, holder.host
+                    )));
+                    missing[i] = Some("is being computed by another whirl");
+                }
+                Err(e) => return Err(e),
+            }
         }
         Ok(outputs)
     }
@@ -427,28 +508,42 @@ impl<'a> Runner<'a> {
                 iterations,
                 steps,
                 window_s,
+                end_at_overwhirling,
                 ..
-            } => key_of(json!({
-                "kind": "bisect",
-                "analysis": stages::ANALYSIS_VERSION,
-                "parameter": parameter,
-                "bracket": bracket,
-                "iterations": iterations,
-                "steps": steps,
-                "window_s": window_s,
-                "scene": key_scene(&node.scene),
-                "input": input_digest,
-            })),
+            } => {
+                let mut fields = json!({
+                    "kind": "bisect",
+                    "analysis": stages::ANALYSIS_VERSION,
+                    "parameter": parameter,
+                    "bracket": bracket,
+                    "iterations": iterations,
+                    "steps": steps,
+                    "window_s": window_s,
+                    "scene": key_scene(&node.scene),
+                    "input": input_digest,
+                });
+                if *end_at_overwhirling {
+                    fields["end_at_overwhirling"] = json!(true);
+                }
+                key_of(fields)
+            }
             Task::Perturb { bend_per_nm } => key_of(
                 json!({"kind": "perturb", "bend_per_nm": bend_per_nm, "scene": key_scene(&node.scene), "input": input_digest}),
             ),
             Task::Analyze { window_s } => {
                 let (out, _) = input.expect("analyze has an input");
-                let Task::Run { steps, .. } = study.nodes[node.input.expect("checked").0].task
+                let Task::Run {
+                    steps,
+                    end_at_overwhirling,
+                    ..
+                } = study.nodes[node.input.expect("checked").0].task
                 else {
                     unreachable!("analyze starts from a run")
                 };
                 let mut fields = json!({"kind": "analyze", "analysis": stages::ANALYSIS_VERSION, "window_s": window_s, "run": out.key.as_str(), "steps": steps});
+                if end_at_overwhirling {
+                    fields["end_at_overwhirling"] = json!(true);
+                }
                 if let Some(every) = mean_flow_cadence(study, node) {
                     fields["mean_flow"] =
                         json!({"version": flow::MEAN_FLOW_VERSION, "checkpoint_every": every});
@@ -471,7 +566,7 @@ impl<'a> Runner<'a> {
         every: u64,
     ) -> Result<flow::MeanFlow, Error> {
         let node = &study.nodes[p];
-        let mut model = Model::new(&node.scene)?;
+        let mut model = Model::with_threads(&node.scene, self.threads)?;
         let mut mean = flow::MeanFlow::new(&model);
         let dt = node.scene.dt_s;
         for step in (0..=steps).step_by(every.max(1) as usize) {
@@ -526,6 +621,7 @@ impl<'a> Runner<'a> {
         if let Task::Run {
             steps,
             checkpoint_every,
+            ..
         } = node.task
         {
             let initial =
@@ -567,15 +663,13 @@ impl<'a> Runner<'a> {
             }
             Task::Analyze { window_s } => {
                 let (p, _) = node.input.expect("checked");
-                let Task::Run { steps, .. } = study.nodes[p].task else {
-                    unreachable!("analyze starts from a run")
-                };
                 let run = &input.as_ref().expect("checked").0;
-                let series = self.store.trajectory(&run.key).series(Some(steps))?;
+                let end = run_end(self.store, &study.nodes[p], &run.key)?;
+                let series = self.store.trajectory(&run.key).series(Some(end))?;
                 let analysis = stages::analyze(&series, *window_s)?;
                 match mean_flow_cadence(study, node) {
                     Some(every) => {
-                        let flow = self.mean_flow(study, p, run, *window_s, steps, every)?;
+                        let flow = self.mean_flow(study, p, run, *window_s, end, every)?;
                         stages::with_mean_flow(analysis, flow)
                     }
                     None => analysis,
@@ -587,6 +681,7 @@ impl<'a> Runner<'a> {
                 iterations,
                 steps,
                 checkpoint_every,
+                end_at_overwhirling,
                 window_s,
             } => {
                 let (input_out, input_digest) = input.as_ref().expect("checked");
@@ -598,6 +693,7 @@ impl<'a> Runner<'a> {
                     parameter: *parameter,
                     steps: *steps,
                     checkpoint_every: *checkpoint_every,
+                    end_at_overwhirling: *end_at_overwhirling,
                     window_s: *window_s,
                 };
                 self.bisect(&probe, *bracket, *iterations)?
@@ -628,10 +724,10 @@ impl<'a> Runner<'a> {
         let model = Model::new(&input.scene)?;
         match (&input.task, at) {
             (Task::Lattice, _) => Ok(Model::new(&consumer.scene)?.initial_state()),
-            (Task::Run { steps, .. }, at) => {
+            (Task::Run { .. }, at) => {
                 let step = match at {
                     At::Step(s) => s,
-                    At::Result => *steps,
+                    At::Result => run_end(self.store, input, &out.key)?,
                 };
                 let cp = self.run_checkpoint(study, p, out, step)?;
                 Ok(stages::checkpoint_to_state(
@@ -680,6 +776,14 @@ impl<'a> Runner<'a> {
         let q_out = self.output_of(study, q)?;
         let initial = self.input_state(study, node, &q_out)?;
         match self.advance(node, &out.key, initial, step, checkpoint_every)? {
+            Reached::Target(_) if ends_at_overwhirling(node) && traj.load(step).is_err() => {
+                Err(Error::Input(format!(
+                    "step {step} of `{}` cannot be reached: the run ended at step {} when its tip fell below the top of the motor part (end_at_overwhirling); start from an earlier step, or set `end_at_overwhirling = false` on `{}`",
+                    node.id,
+                    end_step(self.store, &out.key, step, true)?,
+                    node.stage
+                )))
+            }
             Reached::Target(_) => Ok(traj.load(step)?),
             Reached::Stopped(s) => Err(Error::Input(format!(
                 "step {step} of `{}` cannot be reached: the guard stopped the run at step {s}; start from an earlier step",
@@ -708,6 +812,9 @@ impl<'a> Runner<'a> {
     /// the stop ([`stages::StopAttrs`]) in its checkpoint; then a run whose scene allows an
     /// unstable dt returns [`Reached::Stopped`] (and does so again, without stepping, when it
     /// resumes from that checkpoint), any other run fails with the guard's error.
+    ///
+    /// A run that ends at overwhirling stops at its first overwhirled sample at or before
+    /// `target` ([`end_step`]), saving its checkpoint there, and returns that checkpoint's digest.
     fn advance(
         &mut self,
         node: &Node,
@@ -717,6 +824,8 @@ impl<'a> Runner<'a> {
         checkpoint_every: u64,
     ) -> Result<Reached, Error> {
         let traj = self.store.trajectory(key);
+        let end_at_overwhirling = ends_at_overwhirling(node);
+        let mut target = end_step(self.store, key, target, end_at_overwhirling)?;
         if let Ok(cp) = traj.load(target) {
             self.reused += 1;
             self.emit(Event::Reused {
@@ -760,7 +869,7 @@ impl<'a> Runner<'a> {
                 return Ok(Reached::Stopped(step));
             }
         }
-        let mut model = Model::new(&node.scene)?;
+        let mut model = Model::with_threads(&node.scene, self.threads)?;
         let names = stages::series_names();
         let mut rows = TimeSeries::new(names)?;
         let mut state = match &resume.from {
@@ -811,6 +920,9 @@ impl<'a> Runner<'a> {
             // A fresh trajectory: step 0 is the initial state, sampled and saved.
             let sample = crate::diagnostics::sample(&model, &mut state);
             rows.push(0, 0.0, &sample.values()[2..])?;
+            if end_at_overwhirling && stages::overwhirled(sample.tip_height_nm) {
+                target = 0;
+            }
             traj.save(
                 &lock,
                 0,
@@ -879,6 +991,16 @@ impl<'a> Runner<'a> {
                     total: target,
                     time: state.time,
                 });
+                if end_at_overwhirling && stages::overwhirled(sample.tip_height_nm) {
+                    // The outcome is decided: end here, with a checkpoint at this step.
+                    self.emit(Event::Overwhirled {
+                        node: node.id.clone(),
+                        step: state.step,
+                        total: target,
+                        time: state.time,
+                    });
+                    target = state.step;
+                }
             }
             if is_checkpoint_step(state.step, target, checkpoint_every) {
                 let cp = stages::state_to_checkpoint(&state, &attrs(&state));
@@ -982,6 +1104,7 @@ impl<'a> Runner<'a> {
             task: Task::Run {
                 steps: probe.steps,
                 checkpoint_every: probe.checkpoint_every,
+                end_at_overwhirling: probe.end_at_overwhirling,
             },
             input: None,
         };
@@ -991,7 +1114,8 @@ impl<'a> Runner<'a> {
             Err(Error::Step(e)) => Some(e.to_string()),
             Err(e) => return Err(e),
         };
-        let series = self.store.trajectory(&key).series(Some(probe.steps))?;
+        let end = run_end(self.store, &run, &key)?;
+        let series = self.store.trajectory(&key).series(Some(end))?;
         let analysis = stages::analyze(&series, probe.window_s)?.attrs;
         Ok(ProbeResult {
             value,
@@ -1035,10 +1159,10 @@ impl<'a> Runner<'a> {
         let input = &study.nodes[p];
         let cp = match (&input.task, at) {
             (Task::Lattice, _) => return Ok(Some(Model::new(&node.scene)?.initial_state())),
-            (Task::Run { steps, .. }, at) => {
+            (Task::Run { .. }, at) => {
                 let step = match at {
                     At::Step(s) => s,
-                    At::Result => *steps,
+                    At::Result => run_end(self.store, input, &out.key)?,
                 };
                 self.store.trajectory(&out.key).load(step).ok()
             }
@@ -1121,6 +1245,7 @@ impl<'a> Runner<'a> {
                     kind: node.kind.name().into(),
                     key: None,
                     state: NodeState::Waiting,
+                    end_step: None,
                     why,
                     warnings: run_warnings(node, with_stability),
                     stability: estimate(self, node, None)?,
@@ -1129,11 +1254,16 @@ impl<'a> Runner<'a> {
             };
             let stability = estimate(self, node, input.as_ref().map(|(o, d)| (o, d.as_str())))?;
             let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
+            let mut end = None;
             let (state, digest) = match node.task {
                 Task::Run { steps, .. } => {
                     let traj = self.store.trajectory(&key);
-                    match traj.load(steps) {
-                        Ok(cp) => (NodeState::Done, Some(cp.content_digest())),
+                    let last = run_end(self.store, node, &key)?;
+                    match traj.load(last) {
+                        Ok(cp) => {
+                            end = Some(last);
+                            (NodeState::Done, Some(cp.content_digest()))
+                        }
                         Err(_) => match traj.latest_verified(steps)?.found {
                             Some((s, cp)) => match stages::StopAttrs::of(&cp) {
                                 Some(stop) => (
@@ -1162,7 +1292,12 @@ impl<'a> Runner<'a> {
                 },
             };
             let why = match &state {
-                NodeState::Done => "done: reused".to_string(),
+                NodeState::Done => match (end, &node.task) {
+                    (Some(e), Task::Run { steps, .. }) if e < *steps => format!(
+                        "done: ended at step {e} of {steps}, where the tip fell below the top of the motor part (end_at_overwhirling)"
+                    ),
+                    _ => "done: reused".to_string(),
+                },
                 NodeState::Partial { step, total } => {
                     format!("partial: resumes from step {step} to {total}")
                 }
@@ -1185,6 +1320,7 @@ impl<'a> Runner<'a> {
                 kind: node.kind.name().into(),
                 key: Some(key.as_str().to_string()),
                 state,
+                end_step: end,
                 why,
                 warnings: run_warnings(node, with_stability),
                 stability,

@@ -429,11 +429,24 @@ pub const WHIRL_STEADY_FRACTION: f64 = 0.1;
 /// ends before the bend first exceeds the larger of this and twice the initial bend.
 pub const BIG_CHANGE_BEND_DEG: f64 = 30.0;
 
+/// Whether a sample is overwhirled: the tip (its height above the top of the motor part, nm)
+/// has fallen below the motor (Fig. 11). One sample decides the outcome ([`classify`]).
+pub fn overwhirled(tip_height_nm: f64) -> bool {
+    tip_height_nm < 0.0
+}
+
+/// The step of the first overwhirled sample of `series` ([`overwhirled`]), if any.
+pub fn overwhirl_step(series: &TimeSeries) -> Option<u64> {
+    let height = series.column("tip_height_nm")?;
+    let first = height.iter().position(|&h| overwhirled(h))?;
+    Some(series.steps()[first])
+}
+
 /// Twirling, overwhirling, whirling or undecided from the tip height above the motor top (nm)
 /// and the bend angle (deg) at each sample, by [`OUTCOME_CRITERION`].
 pub fn classify(tip_height_nm: &[f64], bend_angle_deg: &[f64]) -> Outcome {
     let n = bend_angle_deg.len();
-    if tip_height_nm.iter().any(|&h| h < 0.0) {
+    if tip_height_nm.iter().any(|&h| overwhirled(h)) {
         return Outcome::Overwhirling;
     }
     if n < 4 {
@@ -512,7 +525,7 @@ pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, St
     let overwhirl_s = t
         .iter()
         .zip(height)
-        .find(|(_, &h)| h < 0.0)
+        .find(|(_, &h)| overwhirled(h))
         .map(|(&t, _)| t);
     Ok(Checkpoint::new(json!({
         "window_s": window_s,
@@ -574,6 +587,17 @@ mod tests {
             classify(&height, &[10.0, 50.0, 120.0, 1.0]),
             Outcome::Overwhirling
         );
+    }
+
+    #[test]
+    fn the_overwhirl_step_is_the_first_sample_below_the_motor() {
+        let mut series = TimeSeries::new(&["tip_height_nm"]).unwrap();
+        for (i, h) in [90.0, 3.0, 0.0, -0.5, 2.0, -4.0].into_iter().enumerate() {
+            series.push(200 * i as u64, 1e-3 * i as f64, &[h]).unwrap();
+        }
+        assert_eq!(overwhirl_step(&series), Some(600));
+        series.truncate_after(400);
+        assert_eq!(overwhirl_step(&series), None);
     }
 
     #[test]

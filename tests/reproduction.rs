@@ -50,14 +50,18 @@ fn num(result: &Value, key: &str) -> f64 {
         .unwrap_or_else(|| panic!("{key} in {result}"))
 }
 
-/// Runs `file` up to its `outcome` stage in `store`, asserting that `steps` steps were
-/// executed, and returns the analysis results of the branches whose ids contain `small` and
-/// `large` (one warm-up, two bent restarts).
-fn two_branches(store: &Path, file: &Path, steps: u64, small: &str, large: &str) -> (Value, Value) {
+/// Runs `file` up to its `outcome` stage in `store` and returns the steps executed and the
+/// analysis results of the branches whose ids contain `small` and `large` (one warm-up, two
+/// bent restarts).
+fn two_branches(store: &Path, file: &Path, small: &str, large: &str) -> (u64, Value, Value) {
     let f = file.to_str().unwrap();
-    assert_eq!(run(store, &[f, "--stage", "outcome"]), steps);
+    let steps = run(store, &[f, "--stage", "outcome"]);
     let rows = show(store, file, "outcome");
-    (result(&rows, small).clone(), result(&rows, large).clone())
+    (
+        steps,
+        result(&rows, small).clone(),
+        result(&rows, large).clone(),
+    )
 }
 
 /// `whirl report` of `file` from `store` into `dir`/report: the folder and its report.md.
@@ -83,10 +87,18 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     let store = dir.store();
     let file = study("table2-quick.toml");
     let f = file.to_str().unwrap();
-    assert_eq!(run(&store, &[f, "--stage", "outcome"]), 2 * 50_000);
+    let steps = run(&store, &[f, "--stage", "outcome"]);
     let rows = show(&store, &file, "outcome");
     let low = result(&rows, "2.5e-12");
     let high = result(&rows, "1.5e-11");
+    // The overwhirling run ends at its first overwhirled sample (end_at_overwhirling), the
+    // twirling one runs its 50000 steps.
+    let ended = (num(high, "overwhirl_time_s") / 5e-6).round() as u64;
+    assert!(
+        ended < 50_000 && steps == 50_000 + ended,
+        "{steps} steps: {high}"
+    );
+    assert_eq!(num(high, "run_end_s"), num(high, "overwhirl_time_s"));
     // c = 0.5 c_c: the initial bend relaxes; c = 3 c_c: the tip falls below the motor.
     assert_eq!(low["outcome"], "twirling", "{low}");
     assert!(
@@ -154,6 +166,23 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     }
     // A rerun computes nothing.
     assert_eq!(run(&store, &[f]), 0);
+    // A flipped byte in the overwhirled run's last series segment: the rerun recomputes it from
+    // the checkpoint before (every 5000 steps) and ends at the same sample.
+    let twirls = show(&store, &file, "twirl");
+    let high_key = twirls
+        .iter()
+        .find(|r| r["node"].as_str().unwrap().contains("1.5e-11"))
+        .map(|r| r["key"].as_str().unwrap())
+        .unwrap();
+    let chunk = store
+        .join("entries")
+        .join(high_key)
+        .join(format!("series/{ended:012}/tip_height_nm/c/0"));
+    let mut bytes = std::fs::read(&chunk).unwrap();
+    bytes[10] ^= 0x01;
+    std::fs::write(&chunk, bytes).unwrap();
+    assert_eq!(run(&store, &[f]), ended - (ended - 1) / 5_000 * 5_000);
+    assert!(whirl(&store, &["verify"]).status.success());
 
     // The report holds both cases, the paper's table and the figures, from the store alone.
     let (out, md) = report(&dir, &store, &file);
@@ -180,6 +209,34 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
         assert!(bytes.starts_with(b"\x89PNG"), "{fig}");
         assert!(md.contains(&format!("](table2-quick/{fig})")), "{fig}");
     }
+    assert!(md.contains(&format!("{ended} (ended at overwhirling, of 50000)")));
+
+    // A state after the end of the overwhirled run cannot be had: exit 2, saying why.
+    let text = std::fs::read_to_string(&file).unwrap();
+    let late = dir.0.join("late.toml");
+    let perturb = "[[stage]]\nid = \"late\"\nkind = \"perturb\"\nfrom = { stage = \"twirl\", step = 45000 }\nbend_per_nm = 1e-3\n";
+    std::fs::write(&late, format!("{text}\n{perturb}")).unwrap();
+    let o = whirl(&store, &["run", late.to_str().unwrap(), "--stage", "late"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("cannot be reached: the run ended at step {ended}")),
+        "{err}"
+    );
+    // Without end_at_overwhirling on `twirl`, the overwhirled run's trajectory continues from
+    // where it ended (runs of either kind share it), and its analysis covers the whole run.
+    let full = dir.0.join("full.toml");
+    std::fs::write(&full, text.replacen("end_at_overwhirling = true", "", 1)).unwrap();
+    let full_steps = run(&store, &[full.to_str().unwrap(), "--stage", "outcome"]);
+    assert_eq!(full_steps, 50_000 - ended);
+    let whole = show(&store, &full, "outcome");
+    let whole = result(&whole, "1.5e-11");
+    assert_eq!(whole["outcome"], "overwhirling", "{whole}");
+    assert_eq!(num(whole, "run_end_s"), 0.25);
+    assert_eq!(
+        num(whole, "overwhirl_time_s"),
+        num(high, "overwhirl_time_s")
+    );
 }
 
 /// At 0.94 M_c of the theory (sub-critical by the theory) one warm-up, two restarts: the small
@@ -193,7 +250,8 @@ fn bistability_quick_one_warmup_small_bend_stays_straight_large_bend_whirls_stea
     let store = dir.store();
     let file = study("bistability-quick.toml");
     // The warm-up (20000 steps) once, then the two branches (100000 steps each) from its end.
-    let (small, large) = two_branches(&store, &file, 20_000 + 2 * 100_000, "0.002", "0.026");
+    let (steps, small, large) = two_branches(&store, &file, "0.002", "0.026");
+    assert_eq!(steps, 20_000 + 2 * 100_000);
     let (small, large) = (&small, &large);
     assert!(num(small, "initial_bend_angle_deg") < 15.0, "{small}");
     assert!(num(large, "initial_bend_angle_deg") > 120.0, "{large}");
@@ -224,8 +282,11 @@ fn bistability_three_quarter_small_bend_stays_straight_large_bend_overwhirls() {
     let dir = Dir::new("bistability-three-quarter");
     let store = dir.store();
     let file = study("bistability-three-quarter.toml");
-    // The warm-up (20000 steps of 1e-5 s) once, then the two branches (140000 steps each).
-    let (small, large) = two_branches(&store, &file, 20_000 + 2 * 140_000, "0.00106", "0.0154");
+    // The warm-up (20000 steps of 1e-5 s) once, then the two branches (140000 steps each, but
+    // the overwhirling one ends at its first overwhirled sample: end_at_overwhirling).
+    let (steps, small, large) = two_branches(&store, &file, "0.00106", "0.0154");
+    let ended = (num(&large, "overwhirl_time_s") / 1e-5).round() as u64;
+    assert_eq!(steps, 20_000 + 140_000 + ended, "{large}");
     let (small, large) = (&small, &large);
     assert!(num(small, "initial_bend_angle_deg") < 12.0, "{small}");
     assert!(num(large, "initial_bend_angle_deg") > 120.0, "{large}");

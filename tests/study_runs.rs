@@ -1,6 +1,6 @@
 //! Studies run through the real `whirl` binary against real stores: bitwise resume after
 //! SIGKILL, prefix sharing, reuse and early cutoff, damage detection and recovery, bad studies
-//! leaving the store untouched, and two runs at once.
+//! leaving the store untouched, two runs at once, and runs shared between processes.
 
 mod support;
 
@@ -331,6 +331,52 @@ fn two_runs_at_once_keep_the_store_consistent() {
     run_steps(&d.store(), &[study.to_str().unwrap()]);
     assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));
     assert!(whirl(&d.store(), &["verify"]).status.success());
+}
+
+#[test]
+fn share_leaves_a_run_another_process_holds_to_it_and_computes_the_rest() {
+    let d = Dir::new("share");
+    let study = d.study(STUDY);
+    let f = study.to_str().unwrap();
+    assert_eq!(run_steps(&d.store(), &[f, "--stage", "bent"]), 200);
+    // This test process holds the first branch's trajectory, as a whirl computing it would.
+    let key = key_of(&plan(&d.store(), &study), "after[bend_per_nm=0.002]");
+    let store = Store::open_existing(d.store()).unwrap();
+    let held = store.lock(&key, &Default::default()).unwrap();
+    let out = whirl(&d.store(), &["run", "--share", "--threads", "1", f]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    let summary = text.lines().find(|l| l.starts_with("whirl run:")).unwrap();
+    assert!(
+        summary.starts_with("whirl run: 100 steps executed"),
+        "{summary}"
+    );
+    assert!(
+        summary.contains("left to the other whirl processes")
+            && summary.contains("after[bend_per_nm=0.002]"),
+        "{summary}"
+    );
+    let states: Vec<(String, String)> = plan(&d.store(), &study)
+        .into_iter()
+        .map(|r| (r.0, r.2))
+        .collect();
+    for (node, state) in [
+        ("after[bend_per_nm=0.002]", "missing"),
+        ("outcome[bend_per_nm=0.002]", "waiting"),
+        ("after[bend_per_nm=0.005]", "done"),
+        ("outcome[bend_per_nm=0.005]", "done"),
+    ] {
+        assert!(states.contains(&(node.into(), state.into())), "{states:?}");
+    }
+    // Without --share the held run is an error that says what to do.
+    let out = whirl(&d.store(), &["run", f]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("--share"), "{err}");
+    // Released, the branch left is computed, and only it.
+    held.release().unwrap();
+    assert_eq!(run_steps(&d.store(), &[f]), 100);
+    assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));
 }
 
 #[test]

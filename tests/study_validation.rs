@@ -152,6 +152,15 @@ fn bad_studies_name_the_line_column_and_fix() {
             "belongs to perturb stages",
         ),
         (
+            "run field on an analyze stage",
+            GOOD.replace(
+                "window_s = [0.0, 0.002]",
+                "window_s = [0.0, 0.002]\nend_at_overwhirling = true",
+            ),
+            36,
+            "belongs to run and bisect stages",
+        ),
+        (
             "wrong parent kind",
             GOOD.replace("from = \"after\"", "from = \"filament\""),
             34,

@@ -23,9 +23,8 @@ pub struct BenchArgs {
     /// Timed repetitions of each measurement (the median is printed).
     #[arg(long, default_value_t = 30)]
     repetitions: usize,
-    /// Worker threads (default: the machine's, at most 2).
-    #[arg(long, env = "WHIRL_THREADS")]
-    threads: Option<usize>,
+    #[command(flatten)]
+    threads: super::ThreadsArg,
 }
 
 /// The median (ms) of `n` timed calls of `f`, after one untimed call.
@@ -45,9 +44,7 @@ fn median_ms(n: usize, mut f: impl FnMut()) -> f64 {
 /// Runs `whirl bench`.
 pub fn run(args: BenchArgs) -> Result<(), Error> {
     let n = args.repetitions;
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |p| p.get().min(2)));
+    let threads = args.threads.get();
     let grid_len = {
         let scene = Scene {
             grid: args.grid,

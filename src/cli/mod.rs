@@ -11,7 +11,26 @@ mod simulate;
 mod study;
 mod submit;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
+
+/// `--threads N` (or `WHIRL_THREADS`): the fluid solve's threads, shared by the commands that
+/// step a scene.
+#[derive(Debug, Args)]
+pub struct ThreadsArg {
+    /// Threads of the fluid solve (1 or 2: 0 is taken as 1, more as 2; default the available
+    /// parallelism, at most 2). The results do not depend on it, bit for bit.
+    #[arg(long, env = "WHIRL_THREADS")]
+    threads: Option<usize>,
+}
+
+impl ThreadsArg {
+    /// The thread count to use.
+    pub fn get(&self) -> usize {
+        self.threads
+            .unwrap_or_else(crate::fluid::default_threads)
+            .clamp(1, 2)
+    }
+}
 
 /// The examples `whirl --help` ends with.
 const EXAMPLES: &str = "\
@@ -55,7 +74,9 @@ pub enum Command {
     Simulate(simulate::SimulateArgs),
     /// Run a study: compute what is missing, resume what is partial, reuse what is done.
     ///
-    /// Example: `whirl run studies/demo.toml`, `whirl run studies/demo.toml --stage warmup`.
+    /// Examples: `whirl run studies/demo.toml`, `whirl run studies/demo.toml --stage warmup`;
+    /// two processes sharing a sweep's runs: `whirl run --share --threads 1 studies/table2.toml &
+    /// whirl run --share --threads 1 studies/table2.toml; wait; whirl run studies/table2.toml`.
     Run(study::RunArgs),
     /// Show each stage of a study with its key and state (done, partial at step N of M,
     /// missing, waiting) and why it would run; and the states of its Slurm jobs, if submitted.

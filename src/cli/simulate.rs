@@ -48,10 +48,8 @@ pub struct SimulateArgs {
     /// Run even if dt exceeds the stability estimate.
     #[arg(long)]
     force: bool,
-    /// Threads of the fluid solve (1 or 2; default the available parallelism, at most 2). The
-    /// results do not depend on it, bit for bit.
-    #[arg(long, env = "WHIRL_THREADS")]
-    threads: Option<usize>,
+    #[command(flatten)]
+    threads: super::ThreadsArg,
 }
 
 fn scene(args: &SimulateArgs) -> Result<Scene, Error> {
@@ -97,18 +95,10 @@ fn write_csv(path: &PathBuf, samples: &[Sample]) -> Result<(), Error> {
     })
 }
 
-fn whirl_default_threads() -> usize {
-    crate::fluid::default_threads()
-}
-
 /// Runs `whirl simulate`.
 pub fn run(args: SimulateArgs) -> Result<(), Error> {
     let scene = scene(&args)?;
-    let threads = args
-        .threads
-        .unwrap_or_else(whirl_default_threads)
-        .clamp(1, 2);
-    let mut model = Model::with_threads(&scene, threads)?;
+    let mut model = Model::with_threads(&scene, args.threads.get())?;
     for w in scene.warnings() {
         eprintln!("whirl: warning: {w}");
     }

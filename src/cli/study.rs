@@ -36,6 +36,14 @@ pub struct RunArgs {
     /// stage's branches) and what it needs; each task of a `whirl submit` job array runs one.
     #[arg(long, value_name = "N", requires = "stage")]
     pub branch: Option<usize>,
+    /// Leave the runs another whirl process is computing (their trajectories locked) to it, and
+    /// those below them, and compute the rest: start `whirl run --share --threads 1 STUDY` once
+    /// per core to run that many branches at once; a last `whirl run STUDY` then computes what
+    /// they left (`make JOBS=N`).
+    #[arg(long)]
+    pub share: bool,
+    #[command(flatten)]
+    pub threads: super::ThreadsArg,
 }
 
 /// `whirl plan STUDY`.
@@ -147,9 +155,24 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
                 if recorded { " (recorded earlier)" } else { "" }
             );
         }
+        Event::Overwhirled {
+            node,
+            step,
+            total,
+            time,
+        } => {
+            if let Some(b) = bar.take() {
+                b.finish();
+            }
+            println!(
+                "{node}: overwhirled at step {step} of {total} ({time:.4} s): the tip fell below the top of the motor part; the run ends here (end_at_overwhirling)"
+            );
+        }
         Event::Warning(w) => eprintln!("whirl: warning: {w}"),
     };
     let mut runner = Runner::new(&store, &mut on_event);
+    runner.threads = args.threads.get();
+    runner.share = args.share;
     runner.run(&study, &targets)?;
     let mut stops = String::new();
     if !runner.stopped.is_empty() {
@@ -164,6 +187,14 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
             "; {} stages not computed below them: {}",
             runner.blocked.len(),
             runner.blocked.join(", ")
+        );
+    }
+    if !runner.busy.is_empty() {
+        stops += &format!(
+            "; {} stages left to the other whirl processes computing them (--share; run `whirl run {}` again when they finish): {}",
+            runner.busy.len(),
+            args.study.display(),
+            runner.busy.join(", ")
         );
     }
     println!(
@@ -268,7 +299,8 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
                 .parse()
                 .map_err(|e: crate::store::StoreError| Error::Store(e))?;
             match node.task {
-                Task::Run { steps, .. } => {
+                Task::Run { .. } => {
+                    let steps = row.end_step.expect("a done run has an end step");
                     let traj = store.trajectory(&key);
                     let series = traj.series(Some(steps))?;
                     let last: serde_json::Map<String, serde_json::Value> = series

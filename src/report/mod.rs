@@ -201,10 +201,11 @@ impl<'a> StudyView<'a> {
         }
     }
 
-    /// The last step of a run node that is done (its target) or stopped (its last good step).
-    fn run_end(&self, i: usize) -> Option<u64> {
+    /// The last step of a run node that is done (its target, or where it ended at overwhirling)
+    /// or stopped (its last good step).
+    pub fn run_end(&self, i: usize) -> Option<u64> {
         match (&self.rows[i].state, &self.study.nodes[i].task) {
-            (NodeState::Done, Task::Run { steps, .. }) => Some(*steps),
+            (NodeState::Done, Task::Run { .. }) => self.rows[i].end_step,
             (NodeState::Stopped { step, .. }, Task::Run { .. }) => Some(*step),
             _ => None,
         }
@@ -266,7 +267,7 @@ impl<'a> StudyView<'a> {
 
     /// Steps, simulated time and wall time of a done run node.
     pub fn run_info(&self, i: usize) -> Result<Option<RunInfo>, Error> {
-        let Task::Run { steps, .. } = self.study.nodes[i].task else {
+        let (Some(steps), Some(_)) = (self.run_end(i), self.done_key(i)) else {
             return Ok(None);
         };
         let Some(cp) = self.checkpoint(i, steps)? else {
@@ -342,13 +343,17 @@ fn section(kind: ReportKind, view: &StudyView, report: &mut Report) -> Result<()
 fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     let mut rows = Vec::new();
     for (i, node) in view.study.nodes.iter().enumerate() {
-        if !matches!(node.task, Task::Run { .. }) {
+        let Task::Run { steps, .. } = node.task else {
             continue;
-        }
+        };
         rows.push(match view.run_info(i)? {
             Some(r) => vec![
                 format!("`{}`", node.id),
-                r.steps.to_string(),
+                if r.steps < steps {
+                    format!("{} (ended at overwhirling, of {steps})", r.steps)
+                } else {
+                    r.steps.to_string()
+                },
                 format!("{:.4}", r.simulated_s),
                 format!("{:.1}", r.wall_s),
                 format!("{:.1}", r.cpu_s),

@@ -216,7 +216,7 @@ pub enum StoreError {
     KeyEncoding(String),
     /// Another live process holds the lock.
     #[error(
-        "{} is locked by pid {} on host {} (heartbeat {}s ago); wait for it to finish",
+        "{} is locked by pid {} on host {} (heartbeat {}s ago); wait for it to finish (`whirl run --share` computes the other stages meanwhile)",
         path.display(), holder.pid, holder.host, holder.heartbeat_age_secs()
     )]
     Locked {

@@ -210,6 +210,12 @@ pub struct StageSpec {
     /// duration.
     #[serde(default)]
     pub checkpoint_every_s: Option<f64>,
+    /// `run`, `bisect`: end a run at the first sample where the tip is below the top of the
+    /// motor part: the outcome is then overwhirling whatever follows, so the rest of
+    /// `duration_s` is not computed. The run's result is its checkpoint at that sample. Not part
+    /// of a run's key: the trajectory is shared with runs that go on. Default false.
+    #[serde(default)]
+    pub end_at_overwhirling: Option<bool>,
     /// `perturb`: curvature of the bend applied to the free part (1/nm).
     #[serde(default)]
     pub bend_per_nm: Option<f64>,

@@ -51,6 +51,9 @@ pub enum Task {
         steps: u64,
         /// Steps between checkpoints.
         checkpoint_every: u64,
+        /// End at the first sample where the tip is below the top of the motor part
+        /// ([`crate::stages::overwhirled`]) instead of at `steps`.
+        end_at_overwhirling: bool,
     },
     /// Bend the free part of the input state.
     Perturb {
@@ -74,6 +77,8 @@ pub enum Task {
         steps: u64,
         /// Steps between a probe's checkpoints.
         checkpoint_every: u64,
+        /// Each probe run ends when it overwhirls, as a run's `end_at_overwhirling`.
+        end_at_overwhirling: bool,
         /// The analysis window [start, end] (s).
         window_s: [f64; 2],
     },
@@ -493,9 +498,10 @@ fn check_fields(src: &Source, s: &StageSpec) -> Result<(), StudyError> {
     let id = s.id.get_ref();
     const RUNS: &[StageKind] = &[StageKind::Run, StageKind::Bisect];
     const BISECT: &[StageKind] = &[StageKind::Bisect];
-    let fields: [(&str, bool, &[StageKind]); 8] = [
+    let fields: [(&str, bool, &[StageKind]); 9] = [
         ("duration_s", s.duration_s.is_some(), RUNS),
         ("checkpoint_every_s", s.checkpoint_every_s.is_some(), RUNS),
+        ("end_at_overwhirling", s.end_at_overwhirling.is_some(), RUNS),
         (
             "bend_per_nm",
             s.bend_per_nm.is_some(),
@@ -823,6 +829,7 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
             Task::Run {
                 steps,
                 checkpoint_every,
+                end_at_overwhirling: spec.end_at_overwhirling.unwrap_or(false),
             }
         }
         StageKind::Perturb => {
@@ -865,6 +872,7 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
                 iterations,
                 steps,
                 checkpoint_every,
+                end_at_overwhirling: spec.end_at_overwhirling.unwrap_or(false),
                 window_s: window(src, spec)?,
             }
         }
