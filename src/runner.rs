@@ -410,6 +410,23 @@ pub(crate) fn run_end(store: &Store, node: &Node, key: &Key) -> Result<u64, Erro
     end_step(store, key, steps, ends_at_overwhirling(node))
 }
 
+/// Where finished run node `node` (trajectory `key`) ends ([`run_end`]) and its stored series
+/// up to there, read once: what the stages that read a finished run (analyze, a bisection's
+/// probes) need. Fails with [`StoreError::Corrupt`] if the series is damaged.
+fn ended_series(store: &Store, node: &Node, key: &Key) -> Result<(u64, TimeSeries), Error> {
+    let Task::Run { steps, .. } = node.task else {
+        unreachable!("a run node")
+    };
+    let mut series = store.trajectory(key).series(Some(steps))?;
+    let end = if ends_at_overwhirling(node) {
+        stages::overwhirl_step(&series).unwrap_or(steps)
+    } else {
+        steps
+    };
+    series.truncate_after(end);
+    Ok((end, series))
+}
+
 /// The steps at which a run of `steps` steps saves a checkpoint, and must: every
 /// `checkpoint_every`, and the last.
 fn is_checkpoint_step(step: u64, steps: u64, checkpoint_every: u64) -> bool {
@@ -664,8 +681,7 @@ impl<'a> Runner<'a> {
             Task::Analyze { window_s } => {
                 let (p, _) = node.input.expect("checked");
                 let run = &input.as_ref().expect("checked").0;
-                let end = run_end(self.store, &study.nodes[p], &run.key)?;
-                let series = self.store.trajectory(&run.key).series(Some(end))?;
+                let (end, series) = ended_series(self.store, &study.nodes[p], &run.key)?;
                 let analysis = stages::analyze(&series, *window_s)?;
                 match mean_flow_cadence(study, node) {
                     Some(every) => {
@@ -711,6 +727,15 @@ impl<'a> Runner<'a> {
         }))
     }
 
+    /// The step of run node `input` (trajectory `key`) that a consumer reading it `at` starts
+    /// from: the step named, or the run's end ([`run_end`]).
+    fn input_step(&self, input: &Node, key: &Key, at: At) -> Result<u64, Error> {
+        match at {
+            At::Step(s) => Ok(s),
+            At::Result => run_end(self.store, input, key),
+        }
+    }
+
     /// The state node `consumer` starts from: from a lattice, the initial state of the
     /// consumer's own scene (with its initial bend); a perturb's result; or a run's checkpoint.
     fn input_state(
@@ -725,10 +750,7 @@ impl<'a> Runner<'a> {
         match (&input.task, at) {
             (Task::Lattice, _) => Ok(Model::new(&consumer.scene)?.initial_state()),
             (Task::Run { .. }, at) => {
-                let step = match at {
-                    At::Step(s) => s,
-                    At::Result => run_end(self.store, input, &out.key)?,
-                };
+                let step = self.input_step(input, &out.key, at)?;
                 let cp = self.run_checkpoint(study, p, out, step)?;
                 Ok(stages::checkpoint_to_state(
                     &model,
@@ -1114,8 +1136,7 @@ impl<'a> Runner<'a> {
             Err(Error::Step(e)) => Some(e.to_string()),
             Err(e) => return Err(e),
         };
-        let end = run_end(self.store, &run, &key)?;
-        let series = self.store.trajectory(&key).series(Some(end))?;
+        let (_, series) = ended_series(self.store, &run, &key)?;
         let analysis = stages::analyze(&series, probe.window_s)?.attrs;
         Ok(ProbeResult {
             value,
@@ -1160,10 +1181,7 @@ impl<'a> Runner<'a> {
         let cp = match (&input.task, at) {
             (Task::Lattice, _) => return Ok(Some(Model::new(&node.scene)?.initial_state())),
             (Task::Run { .. }, at) => {
-                let step = match at {
-                    At::Step(s) => s,
-                    At::Result => run_end(self.store, input, &out.key)?,
-                };
+                let step = self.input_step(input, &out.key, at)?;
                 self.store.trajectory(&out.key).load(step).ok()
             }
             _ => match self.store.load_result(&out.key)? {
