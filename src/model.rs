@@ -5,7 +5,7 @@
 
 use thiserror::Error;
 
-use crate::elastic::{add_elastic_forces, SpringError, SpringLaw};
+use crate::elastic::{add_elastic_forces, check_domain, SpringError, SpringLaw};
 use crate::error::ParamError;
 use crate::fluid::FluidSolver;
 use crate::ib::{Footprint, Grid, Stencils};
@@ -508,18 +508,9 @@ impl Model {
                 limit_h,
             }));
         }
-        // The tan law's domain at X^{n+1}, so that a failing step keeps a state inside it (the
-        // force scratch is refilled at the next step).
-        if matches!(self.scene.spring, SpringLaw::Tan { .. }) {
-            add_elastic_forces(
-                &self.scene.spring,
-                &self.links,
-                &self.axis_springs,
-                &self.new_positions,
-                &mut self.forces,
-            )
+        // The tan law's domain at X^{n+1}, so that a failing step keeps a state inside it.
+        check_domain(&self.scene.spring, &self.links, &self.new_positions)
             .map_err(|e| fail(e.into()))?;
-        }
         // The advective CFL check on u^{n+1}: the check above sees only the points.
         if self.scene.advection {
             let (cell, speed) = max_speed_cell(&self.velocity_scratch, self.grid.m);

@@ -81,11 +81,11 @@ impl SpringLaw {
         match *self {
             SpringLaw::Linear => Some((s0 * x, 0.5 * s0 * x * x)),
             SpringLaw::Tan { .. } => {
-                let lam = self.lambda_cm();
-                let arg = std::f64::consts::PI * x / lam;
-                if arg.abs() >= std::f64::consts::FRAC_PI_2 {
+                if self.outside_domain(x) {
                     return None;
                 }
+                let lam = self.lambda_cm();
+                let arg = std::f64::consts::PI * x / lam;
                 let c = lam / std::f64::consts::PI;
                 Some((s0 * c * arg.tan(), -s0 * c * c * arg.cos().ln()))
             }
@@ -103,14 +103,25 @@ impl SpringLaw {
         match *self {
             SpringLaw::Linear => s0,
             SpringLaw::Tan { .. } => {
-                let arg = std::f64::consts::PI * x / self.lambda_cm();
-                if arg.abs() >= std::f64::consts::FRAC_PI_2 {
+                if self.outside_domain(x) {
                     f64::INFINITY
                 } else {
-                    s0 / arg.cos().powi(2)
+                    s0 / (std::f64::consts::PI * x / self.lambda_cm()).cos().powi(2)
                 }
             }
             SpringLaw::Exp { .. } => s0 * (x / self.lambda_cm()).exp(),
+        }
+    }
+
+    /// Whether stretch `x` (cm) lies outside the law's domain: for the tan law (6.5)
+    /// |pi x / lambda| >= pi / 2, i.e. |x| >= lambda / 2; the other laws are defined everywhere.
+    #[inline]
+    fn outside_domain(&self, x: f64) -> bool {
+        match *self {
+            SpringLaw::Tan { .. } => {
+                (std::f64::consts::PI * x / self.lambda_cm()).abs() >= std::f64::consts::FRAC_PI_2
+            }
+            SpringLaw::Linear | SpringLaw::Exp { .. } => false,
         }
     }
 
@@ -160,14 +171,7 @@ pub fn add_elastic_forces(
             positions[k1],
             positions[k2],
         ) else {
-            let stretch = crate::lattice::distance(positions[k1], positions[k2]) - l.rest_length;
-            return Err(SpringError {
-                link: i,
-                k1: l.k1,
-                k2: l.k2,
-                stretch_nm: crate::units::to_nm(stretch),
-                limit_nm: law.limit_nm(),
-            });
+            return Err(domain_error(law, i, l, positions));
         };
         energy += e;
         for c in 0..3 {
@@ -191,6 +195,41 @@ pub fn add_elastic_forces(
         }
     }
     Ok(energy)
+}
+
+/// The error for link `i` (`link`) at `positions`, outside the domain of `law`.
+fn domain_error(law: &SpringLaw, i: usize, link: &Link, positions: &[[f64; 3]]) -> SpringError {
+    let (k1, k2) = (link.k1 as usize, link.k2 as usize);
+    let stretch = crate::lattice::distance(positions[k1], positions[k2]) - link.rest_length;
+    SpringError {
+        link: i,
+        k1: link.k1,
+        k2: link.k2,
+        stretch_nm: crate::units::to_nm(stretch),
+        limit_nm: law.limit_nm(),
+    }
+}
+
+/// Checks that every link at `positions` lies in the domain of `law` (the tan law (6.5):
+/// |L - L0| < lambda / 2; the other laws everywhere), the first link outside it being the
+/// error that [`add_elastic_forces`] would give. Computes lengths only: no tension, energy or
+/// force.
+pub fn check_domain(
+    law: &SpringLaw,
+    links: &[Link],
+    positions: &[[f64; 3]],
+) -> Result<(), SpringError> {
+    let SpringLaw::Tan { .. } = law else {
+        return Ok(());
+    };
+    for (i, l) in links.iter().enumerate() {
+        let (k1, k2) = (l.k1 as usize, l.k2 as usize);
+        let stretch = crate::lattice::distance(positions[k1], positions[k2]) - l.rest_length;
+        if law.outside_domain(stretch) {
+            return Err(domain_error(law, i, l, positions));
+        }
+    }
+    Ok(())
 }
 
 /// The Hessian K = d^2 E / dX^2 of the springs at `positions`, applied to the displacement `v`
@@ -470,6 +509,13 @@ mod tests {
             "{msg}"
         );
         assert!(f.iter().flatten().all(|v| v.is_finite()));
+        // The domain check alone finds the same link, and passes the rest state and the laws
+        // defined everywhere.
+        assert_eq!(check_domain(&law, &lat.links, &x), Err(err));
+        assert_eq!(check_domain(&law, &lat.links, &lat.positions), Ok(()));
+        for everywhere in [SpringLaw::Linear, SpringLaw::Exp { lambda_nm: 0.2 }] {
+            assert_eq!(check_domain(&everywhere, &lat.links, &x), Ok(()));
+        }
     }
 
     #[test]
