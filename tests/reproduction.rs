@@ -87,7 +87,17 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     let store = dir.store();
     let file = study("table2-quick.toml");
     let f = file.to_str().unwrap();
-    let steps = run(&store, &[f, "--stage", "outcome"]);
+    // The overwhirling case first: the report of a store holding one of the two cases says so.
+    let first = run(&store, &[f, "--stage", "outcome", "--branch", "1"]);
+    let (_, partial) = report(&dir, &store, &file);
+    assert!(
+        partial.contains("(1 of 2 cases run to their end, the others listed below")
+            && partial.contains("overwhirling at c = 1.5e-11 dyne; twirling below")
+            && partial.contains("is not shown by these runs")
+            && !partial.contains("twirling at c ="),
+        "{partial}"
+    );
+    let steps = first + run(&store, &[f, "--stage", "outcome"]);
     let rows = show(&store, &file, "outcome");
     let low = result(&rows, "2.5e-12");
     let high = result(&rows, "1.5e-11");
@@ -187,6 +197,7 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     // The report holds both cases, the paper's table and the figures, from the store alone.
     let (out, md) = report(&dir, &store, &file);
     for needle in [
+        "(2 of 2 cases run to their end): twirling at c = 2.5e-12 dyne, overwhirling at c = 1.5e-11 dyne; twirling below and overwhirling above a critical force is reproduced.",
         "| 2.5000e-12 |",
         "| 1.5000e-11 |",
         "overwhirling",

@@ -306,13 +306,23 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         && !ow.is_empty()
         && tw.iter().copied().fold(f64::MIN, f64::max)
             < ow.iter().chain(&wh).copied().fold(f64::MAX, f64::min);
+    let outcomes: Vec<String> = [
+        ("twirling", &tw),
+        ("overwhirling", &ow),
+        ("steady whirling (never seen in the paper)", &wh),
+        ("undecided", &un),
+    ]
+    .iter()
+    .filter(|(_, forces)| !forces.is_empty())
+    .map(|(name, forces)| format!("{name} at c = {} dyne", list_e(forces)))
+    .collect();
     report.finding(&format!(
-        "Table 2, study `{}`: twirling at c = {}, overwhirling at c = {}, steady whirling (never seen in the paper) at c = {}, undecided at c = {} (dyne): twirling below and overwhirling above a critical force {}.",
+        "Table 2, study `{}` ({} of {} cases run to their end{}): {}; twirling below and overwhirling above a critical force {}.",
         view.study.name,
-        list_e(&tw),
-        list_e(&ow),
-        list_e(&wh),
-        list_e(&un),
+        cases.len(),
+        cases.len() + missing.len(),
+        if missing.is_empty() { "" } else { ", the others listed below with the command that runs them" },
+        if outcomes.is_empty() { "no outcome yet".to_string() } else { outcomes.join(", ") },
         if ordered { "is reproduced" } else { "is not shown by these runs" }
     ));
     report.paragraph("The paper's Table 2 (its motor force is not stated; its frequencies are outputs, as ours are):");
