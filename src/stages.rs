@@ -410,7 +410,7 @@ pub enum Outcome {
 
 /// The version of the analysis ([`analyze`], [`classify`], [`frequency_window`]): in the keys of
 /// analyze and bisect stages, bumped when what they compute changes, so old results are not reused.
-pub const ANALYSIS_VERSION: u32 = 3;
+pub const ANALYSIS_VERSION: u32 = 4;
 
 /// The criterion [`classify`] applies, as stored with every analysis.
 pub const OUTCOME_CRITERION: &str = "overwhirling if the tip falls below the top of the motor part (tip height < 0) at any sample; twirling if, over the last quarter of the run, the bend angle stays below half its initial value and below 10 degrees; whirling (steady, large amplitude) if, over the last half, the bend angle stays above 45 degrees and the mean bend of the last quarter is within 10 % of the mean of the quarter before; otherwise undecided";
@@ -498,9 +498,28 @@ pub fn frequency_window(t: &[f64], bend_angle_deg: &[f64], window_s: [f64; 2]) -
     }
 }
 
+/// The growth rate sigma (1/s) of the bend over `window`: the least-squares slope of ln d
+/// against t, where d (nm) is the tip's distance from the motor axis, so that d ~ e^(sigma t).
+/// Positive while the whirl grows (toward overwhirling), negative while the bend relaxes
+/// (toward twirling), so its zero over the motor force marks the onset without waiting for
+/// either outcome. `None` when the window holds fewer than two samples or a tip on the axis.
+pub fn growth_rate(t: &[f64], distance_nm: &[f64], window: [f64; 2]) -> Option<f64> {
+    let inside = |&(&t, _): &(&f64, &f64)| t >= window[0] && t <= window[1];
+    if t.iter()
+        .zip(distance_nm)
+        .filter(inside)
+        .any(|(_, &d)| d <= 0.0)
+    {
+        return None;
+    }
+    let ln_d: Vec<f64> = distance_nm.iter().map(|&d| d.ln()).collect();
+    diagnostics::slope(t, &ln_d, window)
+}
+
 /// The analysis of a run's time series: the motor frequency (Hz) as the slope of the unwrapped
 /// motor angle over the [`frequency_window`] divided by 2 pi (Fig. 9), the crankshaft rate chi
-/// (slope of the tip azimuth, rad/s), extremes of tip height and bend, and the [`Outcome`].
+/// (slope of the tip azimuth, rad/s), the bend's [`growth_rate`] over the same window,
+/// extremes of tip height and bend, and the [`Outcome`].
 pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, StoreError> {
     let col = |name: &str| {
         series
@@ -512,11 +531,13 @@ pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, St
     let azimuth = col("tip_azimuth_rad")?;
     let height = col("tip_height_nm")?;
     let bend = col("bend_angle_deg")?;
+    let distance = col("tip_distance_from_axis_nm")?;
     let window = frequency_window(t, bend, window_s);
     let freq = window
         .and_then(|w| diagnostics::slope(t, angle, w))
         .map(|w| w / std::f64::consts::TAU);
     let chi = window.and_then(|w| diagnostics::slope(t, azimuth, w));
+    let growth = window.and_then(|w| growth_rate(t, distance, w));
     let min_height = height.iter().copied().fold(f64::INFINITY, f64::min);
     let max_bend = bend.iter().copied().fold(0.0, f64::max);
     let n = bend.len();
@@ -532,6 +553,7 @@ pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, St
         "frequency_window_s": window,
         "motor_frequency_hz": freq,
         "crankshaft_rate_rad_per_s": chi,
+        "growth_rate_per_s": growth,
         "min_tip_height_nm": min_height,
         "initial_bend_angle_deg": bend.first().copied().unwrap_or(0.0),
         "max_bend_angle_deg": max_bend,
@@ -651,5 +673,31 @@ mod tests {
         change[3] = 45.0;
         let w = frequency_window(&t, &change, [0.3, 1.0]).unwrap();
         assert!((w[0] - 0.15).abs() < 1e-12 && (w[1] - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_growth_rate_is_the_exponent_of_the_tip_distance_over_the_window() {
+        let t: Vec<f64> = (0..41).map(|i| 0.1 * i as f64).collect();
+        // Relaxing until 1 s (not in the window), then growing as 20 nm e^(0.4 t).
+        let d: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                if t < 1.0 {
+                    30.0 - 5.0 * t
+                } else {
+                    20.0 * (0.4 * t).exp()
+                }
+            })
+            .collect();
+        let sigma = growth_rate(&t, &d, [1.0, 4.0]).unwrap();
+        assert!((sigma - 0.4).abs() < 1e-12, "{sigma}");
+        let decaying: Vec<f64> = t.iter().map(|&t| 20.0 * (-0.7 * t).exp()).collect();
+        assert!((growth_rate(&t, &decaying, [0.0, 4.0]).unwrap() + 0.7).abs() < 1e-12);
+        // A tip on the axis in the window has no logarithm; one sample is no slope.
+        let mut on_axis = d.clone();
+        on_axis[20] = 0.0;
+        assert_eq!(growth_rate(&t, &on_axis, [1.0, 4.0]), None);
+        assert!(growth_rate(&t, &on_axis, [2.5, 4.0]).is_some());
+        assert_eq!(growth_rate(&t, &d, [1.0, 1.05]), None);
     }
 }

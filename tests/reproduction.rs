@@ -127,6 +127,13 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
         high["motor_frequency_hz"].as_f64().unwrap(),
     );
     assert!(fl > 1.0 && fh > 3.0 * fl, "{fl} Hz, {fh} Hz");
+    // The bend's growth rate over the window: the relaxing bend's tip nears the axis, the
+    // overwhirling one's leaves it.
+    let (gl, gh) = (
+        num(low, "growth_rate_per_s"),
+        num(high, "growth_rate_per_s"),
+    );
+    assert!(gl < 0.0 && gh > 0.0, "{gl} /s, {gh} /s");
 
     // The bisection reuses both ends (same keys as the sweep's runs) and probes the midpoint;
     // interrupted by SIGKILL during the probe, the rerun continues the probe's trajectory.
@@ -198,6 +205,7 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     let (out, md) = report(&dir, &store, &file);
     for needle in [
         "(2 of 2 cases run to their end): twirling at c = 2.5e-12 dyne, overwhirling at c = 1.5e-11 dyne; twirling below and overwhirling above a critical force is reproduced.",
+        "on the line through the growth rates of the two cases nearest it (interpolated between a case that relaxes and one that grows",
         "| 2.5000e-12 |",
         "| 1.5000e-11 |",
         "overwhirling",

@@ -5,7 +5,8 @@
 //! `critical` (the bisection on the bend).
 
 use super::table2::{
-    case_figures, cases, fmt_opt, list_e, probes_table, theory_of, values_of, OUTCOME_COLUMNS,
+    case_figures, cases, fmt_opt, list_e, probes_table, theory_of, values_of, GROWTH_RATE_NOTE,
+    OUTCOME_COLUMNS,
 };
 use super::{paper, Report, StudyView};
 use crate::stages::TWIRL_MAX_BEND_DEG;
@@ -74,6 +75,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         .chain(OUTCOME_COLUMNS)
         .collect();
     report.table(&header, &rows);
+    report.paragraph(GROWTH_RATE_NOTE);
     let (relax, over, whirl) = (
         values_of(&cases, "twirling"),
         values_of(&cases, "overwhirling"),

@@ -3,7 +3,7 @@
 //! into twirling but never stabilise whirling. Reads the stage `outcome` (analyses of runs
 //! swept over `scene.spring` and the motor force).
 
-use super::table2::{cases, fmt_opt, OUTCOME_COLUMNS};
+use super::table2::{cases, fmt_opt, GROWTH_RATE_NOTE, OUTCOME_COLUMNS};
 use super::{Report, StudyView};
 use crate::elastic::SpringLaw;
 use crate::Error;
@@ -34,6 +34,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         .chain(OUTCOME_COLUMNS)
         .collect();
     report.table(&header, &rows);
+    report.paragraph(GROWTH_RATE_NOTE);
     // What the runs say about the paper's two claims.
     let mut turned = Vec::new();
     for c in cases.iter().filter(|c| c.outcome() == "twirling") {

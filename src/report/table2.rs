@@ -98,14 +98,18 @@ pub fn theory_of(view: &StudyView, scene: &Scene) -> Result<Option<Theory>, Erro
 }
 
 /// The columns of a case table after those that name the case ([`Case::outcome_cells`]).
-pub const OUTCOME_COLUMNS: [&str; 6] = [
+pub const OUTCOME_COLUMNS: [&str; 7] = [
     "outcome",
+    "growth rate (1/s)",
     "motor frequency (Hz)",
     "largest bend (deg)",
     "final bend (deg)",
     "tip below motor at (s)",
     "run (s)",
 ];
+
+/// What the growth rate column of a case table is ([`crate::stages::growth_rate`]).
+pub const GROWTH_RATE_NOTE: &str = "Growth rate: the least-squares slope of ln(the tip's distance from the motor axis) over the fitted window, sigma in d ~ e^(sigma t); positive while the whirl grows, negative while the bend relaxes.";
 
 /// The values (see [`cases`]) of the cases whose outcome is `outcome`.
 pub fn values_of(cases: &[Case], outcome: &str) -> Vec<f64> {
@@ -149,6 +153,7 @@ impl Case {
     pub fn outcome_cells(&self) -> Vec<String> {
         vec![
             self.outcome().to_string(),
+            fmt_opt(self.num("growth_rate_per_s"), 3),
             fmt_opt(self.num("motor_frequency_hz"), 4),
             fmt_opt(self.num("max_bend_angle_deg"), 1),
             fmt_opt(self.num("final_bend_angle_deg"), 1),
@@ -260,6 +265,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 c.fit()
                     .map_or("-".into(), |(w, _)| format!("[{:.3}, {:.3}]", w[0], w[1])),
                 c.outcome().to_string(),
+                fmt_opt(c.num("growth_rate_per_s"), 3),
                 fmt_opt(c.num("overwhirl_time_s"), 3),
                 fmt_opt(c.num("max_bend_angle_deg"), 1),
                 fmt_opt(c.num("run_end_s"), 3),
@@ -274,12 +280,14 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             "motor frequency (Hz)",
             "window (s)",
             "outcome",
+            "growth rate (1/s)",
             "tip below motor at (s)",
             "largest bend (deg)",
             "run (s)",
         ],
         &rows,
     );
+    report.paragraph(GROWTH_RATE_NOTE);
     let paper_rows: Vec<Vec<String>> = paper::TABLE2
         .iter()
         .map(|r| {
@@ -330,6 +338,9 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         &["paper: motor frequency (Hz)", "paper: motion"],
         &paper_rows,
     );
+    if let Some(onset) = onset_finding(&cases, theory) {
+        report.finding(&format!("Onset, study `{}`: {onset}", view.study.name));
+    }
     critical(view, report, theory, &cases)?;
     case_figures(
         view,
@@ -414,6 +425,7 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
                         fmt_opt(a["initial_bend_angle_deg"].as_f64(), 1),
                         fmt_opt(a["motor_frequency_hz"].as_f64(), 4),
                         p["outcome"].as_str().unwrap_or("?").to_string(),
+                        fmt_opt(a["growth_rate_per_s"].as_f64(), 3),
                         fmt_opt(a["max_bend_angle_deg"].as_f64(), 1),
                         fmt_opt(a["run_end_s"].as_f64(), 3),
                     ]
@@ -433,11 +445,92 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
             "initial bend (deg)",
             "motor frequency (Hz)",
             "outcome",
+            "growth rate (1/s)",
             "largest bend (deg)",
             "run (s)",
         ],
         &probes,
     );
+}
+
+/// One case's motor force c (dyne), growth rate sigma (1/s) and motor frequency (Hz).
+type Rate = (f64, f64, Option<f64>);
+
+/// Where the growth rate vanishes, from the two cases nearest the onset: the first pair
+/// adjacent in force whose rates change sign (one relaxes, the next grows), else the two cases
+/// of smallest |sigma|. Returns the zero c* of the line sigma(c) through them, the motor
+/// frequency at c* in proportion to the force from the pair's lower-force case (`None`
+/// without its frequency: the frequency of a twirl is proportional to the torque, Stokes flow,
+/// and the higher-force case's window may fall in its start-up, while the twist loads), and
+/// whether c* lies between them (interpolated) or outside (extrapolated). Local, because
+/// sigma is linear in c near onset only (far from it the decay of a twirl levels off at the
+/// grid's small whirl, and strong forces bend the filament within the window). `None` with
+/// fewer than two rates, or a pair (at two forces) whose rate does not rise with the force.
+fn growth_onset(rates: &[Rate]) -> Option<(f64, Option<f64>, bool)> {
+    let mut by_force = rates.to_vec();
+    by_force.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (a, b) = match by_force.windows(2).find(|w| w[0].1 < 0.0 && w[1].1 >= 0.0) {
+        Some(w) => (w[0], w[1]),
+        None => {
+            let mut by_rate = by_force;
+            by_rate.sort_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
+            let (&a, &b) = (by_rate.first()?, by_rate.get(1)?);
+            if a.0 < b.0 {
+                (a, b)
+            } else {
+                (b, a)
+            }
+        }
+    };
+    let slope = (b.1 - a.1) / (b.0 - a.0);
+    if !slope.is_finite() || slope <= 0.0 {
+        return None;
+    }
+    let onset = a.0 - a.1 / slope;
+    let frequency = a.2.map(|fa| fa * onset / a.0);
+    Some((onset, frequency, a.1 < 0.0 && b.1 >= 0.0))
+}
+
+/// The finding of [`growth_onset`] over the cases: an estimate that needs no run to reach its
+/// outcome, so it speaks where runs near onset are undecided; `None` with fewer than two
+/// growth rates.
+fn onset_finding(cases: &[Case], theory: Option<Theory>) -> Option<String> {
+    let rates: Vec<Rate> = cases
+        .iter()
+        .filter_map(|c| {
+            Some((
+                c.force,
+                c.num("growth_rate_per_s")?,
+                c.num("motor_frequency_hz"),
+            ))
+        })
+        .collect();
+    if rates.len() < 2 {
+        return None;
+    }
+    let Some((onset, frequency, between)) = growth_onset(&rates) else {
+        return Some(format!(
+            "the growth rates of the {} cases do not rise with the motor force, so they give no onset.",
+            rates.len()
+        ));
+    };
+    Some(format!(
+        "the growth rate of the bend vanishes at c = {onset:.4e} dyne{}, a motor frequency of {} Hz, on the line through the growth rates of the two cases nearest it ({}; an estimate from the rates, not a bracket); the paper's critical frequency: [{}, {}] Hz.",
+        theory.map_or(String::new(), |t| format!(
+            " (M / M_c = {:.3})",
+            t.torque(onset) / t.critical_torque()
+        )),
+        fmt_opt(frequency, 3),
+        if between {
+            "interpolated between a case that relaxes and one that grows"
+        } else if rates.iter().all(|r| r.1 >= 0.0) {
+            "extrapolated: every case's bend grows"
+        } else {
+            "extrapolated: every case's bend relaxes"
+        },
+        paper::CRITICAL_BRACKET_HZ[0],
+        paper::CRITICAL_BRACKET_HZ[1]
+    ))
 }
 
 /// The bisection's bracket against the paper's and the theory.
@@ -547,4 +640,46 @@ fn critical(
     }
     report.paragraph(&lines.join("\n"));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_onset_is_the_zero_of_the_growth_rate_between_the_cases_nearest_it() {
+        // Far from onset the rates level off; the sign change is between 1.9 and 2.1e-12.
+        let rates = [
+            (1.2e-12, -0.5, Some(1.7)),
+            (2.1e-12, 0.1, Some(2.9)),
+            (1.9e-12, -0.3, Some(2.6)),
+            (2.5e-12, 0.4, None),
+        ];
+        let (onset, f, between) = growth_onset(&rates).unwrap();
+        assert!((onset / 2.05e-12 - 1.0).abs() < 1e-12, "{onset}");
+        assert!((f.unwrap() - 2.6 * 2.05 / 1.9).abs() < 1e-12, "{f:?}");
+        assert!(between);
+        // Every case grows: the line through the two slowest, extrapolated below them.
+        let (onset, f, between) = growth_onset(&[
+            (3e-12, 0.9, None),
+            (2.5e-12, 0.4, Some(3.4)),
+            (2e-12, 0.2, Some(2.8)),
+        ])
+        .unwrap();
+        assert!((onset / 1.5e-12 - 1.0).abs() < 1e-12, "{onset}");
+        assert!(
+            (f.unwrap() - 2.8 * 1.5 / 2.0).abs() < 1e-12 && !between,
+            "{f:?}"
+        );
+        // One rate, or rates that fall with the force: no onset.
+        assert_eq!(growth_onset(&rates[..1]), None);
+        assert_eq!(
+            growth_onset(&[(1e-12, 0.4, None), (2e-12, 0.2, None)]),
+            None
+        );
+        assert_eq!(
+            growth_onset(&[(1e-12, 0.4, None), (1e-12, -0.4, None)]),
+            None
+        );
+    }
 }
