@@ -242,6 +242,25 @@ fn check_stable_dt(node: &Node, est: &StabilityEstimate, step: u64) -> Result<()
     )))
 }
 
+/// The remaining time of a partial run, for `whirl plan`: `steps` more at `wall_per_step`
+/// seconds each, the wall time per step its checkpoints record so far (it varies with the
+/// thread count and the machine's load, so an estimate; an `end_at_overwhirling` run may end
+/// sooner).
+fn remaining_time(wall_per_step: f64, steps: u64) -> String {
+    let s = wall_per_step * steps as f64;
+    let (value, unit) = if s >= 7200.0 {
+        (s / 3600.0, "h")
+    } else if s >= 120.0 {
+        (s / 60.0, "min")
+    } else {
+        (s, "s")
+    };
+    format!(
+        ", about {value:.1} {unit} more at the {:.2} ms of wall time per step it has taken (an estimate)",
+        1e3 * wall_per_step
+    )
+}
+
 /// CPU seconds this process has used, all threads (`CLOCK_PROCESS_CPUTIME_ID`); 0 where the
 /// clock cannot be read. Unlike wall time it does not count the time other processes hold the
 /// cores, so it is the cost measure of a run on a shared machine.
@@ -1273,6 +1292,8 @@ impl<'a> Runner<'a> {
             let stability = estimate(self, node, input.as_ref().map(|(o, d)| (o, d.as_str())))?;
             let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
             let mut end = None;
+            // A partial run's wall time per step so far, from its latest checkpoint.
+            let mut wall_per_step = None;
             let (state, digest) = match node.task {
                 Task::Run { steps, .. } => {
                     let traj = self.store.trajectory(&key);
@@ -1292,13 +1313,21 @@ impl<'a> Runner<'a> {
                                     },
                                     None,
                                 ),
-                                None => (
-                                    NodeState::Partial {
-                                        step: s,
-                                        total: steps,
-                                    },
-                                    None,
-                                ),
+                                None => {
+                                    wall_per_step = cp
+                                        .attrs
+                                        .get("wall_s")
+                                        .and_then(|w| w.as_f64())
+                                        .filter(|_| s > 0)
+                                        .map(|w| w / s as f64);
+                                    (
+                                        NodeState::Partial {
+                                            step: s,
+                                            total: steps,
+                                        },
+                                        None,
+                                    )
+                                }
                             },
                             None => (NodeState::Missing, None),
                         },
@@ -1316,9 +1345,10 @@ impl<'a> Runner<'a> {
                     ),
                     _ => "done: reused".to_string(),
                 },
-                NodeState::Partial { step, total } => {
-                    format!("partial: resumes from step {step} to {total}")
-                }
+                NodeState::Partial { step, total } => format!(
+                    "partial: resumes from step {step} to {total}{}",
+                    wall_per_step.map_or(String::new(), |w| remaining_time(w, total - step))
+                ),
                 NodeState::Stopped { step, .. } if node.scene.allow_unstable_dt => format!(
                     "stopped by the guard after step {step}: its recorded outcome (allow_unstable_dt)"
                 ),

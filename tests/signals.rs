@@ -181,6 +181,26 @@ fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
         );
     }
     let last_stop = *steps_seen.last().unwrap();
+    // `whirl plan` says where the run resumes and, from the wall time its checkpoint records,
+    // about how long the rest takes.
+    let plan = whirl(&store, &["plan", study.to_str().unwrap(), "--json"]);
+    let rows: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
+    let why = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["node"] == "warmup")
+        .unwrap()["why"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(
+        why.starts_with(&format!(
+            "partial: resumes from step {last_stop} to {STEPS}, about "
+        )) && why.contains(" more at the ")
+            && why.ends_with(" ms of wall time per step it has taken (an estimate)"),
+        "{why}"
+    );
     assert_eq!(
         run_steps(&store, &[study.to_str().unwrap()]),
         STEPS - last_stop,
