@@ -29,7 +29,7 @@ use crate::scene::Scene;
 use crate::stability::{self, StabilityEstimate};
 use crate::stages::{self, Outcome};
 use crate::store::{
-    ArrayData, Checkpoint, Key, LockOptions, Lookup, Store, StoreError, TimeSeries,
+    ArrayData, Checkpoint, Key, LockOptions, LockStatus, Lookup, Store, StoreError, TimeSeries,
 };
 use crate::study::{At, BisectParameter, Node, Study, Task};
 use crate::Error;
@@ -1345,10 +1345,20 @@ impl<'a> Runner<'a> {
                     ),
                     _ => "done: reused".to_string(),
                 },
-                NodeState::Partial { step, total } => format!(
-                    "partial: resumes from step {step} to {total}{}",
-                    wall_per_step.map_or(String::new(), |w| remaining_time(w, total - step))
-                ),
+                NodeState::Partial { step, total } => {
+                    let rest =
+                        wall_per_step.map_or(String::new(), |w| remaining_time(w, total - step));
+                    match self
+                        .store
+                        .lock_status(&key, LockOptions::default().stale_after)?
+                    {
+                        LockStatus::Held(holder) => format!(
+                            "running now in process {} on {}: its latest checkpoint at step {step} of {total}{rest}",
+                            holder.pid, holder.host
+                        ),
+                        _ => format!("partial: resumes from step {step} to {total}{rest}"),
+                    }
+                }
                 NodeState::Stopped { step, .. } if node.scene.allow_unstable_dt => format!(
                     "stopped by the guard after step {step}: its recorded outcome (allow_unstable_dt)"
                 ),

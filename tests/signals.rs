@@ -10,7 +10,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 use support::{run_steps, whirl, Dir};
-use whirl::store::{Key, Store};
+use whirl::store::{Key, LockOptions, Store};
 
 /// Steps of the run stage: about 3 s on the tiny scene, long enough to be signalled mid-way.
 const STEPS: u64 = 10_000;
@@ -183,24 +183,43 @@ fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
     let last_stop = *steps_seen.last().unwrap();
     // `whirl plan` says where the run resumes and, from the wall time its checkpoint records,
     // about how long the rest takes.
-    let plan = whirl(&store, &["plan", study.to_str().unwrap(), "--json"]);
-    let rows: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
-    let why = rows
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|r| r["node"] == "warmup")
-        .unwrap()["why"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let why = || {
+        let plan = whirl(&store, &["plan", study.to_str().unwrap(), "--json"]);
+        let rows: serde_json::Value = serde_json::from_slice(&plan.stdout).unwrap();
+        rows.as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["node"] == "warmup")
+            .unwrap()["why"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    let partial = why();
     assert!(
-        why.starts_with(&format!(
+        partial.starts_with(&format!(
             "partial: resumes from step {last_stop} to {STEPS}, about "
-        )) && why.contains(" more at the ")
-            && why.ends_with(" ms of wall time per step it has taken (an estimate)"),
-        "{why}"
+        )) && partial.contains(" more at the ")
+            && partial.ends_with(" ms of wall time per step it has taken (an estimate)"),
+        "{partial}"
     );
+    // While a live process holds the run's lock, the plan says it is running there.
+    let lock = Store::open_existing(&store)
+        .unwrap()
+        .lock(&key, &LockOptions::default())
+        .unwrap();
+    let running = why();
+    assert!(
+        running.starts_with(&format!(
+            "running now in process {} on ",
+            std::process::id()
+        )) && running.contains(&format!(
+            ": its latest checkpoint at step {last_stop} of {STEPS}, about "
+        )),
+        "{running}"
+    );
+    lock.release().unwrap();
+    assert_eq!(why(), partial);
     assert_eq!(
         run_steps(&store, &[study.to_str().unwrap()]),
         STEPS - last_stop,
