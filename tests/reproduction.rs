@@ -322,7 +322,37 @@ fn bistability_three_quarter_small_bend_stays_straight_large_bend_overwhirls() {
 
     let (_, md) = report(&dir, &store, &file);
     assert!(
-        md.contains("small bends stay near straight and large ones overwhirl at the same force"),
+        md.contains("; 2 of 2 cases run to their end): overwhirling at bend 1.54e-2 /nm, undecided at bend 1.06e-3 /nm; small bends stay near straight and large ones overwhirl at the same force"),
+        "{md}"
+    );
+}
+
+/// Nonlinear springs quick (c = 1.5e-11 dyne, where linear springs overwhirl): the exp law
+/// (6.6) with lambda = 5 nm stiffens the links as they stretch, and the filament overwhirls
+/// later, not never (the paper: the laws can delay the breakdown, never stabilise a whirl). Two
+/// of the study's five branches, so the report says how many have run.
+#[test]
+fn nonlinear_quick_the_exp_law_delays_overwhirling() {
+    let dir = Dir::new("nonlinear-quick");
+    let store = dir.store();
+    let file = study("nonlinear-quick.toml");
+    let f = file.to_str().unwrap();
+    for branch in ["0", "4"] {
+        run(&store, &[f, "--stage", "outcome", "--branch", branch]);
+    }
+    let rows = show(&store, &file, "outcome");
+    let linear = result(&rows, "law = \"linear\"");
+    let exp = result(&rows, "lambda_nm = 5.0, law = \"exp\"");
+    assert_eq!(linear["outcome"], "overwhirling", "{linear}");
+    assert_eq!(exp["outcome"], "overwhirling", "{exp}");
+    let (tl, te) = (
+        num(linear, "overwhirl_time_s"),
+        num(exp, "overwhirl_time_s"),
+    );
+    assert!(te > 1.3 * tl, "linear {tl} s, exp {te} s");
+    let (_, md) = report(&dir, &store, &file);
+    assert!(
+        md.contains("(2 of 5 cases run to their end, the others listed below with the command that runs them): overwhirling turned into twirling by no nonlinear law in these runs; steady whirling (the paper: never stabilised) in no run; runs undecided: 0."),
         "{md}"
     );
 }

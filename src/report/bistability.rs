@@ -5,8 +5,8 @@
 //! `critical` (the bisection on the bend).
 
 use super::table2::{
-    case_figures, cases, fmt_opt, list_e, probes_table, theory_of, values_of, GROWTH_RATE_NOTE,
-    OUTCOME_COLUMNS,
+    case_figures, cases, cases_run, fmt_opt, outcomes_found, probes_table, theory_of, values_of,
+    GROWTH_RATE_NOTE, OUTCOME_COLUMNS,
 };
 use super::{paper, Report, StudyView};
 use crate::stages::TWIRL_MAX_BEND_DEG;
@@ -96,12 +96,11 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     // Some bend of `small` below some bend of `large`.
     let below = |small: &[f64], large: &[f64]| small.iter().any(|r| large.iter().any(|o| r < o));
     report.finding(&format!(
-        "Bistability, study `{}` (c = {:e} dyne): bends {} /nm relax to twirling, {} /nm overwhirl, {} /nm settle into a steady large-amplitude whirl (the paper never saw one), the rest undecided: {}.",
+        "Bistability, study `{}` (c = {:e} dyne; {}): {}; {}.",
         view.study.name,
         scene.motor_force_dyne,
-        list_e(&relax),
-        list_e(&over),
-        list_e(&whirl),
+        cases_run(&cases, &missing),
+        outcomes_found(&cases, |values| format!("bend {values} /nm")),
         if below(&relax, &over) {
             "small bends relax and large ones overwhirl at the same force, reproduced"
         } else if below(&near_straight, &over) {

@@ -3,7 +3,7 @@
 //! into twirling but never stabilise whirling. Reads the stage `outcome` (analyses of runs
 //! swept over `scene.spring` and the motor force).
 
-use super::table2::{cases, fmt_opt, GROWTH_RATE_NOTE, OUTCOME_COLUMNS};
+use super::table2::{cases, cases_run, fmt_opt, GROWTH_RATE_NOTE, OUTCOME_COLUMNS};
 use super::{Report, StudyView};
 use crate::elastic::SpringLaw;
 use crate::Error;
@@ -63,8 +63,9 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     };
     let (undecided, whirling) = (of("undecided"), of("whirling"));
     report.finding(&format!(
-        "Nonlinear springs, study `{}`: overwhirling turned into twirling by {}; steady whirling (the paper: never stabilised) {}; {} runs undecided.",
+        "Nonlinear springs, study `{}` ({}): overwhirling turned into twirling by {}; steady whirling (the paper: never stabilised) {}; runs undecided: {}.",
         view.study.name,
+        cases_run(&cases, &missing),
         if turned.is_empty() { "no nonlinear law in these runs".to_string() } else { turned.join("; ") },
         if whirling.is_empty() { "in no run".to_string() } else { whirling.join("; ") },
         undecided.len()

@@ -120,6 +120,44 @@ pub fn values_of(cases: &[Case], outcome: &str) -> Vec<f64> {
         .collect()
 }
 
+/// How many of a section's cases have run to their end, for its finding: "1 of 5 cases run
+/// to their end, the others listed below with the command that runs them", or "5 of 5 cases
+/// run to their end".
+pub fn cases_run(cases: &[Case], missing: &[String]) -> String {
+    format!(
+        "{} of {} cases run to their end{}",
+        cases.len(),
+        cases.len() + missing.len(),
+        if missing.is_empty() {
+            ""
+        } else {
+            ", the others listed below with the command that runs them"
+        }
+    )
+}
+
+/// The outcomes that occur among `cases`, each with the values of its cases (`at` places the
+/// list, e.g. "c = 2.5e-12, 3e-12 dyne"): "twirling at c = 2.5e-12 dyne, undecided at c = 3e-12
+/// dyne"; "no outcome yet" without cases.
+pub fn outcomes_found(cases: &[Case], at: impl Fn(&str) -> String) -> String {
+    let found: Vec<String> = [
+        ("twirling", "twirling"),
+        ("overwhirling", "overwhirling"),
+        ("whirling", "steady whirling (never seen in the paper)"),
+        ("undecided", "undecided"),
+    ]
+    .iter()
+    .map(|&(outcome, name)| (name, values_of(cases, outcome)))
+    .filter(|(_, values)| !values.is_empty())
+    .map(|(name, values)| format!("{name} at {}", at(&list_e(&values))))
+    .collect();
+    if found.is_empty() {
+        "no outcome yet".into()
+    } else {
+        found.join(", ")
+    }
+}
+
 /// One analysed run: its motor force, the value that orders it, its analysis and trajectory.
 pub struct Case {
     /// Motor force c (dyne per outer motor point).
@@ -207,7 +245,7 @@ pub fn cases(
 }
 
 /// The values as `2.5e-12, 1.5e-11`, or `none`.
-pub fn list_e(values: &[f64]) -> String {
+fn list_e(values: &[f64]) -> String {
     if values.is_empty() {
         "none".into()
     } else {
@@ -304,34 +342,21 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         .collect();
     // The cases are ordered by their motor force.
     let of = |outcome: &str| values_of(&cases, outcome);
-    let (tw, ow, wh, un) = (
-        of("twirling"),
-        of("overwhirling"),
-        of("whirling"),
-        of("undecided"),
-    );
+    let (tw, ow, wh) = (of("twirling"), of("overwhirling"), of("whirling"));
     let ordered = !tw.is_empty()
         && !ow.is_empty()
         && tw.iter().copied().fold(f64::MIN, f64::max)
             < ow.iter().chain(&wh).copied().fold(f64::MAX, f64::min);
-    let outcomes: Vec<String> = [
-        ("twirling", &tw),
-        ("overwhirling", &ow),
-        ("steady whirling (never seen in the paper)", &wh),
-        ("undecided", &un),
-    ]
-    .iter()
-    .filter(|(_, forces)| !forces.is_empty())
-    .map(|(name, forces)| format!("{name} at c = {} dyne", list_e(forces)))
-    .collect();
     report.finding(&format!(
-        "Table 2, study `{}` ({} of {} cases run to their end{}): {}; twirling below and overwhirling above a critical force {}.",
+        "Table 2, study `{}` ({}): {}; twirling below and overwhirling above a critical force {}.",
         view.study.name,
-        cases.len(),
-        cases.len() + missing.len(),
-        if missing.is_empty() { "" } else { ", the others listed below with the command that runs them" },
-        if outcomes.is_empty() { "no outcome yet".to_string() } else { outcomes.join(", ") },
-        if ordered { "is reproduced" } else { "is not shown by these runs" }
+        cases_run(&cases, &missing),
+        outcomes_found(&cases, |values| format!("c = {values} dyne")),
+        if ordered {
+            "is reproduced"
+        } else {
+            "is not shown by these runs"
+        }
     ));
     report.paragraph("The paper's Table 2 (its motor force is not stated; its frequencies are outputs, as ours are):");
     report.table(
