@@ -87,14 +87,18 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     let store = dir.store();
     let file = study("table2-quick.toml");
     let f = file.to_str().unwrap();
-    // The overwhirling case first: the report of a store holding one of the two cases says so.
+    // The moduli and the overwhirling case first: the report of a store holding one of the two
+    // cases says so, and compares with the theory before the bisection has run.
+    assert_eq!(run(&store, &[f, "--stage", "moduli"]), 0);
     let first = run(&store, &[f, "--stage", "outcome", "--branch", "1"]);
     let (_, partial) = report(&dir, &store, &file);
     assert!(
         partial.contains("(1 of 2 cases run to their end, the others listed below")
             && partial.contains("overwhirling at c = 1.5e-11 dyne; twirling below")
             && partial.contains("is not shown by these runs")
-            && !partial.contains("twirling at c ="),
+            && !partial.contains("twirling at c =")
+            && partial.contains("`critical` is missing: run `whirl run")
+            && partial.contains("- theory (6.1) with a = 11.5 nm: omega_c = "),
         "{partial}"
     );
     let steps = first + run(&store, &[f, "--stage", "outcome"]);

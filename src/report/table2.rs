@@ -558,7 +558,9 @@ fn onset_finding(cases: &[Case], theory: Option<Theory>) -> Option<String> {
     ))
 }
 
-/// The bisection's bracket against the paper's and the theory.
+/// The critical frequency: the bisection's bracket (when it has run) against the paper's,
+/// and the theory (6.1) with the filament's radius and with the hydrodynamic radius the
+/// twirling cases measure (when one has run).
 fn critical(
     view: &StudyView,
     report: &mut Report,
@@ -566,15 +568,72 @@ fn critical(
     cases: &[Case],
 ) -> Result<(), Error> {
     report.heading(4, "The critical frequency");
-    let Some(&i) = view.nodes("critical").first() else {
-        report.paragraph("The study has no `critical` bisection.");
-        return Ok(());
+    let mut lines = match view.nodes("critical").first() {
+        None => {
+            report.paragraph("The study has no `critical` bisection.");
+            Vec::new()
+        }
+        Some(&i) => match view.result(i)? {
+            None => {
+                report.paragraph(&view.missing(i));
+                Vec::new()
+            }
+            Some(cp) => bracket_lines(view, report, theory, &cp.attrs),
+        },
     };
-    let Some(cp) = view.result(i)? else {
-        report.paragraph(&view.missing(i));
-        return Ok(());
-    };
-    let r = &cp.attrs;
+    if let Some(t) = theory {
+        let a = t.radius_cm;
+        lines.push(format!(
+            "- theory (6.1) with a = {:.1} nm: omega_c = {:.2} /s ({:.3} Hz) with the free length {:.1} nm, {:.2} /s ({:.3} Hz) with the whole length {:.1} nm (the paper's (6.3): {} /s = {:.4} Hz, which it evaluates with L = 231.4 nm)",
+            a * 1e7,
+            t.omega_c(a, t.free_length_cm),
+            t.omega_c(a, t.free_length_cm) / std::f64::consts::TAU,
+            t.free_length_cm * 1e7,
+            t.omega_c(a, t.total_length_cm),
+            t.omega_c(a, t.total_length_cm) / std::f64::consts::TAU,
+            t.total_length_cm * 1e7,
+            paper::THEORY_OMEGA_C_PER_S,
+            paper::THEORY_OMEGA_C_PER_S / std::f64::consts::TAU,
+        ));
+        // The drag of steady twirling, measured: torque / omega of the twirling cases.
+        let drags: Vec<(f64, f64)> = cases
+            .iter()
+            .filter(|c| c.outcome() == "twirling")
+            .filter_map(|c| {
+                let w = c.num("motor_frequency_hz")? * std::f64::consts::TAU;
+                let m = t.torque(c.force);
+                Some((m / w, t.hydrodynamic_radius(m, w)))
+            })
+            .collect();
+        if !drags.is_empty() {
+            let n = drags.len() as f64;
+            let drag = drags.iter().map(|d| d.0).sum::<f64>() / n;
+            let a_eff = drags.iter().map(|d| d.1).sum::<f64>() / n;
+            let f_pred = t.critical_torque() / drag / std::f64::consts::TAU;
+            lines.push(format!(
+                "- measured rotational drag of the twirling runs: M / omega = {drag:.3e} dyne cm s, i.e. a hydrodynamic radius a_eff = {:.1} nm for a rigid cylinder of the whole length (outer radius {:.1} nm); (6.1) with a_eff: omega_c = {:.2} /s ({:.3} Hz) with the free length; the theory's critical torque M_c at this drag: {f_pred:.3} Hz",
+                a_eff * 1e7,
+                a * 1e7,
+                t.omega_c(a_eff, t.free_length_cm),
+                t.omega_c(a_eff, t.free_length_cm) / std::f64::consts::TAU,
+            ));
+        }
+    }
+    if !lines.is_empty() {
+        report.paragraph(&lines.join("\n"));
+    }
+    Ok(())
+}
+
+/// The bisection `r` (its result's attributes): its probes as a table, its bracket as a
+/// finding beside the paper's, and the lines that put the bracket in force, torque, twist and
+/// frequency.
+fn bracket_lines(
+    view: &StudyView,
+    report: &mut Report,
+    theory: Option<Theory>,
+    r: &Value,
+) -> Vec<String> {
     let pair = |k: &str| -> Option<[Option<f64>; 2]> {
         let a = r.get(k)?.as_array()?;
         Some([a.first()?.as_f64(), a.get(1)?.as_f64()])
@@ -625,46 +684,7 @@ fn critical(
             paper::CRITICAL_BRACKET_HZ[1]
         ));
     }
-    if let Some(t) = theory {
-        let a = t.radius_cm;
-        lines.push(format!(
-            "- theory (6.1) with a = {:.1} nm: omega_c = {:.2} /s ({:.3} Hz) with the free length {:.1} nm, {:.2} /s ({:.3} Hz) with the whole length {:.1} nm (the paper's (6.3): {} /s = {:.4} Hz, which it evaluates with L = 231.4 nm)",
-            a * 1e7,
-            t.omega_c(a, t.free_length_cm),
-            t.omega_c(a, t.free_length_cm) / std::f64::consts::TAU,
-            t.free_length_cm * 1e7,
-            t.omega_c(a, t.total_length_cm),
-            t.omega_c(a, t.total_length_cm) / std::f64::consts::TAU,
-            t.total_length_cm * 1e7,
-            paper::THEORY_OMEGA_C_PER_S,
-            paper::THEORY_OMEGA_C_PER_S / std::f64::consts::TAU,
-        ));
-        // The drag of steady twirling, measured: torque / omega of the twirling cases.
-        let drags: Vec<(f64, f64)> = cases
-            .iter()
-            .filter(|c| c.outcome() == "twirling")
-            .filter_map(|c| {
-                let w = c.num("motor_frequency_hz")? * std::f64::consts::TAU;
-                let m = t.torque(c.force);
-                Some((m / w, t.hydrodynamic_radius(m, w)))
-            })
-            .collect();
-        if !drags.is_empty() {
-            let n = drags.len() as f64;
-            let drag = drags.iter().map(|d| d.0).sum::<f64>() / n;
-            let a_eff = drags.iter().map(|d| d.1).sum::<f64>() / n;
-            let f_pred = t.critical_torque() / drag / std::f64::consts::TAU;
-            lines.push(format!(
-                "- measured rotational drag of the twirling runs: M / omega = {drag:.3e} dyne cm s, i.e. a hydrodynamic radius a_eff = {:.1} nm for a rigid cylinder of the whole length (outer radius {:.1} nm); (6.1) with a_eff: omega_c = {:.2} /s ({:.3} Hz) with the free length; the theory's critical torque M_c at this drag: {f_pred:.3} Hz",
-                a_eff * 1e7,
-                a * 1e7,
-                t.omega_c(a_eff, t.free_length_cm),
-                t.omega_c(a_eff, t.free_length_cm) / std::f64::consts::TAU,
-            ));
-        }
-    }
-    report.paragraph(&lines.join("\n"));
-    Ok(())
+    lines
 }
 
 #[cfg(test)]
