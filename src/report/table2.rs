@@ -550,8 +550,10 @@ fn onset_finding(cases: &[Case], theory: Option<Theory>) -> Option<String> {
             "interpolated between a case that relaxes and one that grows"
         } else if rates.iter().all(|r| r.1 >= 0.0) {
             "extrapolated: every case's bend grows"
-        } else {
+        } else if rates.iter().all(|r| r.1 < 0.0) {
             "extrapolated: every case's bend relaxes"
+        } else {
+            "extrapolated from the two slowest cases: no case that relaxes lies next below one that grows"
         },
         paper::CRITICAL_BRACKET_HZ[0],
         paper::CRITICAL_BRACKET_HZ[1]
