@@ -108,7 +108,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         } else if below(&near_straight, &whirl) {
             "two end states at one force (small bends stay near straight, large ones whirl steadily): bistability, but not the paper's relax-or-overwhirl"
         } else {
-            "not shown by these runs"
+            "two end states at one force are not shown by these runs"
         }
     ));
     if let Some(&i) = view.nodes("critical").first() {
