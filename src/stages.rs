@@ -504,16 +504,9 @@ pub fn frequency_window(t: &[f64], bend_angle_deg: &[f64], window_s: [f64; 2]) -
 /// (toward twirling), so its zero over the motor force marks the onset without waiting for
 /// either outcome. `None` when the window holds fewer than two samples or a tip on the axis.
 pub fn growth_rate(t: &[f64], distance_nm: &[f64], window: [f64; 2]) -> Option<f64> {
-    let inside = |&(&t, _): &(&f64, &f64)| t >= window[0] && t <= window[1];
-    if t.iter()
-        .zip(distance_nm)
-        .filter(inside)
-        .any(|(_, &d)| d <= 0.0)
-    {
-        return None;
-    }
     let ln_d: Vec<f64> = distance_nm.iter().map(|&d| d.ln()).collect();
-    diagnostics::slope(t, &ln_d, window)
+    // A tip on the axis in the window (ln 0 = -inf) makes the slope NaN.
+    diagnostics::slope(t, &ln_d, window).filter(|s| s.is_finite())
 }
 
 /// The analysis of a run's time series: the motor frequency (Hz) as the slope of the unwrapped

@@ -244,17 +244,13 @@ pub fn cases(
     Ok((out, missing))
 }
 
-/// The values as `2.5e-12, 1.5e-11`, or `none`.
+/// The values as `2.5e-12, 1.5e-11` (the callers list only outcomes that occur).
 fn list_e(values: &[f64]) -> String {
-    if values.is_empty() {
-        "none".into()
-    } else {
-        values
-            .iter()
-            .map(|v| format!("{v:e}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    }
+    values
+        .iter()
+        .map(|v| format!("{v:e}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// `v` with `digits` decimals, or `-`.
