@@ -31,7 +31,7 @@ use crate::stages::{self, Outcome};
 use crate::store::{
     ArrayData, Checkpoint, Key, LockOptions, LockStatus, Lookup, Store, StoreError, TimeSeries,
 };
-use crate::study::{At, BisectParameter, Node, Study, Task};
+use crate::study::{At, BisectDecide, BisectParameter, Node, Study, Task};
 use crate::Error;
 
 /// The checkpoint cadence (steps) of the run that analyze node `node` reads, if that run's scene
@@ -293,6 +293,7 @@ struct Probe<'n> {
     /// The content digest of the input, as a run stage from the same input would have it.
     input_digest: &'n str,
     parameter: BisectParameter,
+    decide: BisectDecide,
     steps: u64,
     checkpoint_every: u64,
     end_at_overwhirling: bool,
@@ -315,8 +316,58 @@ struct ProbeResult {
     run_key: String,
 }
 
-/// A bisect stage's result: every probe, the final bracket (twirling probe, overwhirling
-/// probe) if the ends straddled the boundary, and the status.
+impl ProbeResult {
+    /// The bend's growth rate over the window (1/s), if the analysis has one.
+    fn growth_rate(&self) -> Option<f64> {
+        self.analysis["growth_rate_per_s"].as_f64()
+    }
+
+    /// Whether the probe lies below the boundary (`Some(true)`), above it (`Some(false)`), or
+    /// neither (`None`: undecided, failed, or without a growth rate), as `decide` reads it.
+    fn below(&self, decide: BisectDecide) -> Option<bool> {
+        match (decide, self.failure.is_some()) {
+            (_, true) => None,
+            (BisectDecide::Outcome, false) => match self.outcome.as_str() {
+                "twirling" => Some(true),
+                o => Outcome::left_twirling(o).then_some(false),
+            },
+            (BisectDecide::GrowthRate, false) => match self.growth_rate() {
+                Some(sigma) => Some(sigma < 0.0),
+                None => (self.outcome == "overwhirling").then_some(false),
+            },
+        }
+    }
+
+    /// What the probe is, in the words of `decide`: its outcome, or its growth rate.
+    fn describe(&self, decide: BisectDecide) -> String {
+        match (decide, self.growth_rate()) {
+            (BisectDecide::GrowthRate, Some(sigma)) if self.failure.is_none() => format!(
+                "{} (growth rate {sigma:+.3} /s)",
+                if sigma < 0.0 { "relaxing" } else { "growing" }
+            ),
+            (BisectDecide::GrowthRate, None) if self.failure.is_none() => format!(
+                "{} without a growth rate (fewer than two samples in `window_s`)",
+                self.outcome
+            ),
+            _ => self.outcome.clone(),
+        }
+    }
+}
+
+impl BisectDecide {
+    /// What the probes below and above the boundary are.
+    fn sides(self) -> [&'static str; 2] {
+        match self {
+            BisectDecide::Outcome => ["twirling", "overwhirling or whirling"],
+            BisectDecide::GrowthRate => {
+                ["relaxing (growth rate < 0)", "growing (growth rate >= 0)"]
+            }
+        }
+    }
+}
+
+/// A bisect stage's result: every probe, the final bracket (the probe below the boundary, the
+/// probe above) if the ends straddled it, what decided the sides, and the status.
 fn bisect_result(
     probe: &Probe,
     requested: [f64; 2],
@@ -327,6 +378,7 @@ fn bisect_result(
     let freq = |p: &ProbeResult| p.analysis["motor_frequency_hz"].as_f64();
     Checkpoint::new(json!({
         "parameter": probe.parameter,
+        "decide": probe.decide,
         "requested_bracket": requested,
         "status": status,
         "bracket": bracket.map(|[lo, hi]| [lo.value, hi.value]),
@@ -542,6 +594,7 @@ impl<'a> Runner<'a> {
                 parameter,
                 bracket,
                 iterations,
+                decide,
                 steps,
                 window_s,
                 end_at_overwhirling,
@@ -560,6 +613,10 @@ impl<'a> Runner<'a> {
                 });
                 if *end_at_overwhirling {
                     fields["end_at_overwhirling"] = json!(true);
+                }
+                // Absent for the default, so outcome bisections keep the keys they had.
+                if *decide != BisectDecide::Outcome {
+                    fields["decide"] = json!(decide);
                 }
                 key_of(fields)
             }
@@ -714,6 +771,7 @@ impl<'a> Runner<'a> {
                 parameter,
                 bracket,
                 iterations,
+                decide,
                 steps,
                 checkpoint_every,
                 end_at_overwhirling,
@@ -726,6 +784,7 @@ impl<'a> Runner<'a> {
                     initial: &initial,
                     input_digest,
                     parameter: *parameter,
+                    decide: *decide,
                     steps: *steps,
                     checkpoint_every: *checkpoint_every,
                     end_at_overwhirling: *end_at_overwhirling,
@@ -1062,34 +1121,40 @@ impl<'a> Runner<'a> {
         Ok(Reached::Target(traj.load(target)?.content_digest()))
     }
 
-    /// Bisects the boundary of twirling: probes both ends of `bracket` (low must twirl, high
-    /// leave twirling: overwhirl or whirl steadily, [`Outcome::left_twirling`]), then
-    /// `iterations` midpoints, keeping the twirling probe below and the other above. Stops early, saying why, when an end does not behave
-    /// or a probe is undecided (its run too short to tell) or blows up. The result lists every
-    /// probe (value, outcome, motor frequency, run key) and the final bracket.
+    /// Bisects the boundary in `probe.parameter`: probes both ends of `bracket` (low must lie
+    /// below the boundary, high above, as `probe.decide` reads a probe:
+    /// [`ProbeResult::below`]), then `iterations` midpoints, keeping the probe below at the
+    /// low end and the one above at the high end. Stops early, saying why, when an end lies
+    /// on the wrong side or a probe on neither (undecided, its run too short to tell; failed,
+    /// the guard stopped it). The result lists every probe (value, outcome, the analysis with
+    /// the motor frequency and growth rate, run key) and the final bracket.
     fn bisect(
         &mut self,
         probe: &Probe,
         bracket: [f64; 2],
         iterations: u32,
     ) -> Result<Checkpoint, Error> {
+        let name = probe.parameter.name();
+        let [below, above] = probe.decide.sides();
+        let fix = match probe.decide {
+            BisectDecide::Outcome => " or run longer",
+            BisectDecide::GrowthRate => "",
+        };
         let mut probes = vec![
             self.probe(probe, bracket[0])?,
             self.probe(probe, bracket[1])?,
         ];
-        let status = if probes[0].outcome != "twirling" {
+        let status = if probes[0].below(probe.decide) != Some(true) {
             format!(
-                "the low end {} = {:e} is {}, not twirling: lower it or run longer",
-                probe.parameter.name(),
+                "the low end {name} = {:e} is {}, not {below}: lower it{fix}",
                 bracket[0],
-                probes[0].outcome
+                probes[0].describe(probe.decide)
             )
-        } else if !Outcome::left_twirling(&probes[1].outcome) {
+        } else if probes[1].below(probe.decide) != Some(false) {
             format!(
-                "the high end {} = {:e} is {}, not overwhirling or whirling: raise it or run longer",
-                probe.parameter.name(),
+                "the high end {name} = {:e} is {}, not {above}: raise it{fix}",
                 bracket[1],
-                probes[1].outcome
+                probes[1].describe(probe.decide)
             )
         } else {
             let (mut low, mut high) = (0, 1);
@@ -1097,15 +1162,19 @@ impl<'a> Runner<'a> {
             for _ in 0..iterations {
                 let mid = 0.5 * (probes[low].value + probes[high].value);
                 let p = self.probe(probe, mid)?;
-                let outcome = p.outcome.clone();
+                let side = p.below(probe.decide);
+                let what = p.describe(probe.decide);
                 probes.push(p);
-                match outcome.as_str() {
-                    "twirling" => low = probes.len() - 1,
-                    left if Outcome::left_twirling(left) => high = probes.len() - 1,
-                    other => {
+                match side {
+                    Some(true) => low = probes.len() - 1,
+                    Some(false) => high = probes.len() - 1,
+                    None => {
                         status = format!(
-                            "stopped: {} = {mid:e} is {other}; the boundary lies between the decided probes around it; run longer to narrow it",
-                            probe.parameter.name()
+                            "stopped: {name} = {mid:e} is {what}; the boundary lies between the decided probes around it{}",
+                            match probe.decide {
+                                BisectDecide::Outcome => "; run longer to narrow it",
+                                BisectDecide::GrowthRate => "",
+                            }
                         );
                         break;
                     }
@@ -1394,5 +1463,59 @@ impl<'a> Runner<'a> {
             .into_iter()
             .filter_map(|r| r.key.and_then(|k| k.parse().ok()))
             .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn probe(outcome: &str, growth_rate: Option<f64>, failure: Option<&str>) -> ProbeResult {
+        ProbeResult {
+            value: 1e-12,
+            outcome: outcome.to_string(),
+            failure: failure.map(str::to_string),
+            analysis: json!({ "growth_rate_per_s": growth_rate }),
+            run_key: String::new(),
+        }
+    }
+
+    #[test]
+    fn a_probe_side_is_its_outcome_or_the_sign_of_its_growth_rate() {
+        let (by_outcome, by_rate) = (BisectDecide::Outcome, BisectDecide::GrowthRate);
+        // An undecided run whose bend relaxes, or grows: no side by its outcome, one by its rate.
+        let relaxing = probe("undecided", Some(-0.2), None);
+        let growing = probe("undecided", Some(0.1), None);
+        assert_eq!(relaxing.below(by_outcome), None);
+        assert_eq!(relaxing.below(by_rate), Some(true));
+        assert_eq!(growing.below(by_rate), Some(false));
+        assert_eq!(
+            probe("undecided", Some(0.0), None).below(by_rate),
+            Some(false)
+        );
+        assert!(relaxing
+            .describe(by_rate)
+            .contains("relaxing (growth rate -0.200 /s)"));
+        // By the outcome: twirling below, overwhirling or a steady whirl above.
+        assert_eq!(
+            probe("twirling", Some(0.1), None).below(by_outcome),
+            Some(true)
+        );
+        assert_eq!(probe("whirling", None, None).below(by_outcome), Some(false));
+        assert_eq!(
+            probe("overwhirling", None, None).below(by_outcome),
+            Some(false)
+        );
+        // Without a rate (the run overwhirled before its window) an overwhirled probe grew.
+        assert_eq!(
+            probe("overwhirling", None, None).below(by_rate),
+            Some(false)
+        );
+        assert_eq!(probe("undecided", None, None).below(by_rate), None);
+        // A run the guard stopped lies on no side, whatever its analysis says.
+        let failed = probe("failed", Some(-0.2), Some("stopped by the guard at step 7"));
+        assert_eq!(failed.below(by_rate), None);
+        assert_eq!(failed.below(by_outcome), None);
+        assert_eq!(failed.describe(by_rate), "failed");
     }
 }

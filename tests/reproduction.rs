@@ -185,6 +185,29 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     for p in &probes[..2] {
         assert!(sweep_keys.contains(&p["run_key"].as_str().unwrap().to_string()));
     }
+    // The midpoint is too short a run to tell its outcome; the `onset` bisection over the same
+    // bracket decides its probes by the sign of their growth rate instead, so it goes on (its
+    // first midpoint is the same run), and each of its 3 midpoints halves the bracket.
+    assert_eq!(probes[2]["outcome"], "undecided", "{bisect}");
+    assert!(bisect["status"].as_str().unwrap().starts_with("stopped:"));
+    let onset_steps = run(&store, &[f, "--stage", "onset"]);
+    let onset = &show(&store, &file, "onset")[0]["result"];
+    let onset_probes = onset["probes"].as_array().unwrap();
+    assert_eq!(onset["decide"], "growth_rate", "{onset}");
+    assert_eq!(onset["status"], "bracketed", "{onset}");
+    assert_eq!(onset_probes.len(), 5, "{onset}");
+    assert_eq!(onset_probes[2]["run_key"], probes[2]["run_key"]);
+    assert_eq!(onset_steps, 2 * 50_000);
+    let [lo, hi] = [0, 1].map(|k| onset["bracket"][k].as_f64().unwrap());
+    assert!(
+        ((hi - lo) / ((1.5e-11 - 2.5e-12) / 8.0) - 1.0).abs() < 1e-9,
+        "{onset}"
+    );
+    let sigma_at = |c: f64| {
+        let p = onset_probes.iter().find(|p| p["value"] == c).unwrap();
+        num(&p["analysis"], "growth_rate_per_s")
+    };
+    assert!(sigma_at(lo) < 0.0 && sigma_at(hi) >= 0.0, "{onset}");
     // A rerun computes nothing.
     assert_eq!(run(&store, &[f]), 0);
     // A flipped byte in the overwhirled run's last series segment: the rerun recomputes it from
@@ -209,7 +232,8 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     let (out, md) = report(&dir, &store, &file);
     for needle in [
         "(2 of 2 cases run to their end): twirling at c = 2.5e-12 dyne, overwhirling at c = 1.5e-11 dyne; twirling below and overwhirling above a critical force is reproduced.",
-        "on the line through the growth rates of the two cases nearest it (interpolated between a case that relaxes and one that grows",
+        "on the line through the growth rates of the two runs nearest it, of the 5 runs of the sweep and the bisections (interpolated between a run that relaxes and one that grows",
+        "Onset bracket (the sign of the bend's growth rate), study `table2-quick`: ours in [",
         "| 2.5000e-12 |",
         "| 1.5000e-11 |",
         "overwhirling",
@@ -221,6 +245,22 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
             "{needle} missing from the report:\n{md}"
         );
     }
+    // The linear onset brackets the theory's critical torque, M_c = 8.865 A / L of this lattice's
+    // bending modulus: the lattice, the motor and the fluid together turn the whirl on where
+    // the resistive-force theory says.
+    let torque = md
+        .split("- onset base torque: ours in [")
+        .nth(1)
+        .and_then(|rest| rest.split("i.e. [").nth(1))
+        .and_then(|rest| rest.split(']').next())
+        .unwrap_or_else(|| panic!("no onset torque in the report:\n{md}"));
+    let m: Vec<f64> = torque.split(", ").map(|x| x.parse().unwrap()).collect();
+    assert!(
+        m[0] < 1.0 && 1.0 < m[1],
+        "onset in [{}, {}] M_c",
+        m[0],
+        m[1]
+    );
     for fig in [
         "table2_motor_angle.png",
         "table2_twirling_side.png",

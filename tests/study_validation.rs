@@ -161,6 +161,24 @@ fn bad_studies_name_the_line_column_and_fix() {
             "belongs to run and bisect stages",
         ),
         (
+            "bisect field on an analyze stage",
+            GOOD.replace(
+                "window_s = [0.0, 0.002]",
+                "window_s = [0.0, 0.002]\ndecide = \"growth_rate\"",
+            ),
+            36,
+            "belongs to bisect stages",
+        ),
+        (
+            "unknown decider",
+            GOOD.replace(
+                "window_s = [0.0, 0.002]",
+                "window_s = [0.0, 0.002]\ndecide = \"growth\"",
+            ),
+            36,
+            "unknown variant `growth`, expected `outcome` or `growth_rate`",
+        ),
+        (
             "wrong parent kind",
             GOOD.replace("from = \"after\"", "from = \"filament\""),
             34,

@@ -359,7 +359,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         &["paper: motor frequency (Hz)", "paper: motion"],
         &paper_rows,
     );
-    if let Some(onset) = onset_finding(&cases, theory) {
+    if let Some(onset) = onset_finding(&rates_of(view, &cases)?, theory) {
         report.finding(&format!("Onset, study `{}`: {onset}", view.study.name));
     }
     critical(view, report, theory, &cases)?;
@@ -455,8 +455,13 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
         })
         .unwrap_or_default();
     report.paragraph(&format!(
-        "Bisection on `{}`: {}.",
+        "Bisection on `{}`, {}: {}.",
         r["parameter"].as_str().unwrap_or("?"),
+        if decided_by_growth_rate(r) {
+            "each probe's side decided by the sign of its growth rate"
+        } else {
+            "each probe's side decided by its outcome"
+        },
         r["status"].as_str().unwrap_or("?")
     ));
     let header = format!("probe {name}");
@@ -474,15 +479,21 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
     );
 }
 
+/// Whether bisection result `r` decided its probes by the sign of their growth rate
+/// (`decide = "growth_rate"`) rather than by their outcome.
+fn decided_by_growth_rate(r: &Value) -> bool {
+    r["decide"].as_str() == Some("growth_rate")
+}
+
 /// One case's motor force c (dyne), growth rate sigma (1/s) and motor frequency (Hz).
 type Rate = (f64, f64, Option<f64>);
 
-/// Where the growth rate vanishes, from the two cases nearest the onset: the first pair
-/// adjacent in force whose rates change sign (one relaxes, the next grows), else the two cases
+/// Where the growth rate vanishes, from the two runs nearest the onset: the first pair
+/// adjacent in force whose rates change sign (one relaxes, the next grows), else the two runs
 /// of smallest |sigma|. Returns the zero c* of the line sigma(c) through them, the motor
-/// frequency at c* in proportion to the force from the pair's lower-force case (`None`
+/// frequency at c* in proportion to the force from the pair's lower-force run (`None`
 /// without its frequency: the frequency of a twirl is proportional to the torque, Stokes flow,
-/// and the higher-force case's window may fall in its start-up, while the twist loads), and
+/// and the higher-force run's window may fall in its start-up, while the twist loads), and
 /// whether c* lies between them (interpolated) or outside (extrapolated). Local, because
 /// sigma is linear in c near onset only (far from it the decay of a twirl levels off at the
 /// grid's small whirl, and strong forces bend the filament within the window). `None` with
@@ -512,11 +523,10 @@ fn growth_onset(rates: &[Rate]) -> Option<(f64, Option<f64>, bool)> {
     Some((onset, frequency, a.1 < 0.0 && b.1 >= 0.0))
 }
 
-/// The finding of [`growth_onset`] over the cases: an estimate that needs no run to reach its
-/// outcome, so it speaks where runs near onset are undecided; `None` with fewer than two
-/// growth rates.
-fn onset_finding(cases: &[Case], theory: Option<Theory>) -> Option<String> {
-    let rates: Vec<Rate> = cases
+/// The growth rates of the cases and of the probes of the bisections (`critical`, `onset`)
+/// in the store, each motor force once (a bisection's ends are the sweep's own runs).
+fn rates_of(view: &StudyView, cases: &[Case]) -> Result<Vec<Rate>, Error> {
+    let mut rates: Vec<Rate> = cases
         .iter()
         .filter_map(|c| {
             Some((
@@ -526,39 +536,63 @@ fn onset_finding(cases: &[Case], theory: Option<Theory>) -> Option<String> {
             ))
         })
         .collect();
+    for stage in ["critical", "onset"] {
+        for &i in &view.nodes(stage) {
+            let Some(cp) = view.result(i)? else { continue };
+            for p in cp.attrs["probes"].as_array().into_iter().flatten() {
+                let a = &p["analysis"];
+                if let (Some(c), Some(sigma)) =
+                    (p["value"].as_f64(), a["growth_rate_per_s"].as_f64())
+                {
+                    if !rates.iter().any(|r| r.0 == c) {
+                        rates.push((c, sigma, a["motor_frequency_hz"].as_f64()));
+                    }
+                }
+            }
+        }
+    }
+    Ok(rates)
+}
+
+/// The finding of [`growth_onset`] over the runs' `rates` ([`rates_of`]): an estimate that
+/// needs no run to reach its outcome, so it speaks where runs near onset are undecided; `None`
+/// with fewer than two growth rates.
+fn onset_finding(rates: &[Rate], theory: Option<Theory>) -> Option<String> {
     if rates.len() < 2 {
         return None;
     }
-    let Some((onset, frequency, between)) = growth_onset(&rates) else {
+    let Some((onset, frequency, between)) = growth_onset(rates) else {
         return Some(format!(
-            "the growth rates of the {} cases do not rise with the motor force, so they give no onset.",
+            "the growth rates of the {} runs do not rise with the motor force, so they give no onset.",
             rates.len()
         ));
     };
     Some(format!(
-        "the growth rate of the bend vanishes at c = {onset:.4e} dyne{}, a motor frequency of {} Hz, on the line through the growth rates of the two cases nearest it ({}; an estimate from the rates, not a bracket); the paper's critical frequency: [{}, {}] Hz.",
+        "the growth rate of the bend vanishes at c = {onset:.4e} dyne{}, a motor frequency of {} Hz, on the line through the growth rates of the two runs nearest it, of the {} runs of the sweep and the bisections ({}; an estimate from the rates, not a bracket); the paper's critical frequency: [{}, {}] Hz.",
         theory.map_or(String::new(), |t| format!(
             " (M / M_c = {:.3})",
             t.torque(onset) / t.critical_torque()
         )),
         fmt_opt(frequency, 3),
+        rates.len(),
         if between {
-            "interpolated between a case that relaxes and one that grows"
+            "interpolated between a run that relaxes and one that grows"
         } else if rates.iter().all(|r| r.1 >= 0.0) {
-            "extrapolated: every case's bend grows"
+            "extrapolated: every run's bend grows"
         } else if rates.iter().all(|r| r.1 < 0.0) {
-            "extrapolated: every case's bend relaxes"
+            "extrapolated: every run's bend relaxes"
         } else {
-            "extrapolated from the two slowest cases: no case that relaxes lies next below one that grows"
+            "extrapolated from the two slowest runs: no run that relaxes lies next below one that grows"
         },
         paper::CRITICAL_BRACKET_HZ[0],
         paper::CRITICAL_BRACKET_HZ[1]
     ))
 }
 
-/// The critical frequency: the bisection's bracket (when it has run) against the paper's,
-/// and the theory (6.1) with the filament's radius and with the hydrodynamic radius the
-/// twirling cases measure (when one has run).
+/// The critical frequency: the bisection's bracket (when it has run) against the paper's, the
+/// bracket of the linear onset from the optional `onset` bisection (decided by the growth
+/// rate's sign), and the theory (6.1) with the filament's radius and with the hydrodynamic
+/// radius the twirling cases measure (when one has run).
 fn critical(
     view: &StudyView,
     report: &mut Report,
@@ -579,6 +613,12 @@ fn critical(
             Some(cp) => bracket_lines(view, report, theory, &cp.attrs),
         },
     };
+    if let Some(&i) = view.nodes("onset").first() {
+        match view.result(i)? {
+            None => report.paragraph(&view.missing(i)),
+            Some(cp) => lines.extend(bracket_lines(view, report, theory, &cp.attrs)),
+        }
+    }
     if let Some(t) = theory {
         let a = t.radius_cm;
         lines.push(format!(
@@ -640,8 +680,14 @@ fn bracket_lines(
     let c_bracket = pair("bracket");
     let f_bracket = pair("frequency_bracket_hz");
     let status = r["status"].as_str().unwrap_or("?");
+    let by_rate = decided_by_growth_rate(r);
     report.finding(&format!(
-        "Critical frequency, study `{}`: {}; the paper's: [{}, {}] Hz.",
+        "{}, study `{}`: {}; the paper's critical frequency: [{}, {}] Hz.",
+        if by_rate {
+            "Onset bracket (the sign of the bend's growth rate)"
+        } else {
+            "Critical frequency"
+        },
         view.study.name,
         match f_bracket {
             Some([lo, hi]) => format!(
@@ -658,13 +704,16 @@ fn bracket_lines(
     ));
     let mut lines = Vec::new();
     if let Some([Some(lo), Some(hi)]) = c_bracket {
-        lines.push(format!(
-            "- our critical motor force lies in [{lo:.4e}, {hi:.4e}] dyne per outer motor point"
-        ));
+        lines.push(if by_rate {
+            format!("- the growth rate of the bend changes sign for a motor force in [{lo:.4e}, {hi:.4e}] dyne per outer motor point")
+        } else {
+            format!("- our critical motor force lies in [{lo:.4e}, {hi:.4e}] dyne per outer motor point")
+        });
         if let Some(t) = theory {
             let mc = t.critical_torque();
             lines.push(format!(
-                "- critical base torque: ours in [{:.3e}, {:.3e}] dyne cm, i.e. [{:.3}, {:.3}] M_c, against the theory's M_c = 8.865 A / L = {mc:.3e} dyne cm (L = free length {:.1} nm); the base-to-tip twist at onset for the linear torque profile, M L / (2 C), is then [{:.2}, {:.2}] rad against 4.43 A / C = {:.2} rad",
+                "- {} base torque: ours in [{:.3e}, {:.3e}] dyne cm, i.e. [{:.3}, {:.3}] M_c, against the theory's M_c = 8.865 A / L = {mc:.3e} dyne cm (L = free length {:.1} nm); the base-to-tip twist at onset for the linear torque profile, M L / (2 C), is then [{:.2}, {:.2}] rad against 4.43 A / C = {:.2} rad",
+                if by_rate { "onset" } else { "critical" },
                 t.torque(lo), t.torque(hi), t.torque(lo) / mc, t.torque(hi) / mc,
                 t.free_length_cm * 1e7,
                 t.torque(lo) * t.free_length_cm / (2.0 * t.twist_modulus),
@@ -675,9 +724,15 @@ fn bracket_lines(
     }
     if let Some([lo, hi]) = f_bracket {
         lines.push(format!(
-            "- our critical motor frequency lies in [{}, {}] Hz (the frequencies of the bracket's twirling and overwhirling probes); paper: [{}, {}] Hz",
+            "- our {} motor frequency lies in [{}, {}] Hz (the frequencies of the bracket's {} probes); paper: [{}, {}] Hz",
+            if by_rate { "onset" } else { "critical" },
             fmt_opt(lo, 4),
             fmt_opt(hi, 4),
+            if by_rate {
+                "relaxing and growing"
+            } else {
+                "twirling and overwhirling"
+            },
             paper::CRITICAL_BRACKET_HZ[0],
             paper::CRITICAL_BRACKET_HZ[1]
         ));

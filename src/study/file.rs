@@ -47,7 +47,8 @@ pub struct StudyFile {
 pub enum ReportKind {
     /// Section 5 and Fig. 8: the `moduli` stage beside (5.12)-(5.13).
     Moduli,
-    /// Table 2: the swept `outcome` analyses and the `critical` bisection on the motor force.
+    /// Table 2: the swept `outcome` analyses, the `critical` bisection on the motor force,
+    /// and an optional `onset` bisection on it decided by the growth rate's sign.
     Table2,
     /// Subcritical bistability: the `critical` bisection on the initial bend after the warm-up.
     Bistability,
@@ -97,6 +98,25 @@ pub enum BisectParameter {
     /// overwhirling above the boundary (the subcritical bistability).
     #[serde(rename = "bend_per_nm")]
     Bend,
+}
+
+/// What puts a bisect probe on one side of the boundary or the other.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum BisectDecide {
+    /// The probe's outcome ([`crate::stages::OUTCOME_CRITERION`]): twirling below the
+    /// boundary, overwhirling or steady whirling above; an undecided probe (its run too short
+    /// to tell) stops the bisection. The paper's bracket of the critical frequency.
+    #[default]
+    Outcome,
+    /// The sign of the bend's growth rate sigma over `window_s`
+    /// ([`crate::stages::growth_rate`], d ~ e^(sigma t) for the tip's distance d from the motor
+    /// axis): relaxing (sigma < 0) below, growing (sigma >= 0) above; a probe without a rate
+    /// (its run overwhirled before the window) is above if it overwhirled. From a small bend
+    /// this brackets the linear onset of the whirl with runs of the window's length, where the
+    /// outcome near onset can take longer than 15 s to tell; the bifurcation is subcritical, so
+    /// the outcome's boundary from a given bend can lie below it.
+    GrowthRate,
 }
 
 impl BisectParameter {
@@ -232,6 +252,11 @@ pub struct StageSpec {
     /// `bisect`: midpoint probes after the two ends (each halves the bracket).
     #[serde(default)]
     pub iterations: Option<u32>,
+    /// `bisect`: what decides a probe's side of the boundary: `outcome` (twirling below,
+    /// overwhirling above; the default) or `growth_rate` (the sign of the bend's growth rate
+    /// over `window_s`).
+    #[serde(default)]
+    pub decide: Option<BisectDecide>,
     /// `moduli`: the sampling of the energy curves.
     #[serde(default)]
     pub moduli: Option<ModuliParams>,

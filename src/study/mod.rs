@@ -12,7 +12,7 @@ use thiserror::Error;
 
 use crate::elastic::moduli::ModuliParams;
 use crate::scene::Scene;
-pub use file::{BisectParameter, ReportKind, StageKind};
+pub use file::{BisectDecide, BisectParameter, ReportKind, StageKind};
 use file::{FromSpec, StageSpec, StudyFile, FORMAT_VERSION};
 
 /// A study file that cannot be used, with where and why.
@@ -73,6 +73,8 @@ pub enum Task {
         bracket: [f64; 2],
         /// Midpoint probes after the two ends.
         iterations: u32,
+        /// What decides a probe's side of the boundary.
+        decide: BisectDecide,
         /// Steps of each probe run.
         steps: u64,
         /// Steps between a probe's checkpoints.
@@ -498,7 +500,7 @@ fn check_fields(src: &Source, s: &StageSpec) -> Result<(), StudyError> {
     let id = s.id.get_ref();
     const RUNS: &[StageKind] = &[StageKind::Run, StageKind::Bisect];
     const BISECT: &[StageKind] = &[StageKind::Bisect];
-    let fields: [(&str, bool, &[StageKind]); 9] = [
+    let fields: [(&str, bool, &[StageKind]); 10] = [
         ("duration_s", s.duration_s.is_some(), RUNS),
         ("checkpoint_every_s", s.checkpoint_every_s.is_some(), RUNS),
         ("end_at_overwhirling", s.end_at_overwhirling.is_some(), RUNS),
@@ -516,6 +518,7 @@ fn check_fields(src: &Source, s: &StageSpec) -> Result<(), StudyError> {
         ("parameter", s.parameter.is_some(), BISECT),
         ("bracket", s.bracket.is_some(), BISECT),
         ("iterations", s.iterations.is_some(), BISECT),
+        ("decide", s.decide.is_some(), BISECT),
     ];
     for (name, present, kinds) in fields {
         if present && !kinds.contains(&s.kind) {
@@ -870,6 +873,7 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
                 parameter,
                 bracket: [lo, hi],
                 iterations,
+                decide: spec.decide.unwrap_or_default(),
                 steps,
                 checkpoint_every,
                 end_at_overwhirling: spec.end_at_overwhirling.unwrap_or(false),
