@@ -366,6 +366,12 @@ impl BisectDecide {
     }
 }
 
+/// The id of bisect node `bisect`'s probe at `value` of `parameter`, e.g.
+/// `critical[scene.motor_force_dyne=1.5e-11]`: in progress lines and the report's runs table.
+pub fn probe_id(bisect: &str, parameter: BisectParameter, value: f64) -> String {
+    format!("{bisect}[{}={value:e}]", parameter.name())
+}
+
 /// A bisect stage's result: every probe, the final bracket (the probe below the boundary, the
 /// probe above) if the ends straddled it, what decided the sides, and the status.
 fn bisect_result(
@@ -1207,7 +1213,7 @@ impl<'a> Runner<'a> {
         scene.validate()?;
         let key = run_key(&scene, Some(&digest))?;
         let run = Node {
-            id: format!("{}[{}={value:e}]", node.id, probe.parameter.name()),
+            id: probe_id(&node.id, probe.parameter, value),
             stage: node.stage.clone(),
             kind: crate::study::StageKind::Run,
             scene,

@@ -273,6 +273,18 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
         assert!(md.contains(&format!("](table2-quick/{fig})")), "{fig}");
     }
     assert!(md.contains(&format!("{ended} (ended at overwhirling, of 50000)")));
+    // The probes' runs are in the runs table, each trajectory once: the ends are the sweep's,
+    // the shared midpoint the outcome bisection's.
+    let mid = onset_probes[2]["value"].as_f64().unwrap();
+    assert!(md.contains(&format!(
+        "| `critical[scene.motor_force_dyne={mid:e}]` | 50000 |"
+    )));
+    assert!(!md.contains(&format!("`onset[scene.motor_force_dyne={mid:e}]`")));
+    for p in &onset_probes[3..] {
+        let v = p["value"].as_f64().unwrap();
+        let line = format!("| `onset[scene.motor_force_dyne={v:e}]` | 50000 |");
+        assert!(md.contains(&line), "{line} missing from the report:\n{md}");
+    }
 
     // A state after the end of the overwhirled run cannot be had: exit 2, saying why.
     let text = std::fs::read_to_string(&file).unwrap();

@@ -167,6 +167,19 @@ pub struct RunInfo {
     pub cpu_s: f64,
 }
 
+impl RunInfo {
+    /// The info of a trajectory ending at `steps`, from its checkpoint there.
+    fn at(steps: u64, cp: &Checkpoint) -> RunInfo {
+        let attr = |k: &str| cp.attrs.get(k).and_then(|v| v.as_f64()).unwrap_or(0.0);
+        RunInfo {
+            steps,
+            simulated_s: attr("time_s"),
+            wall_s: attr("wall_s"),
+            cpu_s: attr("cpu_s"),
+        }
+    }
+}
+
 impl<'a> StudyView<'a> {
     /// The view of `study` in `store`.
     pub fn new(store: &'a Store, study: &'a Study) -> Result<StudyView<'a>, Error> {
@@ -270,16 +283,7 @@ impl<'a> StudyView<'a> {
         let (Some(steps), Some(_)) = (self.run_end(i), self.done_key(i)) else {
             return Ok(None);
         };
-        let Some(cp) = self.checkpoint(i, steps)? else {
-            return Ok(None);
-        };
-        let attr = |k: &str| cp.attrs.get(k).and_then(|v| v.as_f64()).unwrap_or(0.0);
-        Ok(Some(RunInfo {
-            steps,
-            simulated_s: attr("time_s"),
-            wall_s: attr("wall_s"),
-            cpu_s: attr("cpu_s"),
-        }))
+        Ok(self.checkpoint(i, steps)?.map(|cp| RunInfo::at(steps, &cp)))
     }
 
     /// "missing: run `whirl run <study> --stage <stage>`", for a node that is not done.
@@ -339,27 +343,37 @@ fn section(kind: ReportKind, view: &StudyView, report: &mut Report) -> Result<()
     }
 }
 
-/// The table of a study's runs: steps, simulated time, wall time, or what is missing.
+/// The table of a study's runs: steps, simulated time, wall time, or what is missing; then
+/// the runs of the bisections' probes not listed above (a bisection's ends are often a sweep's
+/// runs), each at the probe's end (a trajectory shared by probes of different lengths is
+/// listed at each end).
 fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
+    let row = |id: &str, r: &RunInfo, target: u64| {
+        vec![
+            format!("`{id}`"),
+            if r.steps < target {
+                format!("{} (ended at overwhirling, of {target})", r.steps)
+            } else {
+                r.steps.to_string()
+            },
+            format!("{:.4}", r.simulated_s),
+            format!("{:.1}", r.wall_s),
+            format!("{:.1}", r.cpu_s),
+            format!("{:.3}", 1e3 * r.cpu_s / r.steps.max(1) as f64),
+        ]
+    };
     let mut rows = Vec::new();
+    let mut listed = std::collections::HashSet::new();
     for (i, node) in view.study.nodes.iter().enumerate() {
         let Task::Run { steps, .. } = node.task else {
             continue;
         };
-        rows.push(match view.run_info(i)? {
-            Some(r) => vec![
-                format!("`{}`", node.id),
-                if r.steps < steps {
-                    format!("{} (ended at overwhirling, of {steps})", r.steps)
-                } else {
-                    r.steps.to_string()
-                },
-                format!("{:.4}", r.simulated_s),
-                format!("{:.1}", r.wall_s),
-                format!("{:.1}", r.cpu_s),
-                format!("{:.3}", 1e3 * r.cpu_s / r.steps.max(1) as f64),
-            ],
-            None => vec![
+        rows.push(match (view.run_info(i)?, view.done_key(i)) {
+            (Some(r), Some(key)) => {
+                listed.insert((key.as_str().to_string(), r.steps));
+                row(&node.id, &r, steps)
+            }
+            _ => vec![
                 format!("`{}`", node.id),
                 view.missing(i),
                 String::new(),
@@ -368,6 +382,33 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 String::new(),
             ],
         });
+    }
+    for (i, node) in view.study.nodes.iter().enumerate() {
+        let Task::Bisect {
+            parameter, steps, ..
+        } = node.task
+        else {
+            continue;
+        };
+        let Some(result) = view.result(i)? else {
+            continue;
+        };
+        for p in result.attrs["probes"].as_array().into_iter().flatten() {
+            let (Some(key), Some(end_s), Some(value)) = (
+                p["run_key"].as_str().and_then(|k| k.parse::<Key>().ok()),
+                p["analysis"]["run_end_s"].as_f64(),
+                p["value"].as_f64(),
+            ) else {
+                continue;
+            };
+            let end = (end_s / node.scene.dt_s).round() as u64;
+            if !listed.insert((key.as_str().to_string(), end)) {
+                continue;
+            }
+            let cp = view.store.trajectory(&key).load(end)?;
+            let id = crate::runner::probe_id(&node.id, parameter, value);
+            rows.push(row(&id, &RunInfo::at(end, &cp), steps));
+        }
     }
     if !rows.is_empty() {
         report.heading(3, "Runs");
