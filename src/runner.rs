@@ -174,6 +174,10 @@ pub struct PlanRow {
     /// For run stages in [`Runner::plan_with_stability`]: the stability estimate.
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub stability: Option<PlanStability>,
+    /// For bisect stages: the run keys of the probes the store holds (the last one possibly
+    /// partial), which `whirl gc` keeps with the stage.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub probe_keys: Vec<String>,
 }
 
 /// The stability estimate of one run stage, as `whirl plan` reports it.
@@ -300,6 +304,36 @@ struct Probe<'n> {
     window_s: [f64; 2],
 }
 
+impl<'n> Probe<'n> {
+    /// The probes of bisect node `node`, from its input state `initial` (content digest
+    /// `input_digest`).
+    fn of(node: &'n Node, initial: &'n State, input_digest: &'n str) -> Probe<'n> {
+        let Task::Bisect {
+            parameter,
+            decide,
+            steps,
+            checkpoint_every,
+            end_at_overwhirling,
+            window_s,
+            ..
+        } = node.task
+        else {
+            unreachable!("a bisect node")
+        };
+        Probe {
+            node,
+            initial,
+            input_digest,
+            parameter,
+            decide,
+            steps,
+            checkpoint_every,
+            end_at_overwhirling,
+            window_s,
+        }
+    }
+}
+
 /// One probe's outcome.
 #[derive(Debug, Clone, Serialize)]
 struct ProbeResult {
@@ -364,6 +398,106 @@ impl BisectDecide {
             }
         }
     }
+}
+
+/// How a bisection stands: its probes so far, in the order probed, and either its end (the
+/// indices of the probes below and above the boundary, when the ends straddle it, and the
+/// status) or the value of the probe it needs next and the store does not hold.
+struct Walk {
+    probes: Vec<ProbeResult>,
+    end: Result<(Option<[usize; 2]>, String), f64>,
+}
+
+/// The bisection of `probe.parameter` over `bracket`: both ends (low must lie below the
+/// boundary, high above, as `probe.decide` reads a probe: [`ProbeResult::below`]), then
+/// `iterations` midpoints, keeping the probe below at the low end and the one above at the high
+/// end. It ends early, saying why, when an end lies on the wrong side or a probe on neither
+/// (undecided, its run too short to tell; failed, the guard stopped it). `get` gives the probe
+/// at a value: runs it (`whirl run`), or reads it from the store, `None` when not there
+/// (`whirl plan`).
+fn walk(
+    probe: &Probe,
+    bracket: [f64; 2],
+    iterations: u32,
+    mut get: impl FnMut(f64) -> Result<Option<ProbeResult>, Error>,
+) -> Result<Walk, Error> {
+    let name = probe.parameter.name();
+    let decide = probe.decide;
+    let [below, above] = decide.sides();
+    let fix = match decide {
+        BisectDecide::Outcome => " or run longer",
+        BisectDecide::GrowthRate => "",
+    };
+    let mut probes = Vec::new();
+    for value in bracket {
+        match get(value)? {
+            Some(p) => probes.push(p),
+            None => {
+                return Ok(Walk {
+                    probes,
+                    end: Err(value),
+                })
+            }
+        }
+    }
+    let (sides, status) = if probes[0].below(decide) != Some(true) {
+        let status = format!(
+            "the low end {name} = {:e} is {}, not {below}: lower it{fix}",
+            bracket[0],
+            probes[0].describe(decide)
+        );
+        (None, status)
+    } else if probes[1].below(decide) != Some(false) {
+        let status = format!(
+            "the high end {name} = {:e} is {}, not {above}: raise it{fix}",
+            bracket[1],
+            probes[1].describe(decide)
+        );
+        (None, status)
+    } else {
+        let (mut low, mut high) = (0, 1);
+        let mut status = "bracketed".to_string();
+        for _ in 0..iterations {
+            let mid = 0.5 * (probes[low].value + probes[high].value);
+            let Some(p) = get(mid)? else {
+                return Ok(Walk {
+                    probes,
+                    end: Err(mid),
+                });
+            };
+            let side = p.below(decide);
+            let what = p.describe(decide);
+            probes.push(p);
+            match side {
+                Some(true) => low = probes.len() - 1,
+                Some(false) => high = probes.len() - 1,
+                None => {
+                    status = format!(
+                        "stopped: {name} = {mid:e} is {what}; the boundary lies between the decided probes around it{}",
+                        match decide {
+                            BisectDecide::Outcome => "; run longer to narrow it",
+                            BisectDecide::GrowthRate => "",
+                        }
+                    );
+                    break;
+                }
+            }
+        }
+        (Some([low, high]), status)
+    };
+    Ok(Walk {
+        probes,
+        end: Ok((sides, status)),
+    })
+}
+
+/// A bisection as far as the store holds it ([`Runner::stored_bisection`]): the run keys of
+/// its probes (the last one's run not yet at its end when the walk is pending), the walk, and
+/// the steps of each probe's run.
+struct StoredBisection {
+    keys: Vec<Key>,
+    walk: Walk,
+    steps: u64,
 }
 
 /// The id of bisect node `bisect`'s probe at `value` of `parameter`, e.g.
@@ -774,28 +908,13 @@ impl<'a> Runner<'a> {
                 }
             }
             Task::Bisect {
-                parameter,
                 bracket,
                 iterations,
-                decide,
-                steps,
-                checkpoint_every,
-                end_at_overwhirling,
-                window_s,
+                ..
             } => {
                 let (input_out, input_digest) = input.as_ref().expect("checked");
                 let initial = self.input_state(study, node, input_out)?;
-                let probe = Probe {
-                    node,
-                    initial: &initial,
-                    input_digest,
-                    parameter: *parameter,
-                    decide: *decide,
-                    steps: *steps,
-                    checkpoint_every: *checkpoint_every,
-                    end_at_overwhirling: *end_at_overwhirling,
-                    window_s: *window_s,
-                };
+                let probe = Probe::of(node, &initial, input_digest);
                 self.bisect(&probe, *bracket, *iterations)?
             }
             Task::Run { .. } => unreachable!("handled above"),
@@ -1127,77 +1246,35 @@ impl<'a> Runner<'a> {
         Ok(Reached::Target(traj.load(target)?.content_digest()))
     }
 
-    /// Bisects the boundary in `probe.parameter`: probes both ends of `bracket` (low must lie
-    /// below the boundary, high above, as `probe.decide` reads a probe:
-    /// [`ProbeResult::below`]), then `iterations` midpoints, keeping the probe below at the
-    /// low end and the one above at the high end. Stops early, saying why, when an end lies
-    /// on the wrong side or a probe on neither (undecided, its run too short to tell; failed,
-    /// the guard stopped it). The result lists every probe (value, outcome, the analysis with
-    /// the motor frequency and growth rate, run key) and the final bracket.
+    /// Bisects the boundary in `probe.parameter` ([`walk`]), running each probe to its end.
     fn bisect(
         &mut self,
         probe: &Probe,
         bracket: [f64; 2],
         iterations: u32,
     ) -> Result<Checkpoint, Error> {
-        let name = probe.parameter.name();
-        let [below, above] = probe.decide.sides();
-        let fix = match probe.decide {
-            BisectDecide::Outcome => " or run longer",
-            BisectDecide::GrowthRate => "",
+        let w = walk(probe, bracket, iterations, |value| {
+            self.probe(probe, value).map(Some)
+        })?;
+        let Ok((sides, status)) = w.end else {
+            unreachable!("every probe is run")
         };
-        let mut probes = vec![
-            self.probe(probe, bracket[0])?,
-            self.probe(probe, bracket[1])?,
-        ];
-        let status = if probes[0].below(probe.decide) != Some(true) {
-            format!(
-                "the low end {name} = {:e} is {}, not {below}: lower it{fix}",
-                bracket[0],
-                probes[0].describe(probe.decide)
-            )
-        } else if probes[1].below(probe.decide) != Some(false) {
-            format!(
-                "the high end {name} = {:e} is {}, not {above}: raise it{fix}",
-                bracket[1],
-                probes[1].describe(probe.decide)
-            )
-        } else {
-            let (mut low, mut high) = (0, 1);
-            let mut status = "bracketed".to_string();
-            for _ in 0..iterations {
-                let mid = 0.5 * (probes[low].value + probes[high].value);
-                let p = self.probe(probe, mid)?;
-                let side = p.below(probe.decide);
-                let what = p.describe(probe.decide);
-                probes.push(p);
-                match side {
-                    Some(true) => low = probes.len() - 1,
-                    Some(false) => high = probes.len() - 1,
-                    None => {
-                        status = format!(
-                            "stopped: {name} = {mid:e} is {what}; the boundary lies between the decided probes around it{}",
-                            match probe.decide {
-                                BisectDecide::Outcome => "; run longer to narrow it",
-                                BisectDecide::GrowthRate => "",
-                            }
-                        );
-                        break;
-                    }
-                }
-            }
-            let b = [probes[low].clone(), probes[high].clone()];
-            return Ok(bisect_result(probe, bracket, &probes, Some(&b), &status));
-        };
-        Ok(bisect_result(probe, bracket, &probes, None, &status))
+        let b = sides.map(|[lo, hi]| [w.probes[lo].clone(), w.probes[hi].clone()]);
+        Ok(bisect_result(
+            probe,
+            bracket,
+            &w.probes,
+            b.as_ref(),
+            &status,
+        ))
     }
 
-    /// One probe of a bisection: the run at `value` (in the store under a run's key), analysed.
-    fn probe(&mut self, probe: &Probe, value: f64) -> Result<ProbeResult, Error> {
+    /// The run of a bisection's probe at `value`: its node, its key (the one a run stage of
+    /// that scene and start state would have, so trajectories are shared) and its start state:
+    /// the bisect's input (motor force), or that state bent as a perturb stage would (bend).
+    fn probe_run(probe: &Probe, value: f64) -> Result<(Node, Key, State), Error> {
         let node = probe.node;
         let mut scene = node.scene.clone();
-        // The start state and its digest: as a run stage from the bisect's input would have them
-        // (motor force), or as a perturb stage's output would (bend), so trajectories are shared.
         let (state, digest) = match probe.parameter {
             BisectParameter::MotorForce => {
                 scene.motor_force_dyne = value;
@@ -1224,13 +1301,33 @@ impl<'a> Runner<'a> {
             },
             input: None,
         };
+        Ok((run, key, state))
+    }
+
+    /// One probe of a bisection: the run at `value` (in the store under a run's key), run to
+    /// its end, analysed.
+    fn probe(&mut self, probe: &Probe, value: f64) -> Result<ProbeResult, Error> {
+        let (run, key, state) = Self::probe_run(probe, value)?;
         let failure = match self.advance(&run, &key, state, probe.steps, probe.checkpoint_every) {
             Ok(Reached::Target(_)) => None,
             Ok(Reached::Stopped(step)) => Some(format!("stopped by the guard at step {step}")),
             Err(Error::Step(e)) => Some(e.to_string()),
             Err(e) => return Err(e),
         };
-        let (_, series) = ended_series(self.store, &run, &key)?;
+        self.analysed_probe(probe, value, &run, &key, failure)
+    }
+
+    /// The probe at `value` from its run `run` (trajectory `key`), which has reached its end,
+    /// or which the guard stopped (`failure`).
+    fn analysed_probe(
+        &self,
+        probe: &Probe,
+        value: f64,
+        run: &Node,
+        key: &Key,
+        failure: Option<String>,
+    ) -> Result<ProbeResult, Error> {
+        let (_, series) = ended_series(self.store, run, key)?;
         let analysis = stages::analyze(&series, probe.window_s)?.attrs;
         Ok(ProbeResult {
             value,
@@ -1245,6 +1342,51 @@ impl<'a> Runner<'a> {
             analysis,
             run_key: key.as_str().to_string(),
         })
+    }
+
+    /// How far the store holds bisect node `node`'s probes, computing nothing: the bisection
+    /// replayed on the probes whose runs have reached their end, up to the first that has not
+    /// (a probe the guard stopped counts as not at its end; `whirl run` records it as failed).
+    /// `None` when its input state is not in the store.
+    fn stored_bisection(
+        &self,
+        study: &Study,
+        node: &Node,
+        input: &Output,
+        input_digest: &str,
+    ) -> Result<Option<StoredBisection>, Error> {
+        let Some(initial) = self.stored_start_state(study, node, input)? else {
+            return Ok(None);
+        };
+        let probe = Probe::of(node, &initial, input_digest);
+        let Task::Bisect {
+            bracket,
+            iterations,
+            ..
+        } = node.task
+        else {
+            unreachable!("a bisect node")
+        };
+        let mut keys = Vec::new();
+        let walk = walk(&probe, bracket, iterations, |value| {
+            let (run, key, _) = Self::probe_run(&probe, value)?;
+            keys.push(key.clone());
+            let end = run_end(self.store, &run, &key)?;
+            if self.store.trajectory(&key).load(end).is_err() {
+                return Ok(None);
+            }
+            // A damaged series: resuming the bisection repairs it.
+            match self.analysed_probe(&probe, value, &run, &key, None) {
+                Ok(p) => Ok(Some(p)),
+                Err(Error::Store(StoreError::Corrupt(_))) => Ok(None),
+                Err(e) => Err(e),
+            }
+        })?;
+        Ok(Some(StoredBisection {
+            keys,
+            walk,
+            steps: probe.steps,
+        }))
     }
 
     fn attrs(node: &Node, state: &State, wall_s: f64) -> stages::StateAttrs {
@@ -1361,6 +1503,7 @@ impl<'a> Runner<'a> {
                     why,
                     warnings: run_warnings(node, with_stability),
                     stability: estimate(self, node, None)?,
+                    probe_keys: Vec::new(),
                 });
                 continue;
             };
@@ -1369,6 +1512,7 @@ impl<'a> Runner<'a> {
             let mut end = None;
             // A partial run's wall time per step so far, from its latest checkpoint.
             let mut wall_per_step = None;
+            let mut probe_keys = Vec::new();
             let (state, digest) = match node.task {
                 Task::Run { steps, .. } => {
                     let traj = self.store.trajectory(&key);
@@ -1409,10 +1553,30 @@ impl<'a> Runner<'a> {
                     }
                 }
                 _ => match self.store.load_result(&key)? {
-                    Lookup::Found(cp) => (NodeState::Done, Some(cp.content_digest())),
+                    Lookup::Found(cp) => {
+                        if matches!(node.task, Task::Bisect { .. }) {
+                            probe_keys = cp.attrs["probes"]
+                                .as_array()
+                                .into_iter()
+                                .flatten()
+                                .filter_map(|p| p["run_key"].as_str().map(str::to_string))
+                                .collect();
+                        }
+                        (NodeState::Done, Some(cp.content_digest()))
+                    }
                     _ => (NodeState::Missing, None),
                 },
             };
+            // A bisection not done: how far the store holds its probes.
+            let mut bisection_why = None;
+            if let (Task::Bisect { .. }, NodeState::Missing, Some((out, digest))) =
+                (&node.task, &state, &input)
+            {
+                if let Some(b) = self.stored_bisection(study, node, out, digest)? {
+                    probe_keys = b.keys.iter().map(|k| k.as_str().to_string()).collect();
+                    bisection_why = self.bisection_why(node, &b)?;
+                }
+            }
             let why = match &state {
                 NodeState::Done => match (end, &node.task) {
                     (Some(e), Task::Run { steps, .. }) if e < *steps => format!(
@@ -1421,18 +1585,7 @@ impl<'a> Runner<'a> {
                     _ => "done: reused".to_string(),
                 },
                 NodeState::Partial { step, total } => {
-                    let rest =
-                        wall_per_step.map_or(String::new(), |w| remaining_time(w, total - step));
-                    match self
-                        .store
-                        .lock_status(&key, LockOptions::default().stale_after)?
-                    {
-                        LockStatus::Held(holder) => format!(
-                            "running now in process {} on {}: its latest checkpoint at step {step} of {total}{rest}",
-                            holder.pid, holder.host
-                        ),
-                        _ => format!("partial: resumes from step {step} to {total}{rest}"),
-                    }
+                    self.partial_why(&key, *step, *total, wall_per_step)?
                 }
                 NodeState::Stopped { step, .. } if node.scene.allow_unstable_dt => format!(
                     "stopped by the guard after step {step}: its recorded outcome (allow_unstable_dt)"
@@ -1440,7 +1593,8 @@ impl<'a> Runner<'a> {
                 NodeState::Stopped { step, .. } => format!(
                     "stopped by the guard after step {step}: `whirl run` retries from it (not a probe: allow_unstable_dt is off)"
                 ),
-                _ => "missing: no output with this key in the store".to_string(),
+                _ => bisection_why
+                    .unwrap_or_else(|| "missing: no output with this key in the store".to_string()),
             };
             if let Some(d) = digest {
                 outputs[i] = Some(Output {
@@ -1457,17 +1611,97 @@ impl<'a> Runner<'a> {
                 why,
                 warnings: run_warnings(node, with_stability),
                 stability,
+                probe_keys,
             });
         }
         Ok(rows)
     }
 
-    /// The keys of every node whose key can be computed: what `whirl gc` keeps.
+    /// Why a partial run (trajectory `key`, its latest checkpoint at `step` of `total`) is not
+    /// done: a live process holds it ("running now in process P on H"), or it resumes; with
+    /// the time its rest takes at `wall_per_step`, when known (an estimate).
+    fn partial_why(
+        &self,
+        key: &Key,
+        step: u64,
+        total: u64,
+        wall_per_step: Option<f64>,
+    ) -> Result<String, Error> {
+        let rest = wall_per_step.map_or(String::new(), |w| remaining_time(w, total - step));
+        Ok(
+            match self
+                .store
+                .lock_status(key, LockOptions::default().stale_after)?
+            {
+                LockStatus::Held(holder) => format!(
+                    "running now in process {} on {}: its latest checkpoint at step {step} of {total}{rest}",
+                    holder.pid, holder.host
+                ),
+                _ => format!("partial: resumes from step {step} to {total}{rest}"),
+            },
+        )
+    }
+
+    /// Why bisect node `node`, not done, is where `b` says: its probes in the store and the
+    /// next one's state; `None` with no probe in the store.
+    fn bisection_why(&self, node: &Node, b: &StoredBisection) -> Result<Option<String>, Error> {
+        let Task::Bisect {
+            parameter, decide, ..
+        } = node.task
+        else {
+            unreachable!("a bisect node")
+        };
+        if b.keys.is_empty() {
+            return Ok(None);
+        }
+        let done: Vec<String> = b
+            .walk
+            .probes
+            .iter()
+            .map(|p| format!("{:e} {}", p.value, p.describe(decide)))
+            .collect();
+        let held = if done.is_empty() {
+            "no probe run to its end yet".to_string()
+        } else {
+            format!(
+                "{} probe(s) run to their end ({})",
+                done.len(),
+                done.join(", ")
+            )
+        };
+        Ok(Some(match b.walk.end {
+            Ok(_) => format!(
+                "missing: {held}, all it needs; `whirl run` writes its result without running any"
+            ),
+            Err(next) => {
+                let key = b.keys.last().expect("the next probe's key");
+                let state = match self.store.trajectory(key).latest_verified(b.steps)?.found {
+                    Some((step, cp)) if step > 0 => {
+                        let wall = cp
+                            .attrs
+                            .get("wall_s")
+                            .and_then(|w| w.as_f64())
+                            .map(|w| w / step as f64);
+                        self.partial_why(key, step, b.steps, wall)?
+                    }
+                    _ => "not started".to_string(),
+                };
+                format!(
+                    "in progress: {held}; the next, at {} = {next:e}: {state}",
+                    parameter.name()
+                )
+            }
+        }))
+    }
+
+    /// The keys of every node whose key can be computed, and of the bisections' probe runs in
+    /// the store: what `whirl gc` keeps.
     pub fn keys(&mut self, study: &Study) -> Result<HashSet<Key>, Error> {
         Ok(self
             .plan(study)?
             .into_iter()
-            .filter_map(|r| r.key.and_then(|k| k.parse().ok()))
+            .flat_map(|r| r.key.into_iter().chain(r.probe_keys))
+            .filter_map(|k| k.parse().ok())
             .collect())
     }
 }

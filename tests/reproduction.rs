@@ -164,6 +164,16 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     }
     child.kill().unwrap();
     child.wait().unwrap();
+    // `whirl plan` says how far the bisection is, and `whirl gc` keeps its partial probe's
+    // run (the resume below continues it).
+    let o = whirl(&store, &["plan", f]);
+    let plan = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        plan.contains("in progress: 2 probe(s) run to their end (2.5e-12 twirling, 1.5e-11 overwhirling); the next, at scene.motor_force_dyne = 8.75e-12: partial: resumes from step"),
+        "{plan}"
+    );
+    let o = whirl(&store, &["gc", f]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let resumed = run(&store, &[f, "--stage", "critical"]);
     assert!(
         (50_000 - 15_000..50_000).contains(&resumed),
@@ -346,6 +356,18 @@ fn bistability_quick_one_warmup_small_bend_stays_straight_large_bend_whirls_stea
         num(large, "motor_frequency_hz"),
     );
     assert!((fs - fl).abs() < 0.2 * fs, "{fs} Hz, {fl} Hz");
+    // The bisection on the bend shares the two branches' runs as its ends (the bent state's
+    // digest is the perturb stage's): `whirl plan` replays it from the store, computing nothing.
+    let o = whirl(&store, &["plan", file.to_str().unwrap()]);
+    let plan = String::from_utf8_lossy(&o.stdout);
+    let ends = format!(
+        "2 probe(s) run to their end (2e-3 {}, 2.6e-2 whirling)",
+        small["outcome"].as_str().unwrap()
+    );
+    assert!(
+        plan.contains(&ends),
+        "{ends} missing from the plan:\n{plan}"
+    );
 }
 
 /// The three-quarter-length filament at 0.95 c_c of the theory (sub-critical: a small bend does
