@@ -1314,21 +1314,20 @@ impl<'a> Runner<'a> {
             Err(Error::Step(e)) => Some(e.to_string()),
             Err(e) => return Err(e),
         };
-        self.analysed_probe(probe, value, &run, &key, failure)
+        let (_, series) = ended_series(self.store, &run, &key)?;
+        Self::analysed_probe(probe, value, &key, &series, failure)
     }
 
-    /// The probe at `value` from its run `run` (trajectory `key`), which has reached its end,
-    /// or which the guard stopped (`failure`).
+    /// The probe at `value` from the `series` of its run (trajectory `key`) up to its end, or
+    /// to where the guard stopped it (`failure`).
     fn analysed_probe(
-        &self,
         probe: &Probe,
         value: f64,
-        run: &Node,
         key: &Key,
+        series: &TimeSeries,
         failure: Option<String>,
     ) -> Result<ProbeResult, Error> {
-        let (_, series) = ended_series(self.store, run, key)?;
-        let analysis = stages::analyze(&series, probe.window_s)?.attrs;
+        let analysis = stages::analyze(series, probe.window_s)?.attrs;
         Ok(ProbeResult {
             value,
             outcome: match &failure {
@@ -1371,16 +1370,17 @@ impl<'a> Runner<'a> {
         let walk = walk(&probe, bracket, iterations, |value| {
             let (run, key, _) = Self::probe_run(&probe, value)?;
             keys.push(key.clone());
-            let end = run_end(self.store, &run, &key)?;
+            // The series read once, for where the run ends and for its analysis; a damaged
+            // one counts as not at its end: resuming the bisection repairs it.
+            let (end, series) = match ended_series(self.store, &run, &key) {
+                Ok(ended) => ended,
+                Err(Error::Store(StoreError::Corrupt(_))) => return Ok(None),
+                Err(e) => return Err(e),
+            };
             if self.store.trajectory(&key).load(end).is_err() {
                 return Ok(None);
             }
-            // A damaged series: resuming the bisection repairs it.
-            match self.analysed_probe(&probe, value, &run, &key, None) {
-                Ok(p) => Ok(Some(p)),
-                Err(Error::Store(StoreError::Corrupt(_))) => Ok(None),
-                Err(e) => Err(e),
-            }
+            Self::analysed_probe(&probe, value, &key, &series, None).map(Some)
         })?;
         Ok(Some(StoredBisection {
             keys,
