@@ -31,7 +31,7 @@ use crate::stages::{self, Outcome};
 use crate::store::{
     ArrayData, Checkpoint, Key, LockOptions, LockStatus, Lookup, Store, StoreError, TimeSeries,
 };
-use crate::study::{At, BisectDecide, BisectParameter, Node, Study, Task};
+use crate::study::{At, BisectDecide, BisectParameter, Bisection, Node, Study, Task};
 use crate::Error;
 
 /// The checkpoint cadence (steps) of the run that analyze node `node` reads, if that run's scene
@@ -178,6 +178,10 @@ pub struct PlanRow {
     /// partial), which `whirl gc` keeps with the stage.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub probe_keys: Vec<String>,
+    /// For a bisect stage not done whose probes the store holds in part: its result as far as
+    /// they go (the bracket so far, status "in progress: ..."), as `whirl run` would write it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bisection: Option<serde_json::Value>,
 }
 
 /// The stability estimate of one run stage, as `whirl plan` reports it.
@@ -290,46 +294,28 @@ struct Output {
     digest: String,
 }
 
-/// What a bisect node probes: its node, the start state, and each probe run's length.
+/// What a bisect node probes: its node, the start state, and its task (what it varies, how
+/// each probe runs).
 struct Probe<'n> {
     node: &'n Node,
     initial: &'n State,
     /// The content digest of the input, as a run stage from the same input would have it.
     input_digest: &'n str,
-    parameter: BisectParameter,
-    decide: BisectDecide,
-    steps: u64,
-    checkpoint_every: u64,
-    end_at_overwhirling: bool,
-    window_s: [f64; 2],
+    task: Bisection,
 }
 
 impl<'n> Probe<'n> {
     /// The probes of bisect node `node`, from its input state `initial` (content digest
     /// `input_digest`).
     fn of(node: &'n Node, initial: &'n State, input_digest: &'n str) -> Probe<'n> {
-        let Task::Bisect {
-            parameter,
-            decide,
-            steps,
-            checkpoint_every,
-            end_at_overwhirling,
-            window_s,
-            ..
-        } = node.task
-        else {
+        let Task::Bisect(task) = node.task else {
             unreachable!("a bisect node")
         };
         Probe {
             node,
             initial,
             input_digest,
-            parameter,
-            decide,
-            steps,
-            checkpoint_every,
-            end_at_overwhirling,
-            window_s,
+            task,
         }
     }
 }
@@ -400,16 +386,18 @@ impl BisectDecide {
     }
 }
 
-/// How a bisection stands: its probes so far, in the order probed, and either its end (the
-/// indices of the probes below and above the boundary, when the ends straddle it, and the
-/// status) or the value of the probe it needs next and the store does not hold.
+/// How a bisection stands: its probes so far, in the order probed; the indices of the probes
+/// below and above the boundary once the ends straddle it (the bracket so far); and either its
+/// status, when it has ended, or the value of the probe it needs next and the store does not
+/// hold.
 struct Walk {
     probes: Vec<ProbeResult>,
-    end: Result<(Option<[usize; 2]>, String), f64>,
+    sides: Option<[usize; 2]>,
+    end: Result<String, f64>,
 }
 
-/// The bisection of `probe.parameter` over `bracket`: both ends (low must lie below the
-/// boundary, high above, as `probe.decide` reads a probe: [`ProbeResult::below`]), then
+/// The bisection of `probe.task`'s parameter over its bracket: both ends (low must lie below the
+/// boundary, high above, as its `decide` reads a probe: [`ProbeResult::below`]), then
 /// `iterations` midpoints, keeping the probe below at the low end and the one above at the high
 /// end. It ends early, saying why, when an end lies on the wrong side or a probe on neither
 /// (undecided, its run too short to tell; failed, the guard stopped it). `get` gives the probe
@@ -417,60 +405,64 @@ struct Walk {
 /// (`whirl plan`).
 fn walk(
     probe: &Probe,
-    bracket: [f64; 2],
-    iterations: u32,
     mut get: impl FnMut(f64) -> Result<Option<ProbeResult>, Error>,
 ) -> Result<Walk, Error> {
-    let name = probe.parameter.name();
-    let decide = probe.decide;
+    let Bisection {
+        parameter,
+        bracket,
+        iterations,
+        decide,
+        ..
+    } = probe.task;
+    let name = parameter.name();
     let [below, above] = decide.sides();
     let fix = match decide {
         BisectDecide::Outcome => " or run longer",
         BisectDecide::GrowthRate => "",
     };
-    let mut probes = Vec::new();
+    let mut walk = Walk {
+        probes: Vec::new(),
+        sides: None,
+        end: Ok(String::new()),
+    };
     for value in bracket {
         match get(value)? {
-            Some(p) => probes.push(p),
+            Some(p) => walk.probes.push(p),
             None => {
-                return Ok(Walk {
-                    probes,
-                    end: Err(value),
-                })
+                walk.end = Err(value);
+                return Ok(walk);
             }
         }
     }
-    let (sides, status) = if probes[0].below(decide) != Some(true) {
-        let status = format!(
+    let ends = &walk.probes;
+    walk.end = Ok(if ends[0].below(decide) != Some(true) {
+        format!(
             "the low end {name} = {:e} is {}, not {below}: lower it{fix}",
             bracket[0],
-            probes[0].describe(decide)
-        );
-        (None, status)
-    } else if probes[1].below(decide) != Some(false) {
-        let status = format!(
+            ends[0].describe(decide)
+        )
+    } else if ends[1].below(decide) != Some(false) {
+        format!(
             "the high end {name} = {:e} is {}, not {above}: raise it{fix}",
             bracket[1],
-            probes[1].describe(decide)
-        );
-        (None, status)
+            ends[1].describe(decide)
+        )
     } else {
         let (mut low, mut high) = (0, 1);
+        walk.sides = Some([low, high]);
         let mut status = "bracketed".to_string();
         for _ in 0..iterations {
-            let mid = 0.5 * (probes[low].value + probes[high].value);
+            let mid = 0.5 * (walk.probes[low].value + walk.probes[high].value);
             let Some(p) = get(mid)? else {
-                return Ok(Walk {
-                    probes,
-                    end: Err(mid),
-                });
+                walk.end = Err(mid);
+                return Ok(walk);
             };
             let side = p.below(decide);
             let what = p.describe(decide);
-            probes.push(p);
+            walk.probes.push(p);
             match side {
-                Some(true) => low = probes.len() - 1,
-                Some(false) => high = probes.len() - 1,
+                Some(true) => low = walk.probes.len() - 1,
+                Some(false) => high = walk.probes.len() - 1,
                 None => {
                     status = format!(
                         "stopped: {name} = {mid:e} is {what}; the boundary lies between the decided probes around it{}",
@@ -482,22 +474,23 @@ fn walk(
                     break;
                 }
             }
+            walk.sides = Some([low, high]);
         }
-        (Some([low, high]), status)
-    };
-    Ok(Walk {
-        probes,
-        end: Ok((sides, status)),
-    })
+        status
+    });
+    Ok(walk)
 }
 
 /// A bisection as far as the store holds it ([`Runner::stored_bisection`]): the run keys of
 /// its probes (the last one's run not yet at its end when the walk is pending), the walk, and
-/// the steps of each probe's run.
+/// the bisect node's task.
 struct StoredBisection {
     keys: Vec<Key>,
     walk: Walk,
-    steps: u64,
+    task: Bisection,
+    /// What its result would be now ([`bisect_result`]): the final one when every probe it
+    /// needs is in the store, else the bracket so far with status "in progress: ...".
+    result: serde_json::Value,
 }
 
 /// The id of bisect node `bisect`'s probe at `value` of `parameter`, e.g.
@@ -506,31 +499,29 @@ pub fn probe_id(bisect: &str, parameter: BisectParameter, value: f64) -> String 
     format!("{bisect}[{}={value:e}]", parameter.name())
 }
 
-/// A bisect stage's result: every probe, the final bracket (the probe below the boundary, the
-/// probe above) if the ends straddled it, what decided the sides, and the status.
-fn bisect_result(
-    probe: &Probe,
-    requested: [f64; 2],
-    probes: &[ProbeResult],
-    bracket: Option<&[ProbeResult; 2]>,
-    status: &str,
-) -> Checkpoint {
+/// A bisect stage's result: every probe of `walk`, its bracket (the probe below the boundary,
+/// the probe above) if the ends straddled it, what decided the sides, and `status`. Also what
+/// `whirl plan` and the report show of a bisection in progress (the bracket so far).
+fn bisect_result(probe: &Probe, walk: &Walk, status: &str) -> Checkpoint {
     let freq = |p: &ProbeResult| p.analysis["motor_frequency_hz"].as_f64();
+    let bracket = walk
+        .sides
+        .map(|[lo, hi]| [&walk.probes[lo], &walk.probes[hi]]);
     Checkpoint::new(json!({
-        "parameter": probe.parameter,
-        "decide": probe.decide,
-        "requested_bracket": requested,
+        "parameter": probe.task.parameter,
+        "decide": probe.task.decide,
+        "requested_bracket": probe.task.bracket,
         "status": status,
         "bracket": bracket.map(|[lo, hi]| [lo.value, hi.value]),
         "frequency_bracket_hz": bracket.map(|[lo, hi]| [freq(lo), freq(hi)]),
-        "probes": probes,
-        "window_s": probe.window_s,
-        "run_steps": probe.steps,
-        "run_s": probe.steps as f64 * probe.node.scene.dt_s,
+        "probes": walk.probes,
+        "window_s": probe.task.window_s,
+        "run_steps": probe.task.steps,
+        "run_s": probe.task.steps as f64 * probe.node.scene.dt_s,
     }))
     .with(
         "values",
-        ArrayData::f64_1d(probes.iter().map(|p| p.value).collect()),
+        ArrayData::f64_1d(walk.probes.iter().map(|p| p.value).collect()),
     )
 }
 
@@ -598,7 +589,18 @@ fn end_step(
         Err(StoreError::Corrupt(_)) => return Ok(target),
         Err(e) => return Err(e.into()),
     };
-    Ok(stages::overwhirl_step(&series).unwrap_or(target))
+    Ok(series_end(&series, target, true))
+}
+
+/// The step a run heading for `target` ends at, from its stored `series`: `target`, or with
+/// `end_at_overwhirling` its first overwhirled sample at or before `target`
+/// ([`stages::overwhirl_step`]), if it has one.
+fn series_end(series: &TimeSeries, target: u64, end_at_overwhirling: bool) -> u64 {
+    if end_at_overwhirling {
+        stages::overwhirl_step(series).unwrap_or(target)
+    } else {
+        target
+    }
 }
 
 /// Whether run node `node` ends at overwhirling (`end_at_overwhirling`).
@@ -629,11 +631,7 @@ fn ended_series(store: &Store, node: &Node, key: &Key) -> Result<(u64, TimeSerie
         unreachable!("a run node")
     };
     let mut series = store.trajectory(key).series(Some(steps))?;
-    let end = if ends_at_overwhirling(node) {
-        stages::overwhirl_step(&series).unwrap_or(steps)
-    } else {
-        steps
-    };
+    let end = series_end(&series, steps, ends_at_overwhirling(node));
     series.truncate_after(end);
     Ok((end, series))
 }
@@ -730,33 +728,24 @@ impl<'a> Runner<'a> {
             Task::Lattice => key_of(json!({"kind": "lattice", "lattice": node.scene.lattice})),
             Task::Moduli(p) => key_of(json!({"kind": "moduli", "fit": p, "input": input_digest})),
             Task::Run { .. } => run_key(&node.scene, input_digest.as_deref()),
-            Task::Bisect {
-                parameter,
-                bracket,
-                iterations,
-                decide,
-                steps,
-                window_s,
-                end_at_overwhirling,
-                ..
-            } => {
+            Task::Bisect(b) => {
                 let mut fields = json!({
                     "kind": "bisect",
                     "analysis": stages::ANALYSIS_VERSION,
-                    "parameter": parameter,
-                    "bracket": bracket,
-                    "iterations": iterations,
-                    "steps": steps,
-                    "window_s": window_s,
+                    "parameter": b.parameter,
+                    "bracket": b.bracket,
+                    "iterations": b.iterations,
+                    "steps": b.steps,
+                    "window_s": b.window_s,
                     "scene": key_scene(&node.scene),
                     "input": input_digest,
                 });
-                if *end_at_overwhirling {
+                if b.end_at_overwhirling {
                     fields["end_at_overwhirling"] = json!(true);
                 }
                 // Absent for the default, so outcome bisections keep the keys they had.
-                if *decide != BisectDecide::Outcome {
-                    fields["decide"] = json!(decide);
+                if b.decide != BisectDecide::Outcome {
+                    fields["decide"] = json!(b.decide);
                 }
                 key_of(fields)
             }
@@ -907,15 +896,10 @@ impl<'a> Runner<'a> {
                     None => analysis,
                 }
             }
-            Task::Bisect {
-                bracket,
-                iterations,
-                ..
-            } => {
+            Task::Bisect(_) => {
                 let (input_out, input_digest) = input.as_ref().expect("checked");
                 let initial = self.input_state(study, node, input_out)?;
-                let probe = Probe::of(node, &initial, input_digest);
-                self.bisect(&probe, *bracket, *iterations)?
+                self.bisect(&Probe::of(node, &initial, input_digest))?
             }
             Task::Run { .. } => unreachable!("handled above"),
         };
@@ -1246,27 +1230,13 @@ impl<'a> Runner<'a> {
         Ok(Reached::Target(traj.load(target)?.content_digest()))
     }
 
-    /// Bisects the boundary in `probe.parameter` ([`walk`]), running each probe to its end.
-    fn bisect(
-        &mut self,
-        probe: &Probe,
-        bracket: [f64; 2],
-        iterations: u32,
-    ) -> Result<Checkpoint, Error> {
-        let w = walk(probe, bracket, iterations, |value| {
-            self.probe(probe, value).map(Some)
-        })?;
-        let Ok((sides, status)) = w.end else {
+    /// Bisects the boundary in the probe's parameter ([`walk`]), running each probe to its end.
+    fn bisect(&mut self, probe: &Probe) -> Result<Checkpoint, Error> {
+        let w = walk(probe, |value| self.probe(probe, value).map(Some))?;
+        let Ok(status) = &w.end else {
             unreachable!("every probe is run")
         };
-        let b = sides.map(|[lo, hi]| [w.probes[lo].clone(), w.probes[hi].clone()]);
-        Ok(bisect_result(
-            probe,
-            bracket,
-            &w.probes,
-            b.as_ref(),
-            &status,
-        ))
+        Ok(bisect_result(probe, &w, status))
     }
 
     /// The run of a bisection's probe at `value`: its node, its key (the one a run stage of
@@ -1275,7 +1245,7 @@ impl<'a> Runner<'a> {
     fn probe_run(probe: &Probe, value: f64) -> Result<(Node, Key, State), Error> {
         let node = probe.node;
         let mut scene = node.scene.clone();
-        let (state, digest) = match probe.parameter {
+        let (state, digest) = match probe.task.parameter {
             BisectParameter::MotorForce => {
                 scene.motor_force_dyne = value;
                 (probe.initial.clone(), probe.input_digest.to_string())
@@ -1290,14 +1260,14 @@ impl<'a> Runner<'a> {
         scene.validate()?;
         let key = run_key(&scene, Some(&digest))?;
         let run = Node {
-            id: probe_id(&node.id, probe.parameter, value),
+            id: probe_id(&node.id, probe.task.parameter, value),
             stage: node.stage.clone(),
             kind: crate::study::StageKind::Run,
             scene,
             task: Task::Run {
-                steps: probe.steps,
-                checkpoint_every: probe.checkpoint_every,
-                end_at_overwhirling: probe.end_at_overwhirling,
+                steps: probe.task.steps,
+                checkpoint_every: probe.task.checkpoint_every,
+                end_at_overwhirling: probe.task.end_at_overwhirling,
             },
             input: None,
         };
@@ -1308,7 +1278,13 @@ impl<'a> Runner<'a> {
     /// its end, analysed.
     fn probe(&mut self, probe: &Probe, value: f64) -> Result<ProbeResult, Error> {
         let (run, key, state) = Self::probe_run(probe, value)?;
-        let failure = match self.advance(&run, &key, state, probe.steps, probe.checkpoint_every) {
+        let failure = match self.advance(
+            &run,
+            &key,
+            state,
+            probe.task.steps,
+            probe.task.checkpoint_every,
+        ) {
             Ok(Reached::Target(_)) => None,
             Ok(Reached::Stopped(step)) => Some(format!("stopped by the guard at step {step}")),
             Err(Error::Step(e)) => Some(e.to_string()),
@@ -1327,7 +1303,7 @@ impl<'a> Runner<'a> {
         series: &TimeSeries,
         failure: Option<String>,
     ) -> Result<ProbeResult, Error> {
-        let analysis = stages::analyze(series, probe.window_s)?.attrs;
+        let analysis = stages::analyze(series, probe.task.window_s)?.attrs;
         Ok(ProbeResult {
             value,
             outcome: match &failure {
@@ -1358,16 +1334,8 @@ impl<'a> Runner<'a> {
             return Ok(None);
         };
         let probe = Probe::of(node, &initial, input_digest);
-        let Task::Bisect {
-            bracket,
-            iterations,
-            ..
-        } = node.task
-        else {
-            unreachable!("a bisect node")
-        };
         let mut keys = Vec::new();
-        let walk = walk(&probe, bracket, iterations, |value| {
+        let walk = walk(&probe, |value| {
             let (run, key, _) = Self::probe_run(&probe, value)?;
             keys.push(key.clone());
             // The series read once, for where the run ends and for its analysis; a damaged
@@ -1382,10 +1350,20 @@ impl<'a> Runner<'a> {
             }
             Self::analysed_probe(&probe, value, &key, &series, None).map(Some)
         })?;
+        let status = match &walk.end {
+            Ok(status) => status.clone(),
+            Err(next) => format!(
+                "in progress: {} probe(s) run to their end; the next at {} = {next:e}",
+                walk.probes.len(),
+                probe.task.parameter.name()
+            ),
+        };
+        let result = bisect_result(&probe, &walk, &status).attrs;
         Ok(Some(StoredBisection {
             keys,
             walk,
-            steps: probe.steps,
+            task: probe.task,
+            result,
         }))
     }
 
@@ -1504,6 +1482,7 @@ impl<'a> Runner<'a> {
                     warnings: run_warnings(node, with_stability),
                     stability: estimate(self, node, None)?,
                     probe_keys: Vec::new(),
+                    bisection: None,
                 });
                 continue;
             };
@@ -1554,7 +1533,7 @@ impl<'a> Runner<'a> {
                 }
                 _ => match self.store.load_result(&key)? {
                     Lookup::Found(cp) => {
-                        if matches!(node.task, Task::Bisect { .. }) {
+                        if matches!(node.task, Task::Bisect(_)) {
                             probe_keys = cp.attrs["probes"]
                                 .as_array()
                                 .into_iter()
@@ -1568,13 +1547,14 @@ impl<'a> Runner<'a> {
                 },
             };
             // A bisection not done: how far the store holds its probes.
-            let mut bisection_why = None;
-            if let (Task::Bisect { .. }, NodeState::Missing, Some((out, digest))) =
+            let (mut bisection_why, mut bisection) = (None, None);
+            if let (Task::Bisect(_), NodeState::Missing, Some((out, digest))) =
                 (&node.task, &state, &input)
             {
                 if let Some(b) = self.stored_bisection(study, node, out, digest)? {
                     probe_keys = b.keys.iter().map(|k| k.as_str().to_string()).collect();
-                    bisection_why = self.bisection_why(node, &b)?;
+                    bisection_why = self.bisection_why(&b)?;
+                    bisection = (!b.walk.probes.is_empty()).then_some(b.result);
                 }
             }
             let why = match &state {
@@ -1612,6 +1592,7 @@ impl<'a> Runner<'a> {
                 warnings: run_warnings(node, with_stability),
                 stability,
                 probe_keys,
+                bisection,
             });
         }
         Ok(rows)
@@ -1644,13 +1625,13 @@ impl<'a> Runner<'a> {
 
     /// Why bisect node `node`, not done, is where `b` says: its probes in the store and the
     /// next one's state; `None` with no probe in the store.
-    fn bisection_why(&self, node: &Node, b: &StoredBisection) -> Result<Option<String>, Error> {
-        let Task::Bisect {
-            parameter, decide, ..
-        } = node.task
-        else {
-            unreachable!("a bisect node")
-        };
+    fn bisection_why(&self, b: &StoredBisection) -> Result<Option<String>, Error> {
+        let Bisection {
+            parameter,
+            decide,
+            steps,
+            ..
+        } = b.task;
         if b.keys.is_empty() {
             return Ok(None);
         }
@@ -1675,14 +1656,14 @@ impl<'a> Runner<'a> {
             ),
             Err(next) => {
                 let key = b.keys.last().expect("the next probe's key");
-                let state = match self.store.trajectory(key).latest_verified(b.steps)?.found {
+                let state = match self.store.trajectory(key).latest_verified(steps)?.found {
                     Some((step, cp)) if step > 0 => {
                         let wall = cp
                             .attrs
                             .get("wall_s")
                             .and_then(|w| w.as_f64())
                             .map(|w| w / step as f64);
-                        self.partial_why(key, step, b.steps, wall)?
+                        self.partial_why(key, step, steps, wall)?
                     }
                     _ => "not started".to_string(),
                 };

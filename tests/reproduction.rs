@@ -172,6 +172,14 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
         plan.contains("in progress: 2 probe(s) run to their end (2.5e-12 twirling, 1.5e-11 overwhirling); the next, at scene.motor_force_dyne = 8.75e-12: partial: resumes from step"),
         "{plan}"
     );
+    // The report shows the bisection as far as it is: its bracket so far, and how to go on.
+    let (_, in_progress) = report(&dir, &store, &file);
+    assert!(
+        in_progress.contains("Critical frequency, study `table2-quick`: ours in [")
+            && in_progress.contains("(motor force in [2.5e-12, 1.5e-11] dyne; in progress: 2 probe(s) run to their end; the next at scene.motor_force_dyne = 8.75e-12)")
+            && in_progress.contains("`critical`: in progress: 2 probe(s) run to their end"),
+        "{in_progress}"
+    );
     let o = whirl(&store, &["gc", f]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let resumed = run(&store, &[f, "--stage", "critical"]);
@@ -367,6 +375,12 @@ fn bistability_quick_one_warmup_small_bend_stays_straight_large_bend_whirls_stea
     assert!(
         plan.contains(&ends),
         "{ends} missing from the plan:\n{plan}"
+    );
+    // The report shows it as far as it is: its probes' table and the same words as the plan.
+    let (_, md) = report(&dir, &store, &file);
+    assert!(
+        md.contains("`critical`: ") && md.contains(&ends) && md.contains("| 2.6000e-2 |"),
+        "{md}"
     );
 }
 

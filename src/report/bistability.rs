@@ -112,18 +112,18 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         }
     ));
     if let Some(&i) = view.nodes("critical").first() {
-        match view.result(i)? {
-            Some(cp) => {
-                probes_table(report, &cp.attrs, "bend (1/nm)");
-                if let Some(b) = cp.attrs["bracket"].as_array() {
-                    report.paragraph(&format!(
+        if view.done_key(i).is_none() {
+            report.paragraph(&view.missing(i));
+        }
+        if let Some(r) = view.bisection(i)? {
+            probes_table(report, &r, "bend (1/nm)");
+            if let Some(b) = r["bracket"].as_array() {
+                report.paragraph(&format!(
                         "The critical initial bend lies between {} and {} per nm (the paper states bistability, not the critical bend).",
                         b.first().and_then(|v| v.as_f64()).map_or("-".into(), |v| format!("{v:.4e}")),
                         b.get(1).and_then(|v| v.as_f64()).map_or("-".into(), |v| format!("{v:.4e}")),
                     ));
-                }
             }
-            None => report.paragraph(&view.missing(i)),
         }
     }
     case_figures(

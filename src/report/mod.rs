@@ -17,13 +17,14 @@ pub mod pumping;
 pub mod stability;
 pub mod table2;
 
+use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::runner::{NodeState, PlanRow, Runner};
 use crate::stages::StabilityAttrs;
 use crate::store::{Checkpoint, Key, Lookup, Store, TimeSeries};
-use crate::study::{ReportKind, Study, Task};
+use crate::study::{Bisection, ReportKind, Study, Task};
 use crate::Error;
 
 /// The report being written: Markdown text and the folder its figures go to.
@@ -253,6 +254,16 @@ impl<'a> StudyView<'a> {
         }
     }
 
+    /// A bisect node's result attributes: the stored result when it is done, else its result
+    /// as far as the store holds its probes (the bracket so far, status "in progress: ...":
+    /// [`PlanRow::bisection`]); `None` with no probe run to its end.
+    pub fn bisection(&self, i: usize) -> Result<Option<Value>, Error> {
+        Ok(match self.result(i)? {
+            Some(cp) => Some(cp.attrs),
+            None => self.rows[i].bisection.clone(),
+        })
+    }
+
     /// The time series of a run node, up to its target step if it is done, or up to its last
     /// good step if the guard stopped it.
     pub fn series(&self, i: usize) -> Result<Option<TimeSeries>, Error> {
@@ -286,7 +297,8 @@ impl<'a> StudyView<'a> {
         Ok(self.checkpoint(i, steps)?.map(|cp| RunInfo::at(steps, &cp)))
     }
 
-    /// "missing: run `whirl run <study> --stage <stage>`", for a node that is not done.
+    /// "missing: run `whirl run <study> --stage <stage>`", for a node that is not done; for a
+    /// bisection in progress, how far it is (as `whirl plan` says).
     pub fn missing(&self, i: usize) -> String {
         let node = &self.study.nodes[i];
         let state = match &self.rows[i].state {
@@ -298,6 +310,16 @@ impl<'a> StudyView<'a> {
             }
             NodeState::Partial { step, total } => format!("partial ({step} of {total} steps)"),
             NodeState::Waiting => "waiting for its input".to_string(),
+            _ if self.rows[i].bisection.is_some() => {
+                // A bisection in progress: its probes and the next one's state (`whirl plan`).
+                return format!(
+                    "`{}`: {}; continue with `whirl run {} --stage {}`",
+                    node.id,
+                    self.rows[i].why,
+                    self.study.path.display(),
+                    node.stage
+                );
+            }
             _ => "missing".to_string(),
         };
         format!(
@@ -384,16 +406,16 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         });
     }
     for (i, node) in view.study.nodes.iter().enumerate() {
-        let Task::Bisect {
+        let Task::Bisect(Bisection {
             parameter, steps, ..
-        } = node.task
+        }) = node.task
         else {
             continue;
         };
-        let Some(result) = view.result(i)? else {
+        let Some(result) = view.bisection(i)? else {
             continue;
         };
-        for p in result.attrs["probes"].as_array().into_iter().flatten() {
+        for p in result["probes"].as_array().into_iter().flatten() {
             let (Some(key), Some(end_s), Some(value)) = (
                 p["run_key"].as_str().and_then(|k| k.parse::<Key>().ok()),
                 p["analysis"]["run_end_s"].as_f64(),

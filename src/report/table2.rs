@@ -538,8 +538,10 @@ fn rates_of(view: &StudyView, cases: &[Case]) -> Result<Vec<Rate>, Error> {
         .collect();
     for stage in ["critical", "onset"] {
         for &i in &view.nodes(stage) {
-            let Some(cp) = view.result(i)? else { continue };
-            for p in cp.attrs["probes"].as_array().into_iter().flatten() {
+            let Some(r) = view.bisection(i)? else {
+                continue;
+            };
+            for p in r["probes"].as_array().into_iter().flatten() {
                 let a = &p["analysis"];
                 if let (Some(c), Some(sigma)) =
                     (p["value"].as_f64(), a["growth_rate_per_s"].as_f64())
@@ -600,23 +602,19 @@ fn critical(
     cases: &[Case],
 ) -> Result<(), Error> {
     report.heading(4, "The critical frequency");
-    let mut lines = match view.nodes("critical").first() {
-        None => {
-            report.paragraph("The study has no `critical` bisection.");
-            Vec::new()
+    if view.nodes("critical").is_empty() {
+        report.paragraph("The study has no `critical` bisection.");
+    }
+    let mut lines = Vec::new();
+    for stage in ["critical", "onset"] {
+        let Some(&i) = view.nodes(stage).first() else {
+            continue;
+        };
+        if view.done_key(i).is_none() {
+            report.paragraph(&view.missing(i));
         }
-        Some(&i) => match view.result(i)? {
-            None => {
-                report.paragraph(&view.missing(i));
-                Vec::new()
-            }
-            Some(cp) => bracket_lines(view, report, theory, &cp.attrs),
-        },
-    };
-    if let Some(&i) = view.nodes("onset").first() {
-        match view.result(i)? {
-            None => report.paragraph(&view.missing(i)),
-            Some(cp) => lines.extend(bracket_lines(view, report, theory, &cp.attrs)),
+        if let Some(r) = view.bisection(i)? {
+            lines.extend(bracket_lines(view, report, theory, &r));
         }
     }
     if let Some(t) = theory {

@@ -66,24 +66,30 @@ pub enum Task {
         window_s: [f64; 2],
     },
     /// Bisect the twirling / overwhirling boundary in one parameter.
-    Bisect {
-        /// The parameter varied.
-        parameter: BisectParameter,
-        /// [low, high].
-        bracket: [f64; 2],
-        /// Midpoint probes after the two ends.
-        iterations: u32,
-        /// What decides a probe's side of the boundary.
-        decide: BisectDecide,
-        /// Steps of each probe run.
-        steps: u64,
-        /// Steps between a probe's checkpoints.
-        checkpoint_every: u64,
-        /// Each probe run ends when it overwhirls, as a run's `end_at_overwhirling`.
-        end_at_overwhirling: bool,
-        /// The analysis window [start, end] (s).
-        window_s: [f64; 2],
-    },
+    /// Bisect a boundary in one parameter, each probe an ordinary run.
+    Bisect(Bisection),
+}
+
+/// A bisect stage's task: what it varies over which bracket, how its probes run and what
+/// decides their side of the boundary.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bisection {
+    /// The parameter varied.
+    pub parameter: BisectParameter,
+    /// [low, high].
+    pub bracket: [f64; 2],
+    /// Midpoint probes after the two ends.
+    pub iterations: u32,
+    /// What decides a probe's side of the boundary.
+    pub decide: BisectDecide,
+    /// Steps of each probe run.
+    pub steps: u64,
+    /// Steps between a probe's checkpoints.
+    pub checkpoint_every: u64,
+    /// Each probe run ends when it overwhirls, as a run's `end_at_overwhirling`.
+    pub end_at_overwhirling: bool,
+    /// The analysis window [start, end] (s).
+    pub window_s: [f64; 2],
 }
 
 /// One node of the DAG: a stage, or one branch of a swept stage.
@@ -869,7 +875,7 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
             if iterations > 30 {
                 return Err(src.error(at("iterations"), format!("stage `{id}`: `iterations` = {iterations}: at most 30 (each halves the bracket; 30 is a billionth of it)")));
             }
-            Task::Bisect {
+            Task::Bisect(Bisection {
                 parameter,
                 bracket: [lo, hi],
                 iterations,
@@ -878,7 +884,7 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
                 checkpoint_every,
                 end_at_overwhirling: spec.end_at_overwhirling.unwrap_or(false),
                 window_s: window(src, spec)?,
-            }
+            })
         }
     })
 }
