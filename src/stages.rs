@@ -410,7 +410,7 @@ pub enum Outcome {
 
 /// The version of the analysis ([`analyze`], [`classify`], [`frequency_window`]): in the keys of
 /// analyze and bisect stages, bumped when what they compute changes, so old results are not reused.
-pub const ANALYSIS_VERSION: u32 = 4;
+pub const ANALYSIS_VERSION: u32 = 5;
 
 /// The criterion [`classify`] applies, as stored with every analysis.
 pub const OUTCOME_CRITERION: &str = "overwhirling if the tip falls below the top of the motor part (tip height < 0) at any sample; twirling if, over the last quarter of the run, the bend angle stays below half its initial value and below 10 degrees; whirling (steady, large amplitude) if, over the last half, the bend angle stays above 45 degrees and the mean bend of the last quarter is within 10 % of the mean of the quarter before; otherwise undecided";
@@ -509,9 +509,22 @@ pub fn growth_rate(t: &[f64], distance_nm: &[f64], window: [f64; 2]) -> Option<f
     diagnostics::slope(t, &ln_d, window).filter(|s| s.is_finite())
 }
 
+/// The [`growth_rate`] over the first and over the second half of `window` (1/s): how well the
+/// window determines sigma. Where the two differ by more than sigma itself, the window does
+/// not fix its sign (near onset the tip's distance from the axis fluctuates by about 10 % on a
+/// scale of a second, the paper's scene).
+pub fn growth_rate_halves(t: &[f64], distance_nm: &[f64], window: [f64; 2]) -> [Option<f64>; 2] {
+    let mid = 0.5 * (window[0] + window[1]);
+    [
+        growth_rate(t, distance_nm, [window[0], mid]),
+        growth_rate(t, distance_nm, [mid, window[1]]),
+    ]
+}
+
 /// The analysis of a run's time series: the motor frequency (Hz) as the slope of the unwrapped
 /// motor angle over the [`frequency_window`] divided by 2 pi (Fig. 9), the crankshaft rate chi
-/// (slope of the tip azimuth, rad/s), the bend's [`growth_rate`] over the same window,
+/// (slope of the tip azimuth, rad/s), the bend's [`growth_rate`] over the same window and over
+/// its halves ([`growth_rate_halves`]),
 /// extremes of tip height and bend, and the [`Outcome`].
 pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, StoreError> {
     let col = |name: &str| {
@@ -531,6 +544,7 @@ pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, St
         .map(|w| w / std::f64::consts::TAU);
     let chi = window.and_then(|w| diagnostics::slope(t, azimuth, w));
     let growth = window.and_then(|w| growth_rate(t, distance, w));
+    let growth_halves = window.map(|w| growth_rate_halves(t, distance, w));
     let min_height = height.iter().copied().fold(f64::INFINITY, f64::min);
     let max_bend = bend.iter().copied().fold(0.0, f64::max);
     let n = bend.len();
@@ -547,6 +561,7 @@ pub fn analyze(series: &TimeSeries, window_s: [f64; 2]) -> Result<Checkpoint, St
         "motor_frequency_hz": freq,
         "crankshaft_rate_rad_per_s": chi,
         "growth_rate_per_s": growth,
+        "growth_rate_halves_per_s": growth_halves,
         "min_tip_height_nm": min_height,
         "initial_bend_angle_deg": bend.first().copied().unwrap_or(0.0),
         "max_bend_angle_deg": max_bend,
@@ -692,5 +707,14 @@ mod tests {
         assert_eq!(growth_rate(&t, &on_axis, [1.0, 4.0]), None);
         assert!(growth_rate(&t, &on_axis, [2.5, 4.0]).is_some());
         assert_eq!(growth_rate(&t, &d, [1.0, 1.05]), None);
+        // An exponential has the same rate over both halves; a fluctuation shows as two rates.
+        let [a, b] = growth_rate_halves(&t, &d, [1.0, 4.0]).map(Option::unwrap);
+        assert!(
+            (a - 0.4).abs() < 1e-12 && (b - 0.4).abs() < 1e-12,
+            "{a} {b}"
+        );
+        let wobbly: Vec<f64> = t.iter().map(|&t| 20.0 + (t - 2.5).abs()).collect();
+        let [a, b] = growth_rate_halves(&t, &wobbly, [1.0, 4.0]).map(Option::unwrap);
+        assert!(a < 0.0 && b > 0.0, "{a} {b}");
     }
 }

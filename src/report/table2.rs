@@ -100,7 +100,7 @@ pub fn theory_of(view: &StudyView, scene: &Scene) -> Result<Option<Theory>, Erro
 /// The columns of a case table after those that name the case ([`Case::outcome_cells`]).
 pub const OUTCOME_COLUMNS: [&str; 7] = [
     "outcome",
-    "growth rate (1/s)",
+    GROWTH_RATE_COLUMN,
     "motor frequency (Hz)",
     "largest bend (deg)",
     "final bend (deg)",
@@ -108,8 +108,26 @@ pub const OUTCOME_COLUMNS: [&str; 7] = [
     "run (s)",
 ];
 
-/// What the growth rate column of a case table is ([`crate::stages::growth_rate`]).
-pub const GROWTH_RATE_NOTE: &str = "Growth rate: the least-squares slope of ln(the tip's distance from the motor axis) over the fitted window, sigma in d ~ e^(sigma t); positive while the whirl grows, negative while the bend relaxes.";
+/// The header of the growth rate column of a case table ([`growth_rate_cell`]).
+pub const GROWTH_RATE_COLUMN: &str = "growth rate (1/s) (over the window's halves)";
+
+/// What the growth rate column of a case table is ([`crate::stages::growth_rate`],
+/// [`crate::stages::growth_rate_halves`]).
+pub const GROWTH_RATE_NOTE: &str = "Growth rate: the least-squares slope of ln(the tip's distance from the motor axis) over the fitted window, sigma in d ~ e^(sigma t); positive while the whirl grows, negative while the bend relaxes. In brackets the same slope over the first and over the second half of the window: where they differ by more than sigma itself, the window does not determine its sign.";
+
+/// A growth rate cell: sigma over the window of `analysis`, and over its halves, e.g.
+/// `+0.079 (-0.110, +0.240)`; `-` without a rate.
+pub fn growth_rate_cell(analysis: &Value) -> String {
+    let sigma = fmt_opt(analysis["growth_rate_per_s"].as_f64(), 3);
+    match analysis["growth_rate_halves_per_s"].as_array() {
+        Some(h) if analysis["growth_rate_per_s"].is_f64() => format!(
+            "{sigma} ({}, {})",
+            fmt_opt(h.first().and_then(Value::as_f64), 3),
+            fmt_opt(h.get(1).and_then(Value::as_f64), 3)
+        ),
+        _ => sigma,
+    }
+}
 
 /// The values (see [`cases`]) of the cases whose outcome is `outcome`.
 pub fn values_of(cases: &[Case], outcome: &str) -> Vec<f64> {
@@ -191,7 +209,7 @@ impl Case {
     pub fn outcome_cells(&self) -> Vec<String> {
         vec![
             self.outcome().to_string(),
-            fmt_opt(self.num("growth_rate_per_s"), 3),
+            growth_rate_cell(&self.analysis),
             fmt_opt(self.num("motor_frequency_hz"), 4),
             fmt_opt(self.num("max_bend_angle_deg"), 1),
             fmt_opt(self.num("final_bend_angle_deg"), 1),
@@ -299,7 +317,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 c.fit()
                     .map_or("-".into(), |(w, _)| format!("[{:.3}, {:.3}]", w[0], w[1])),
                 c.outcome().to_string(),
-                fmt_opt(c.num("growth_rate_per_s"), 3),
+                growth_rate_cell(&c.analysis),
                 fmt_opt(c.num("overwhirl_time_s"), 3),
                 fmt_opt(c.num("max_bend_angle_deg"), 1),
                 fmt_opt(c.num("run_end_s"), 3),
@@ -314,7 +332,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             "motor frequency (Hz)",
             "window (s)",
             "outcome",
-            "growth rate (1/s)",
+            GROWTH_RATE_COLUMN,
             "tip below motor at (s)",
             "largest bend (deg)",
             "run (s)",
@@ -446,7 +464,7 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
                         fmt_opt(a["initial_bend_angle_deg"].as_f64(), 1),
                         fmt_opt(a["motor_frequency_hz"].as_f64(), 4),
                         p["outcome"].as_str().unwrap_or("?").to_string(),
-                        fmt_opt(a["growth_rate_per_s"].as_f64(), 3),
+                        growth_rate_cell(a),
                         fmt_opt(a["max_bend_angle_deg"].as_f64(), 1),
                         fmt_opt(a["run_end_s"].as_f64(), 3),
                     ]
@@ -471,7 +489,7 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
             "initial bend (deg)",
             "motor frequency (Hz)",
             "outcome",
-            "growth rate (1/s)",
+            GROWTH_RATE_COLUMN,
             "largest bend (deg)",
             "run (s)",
         ],
