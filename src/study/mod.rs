@@ -65,8 +65,8 @@ pub enum Task {
         /// The window [start, end] (s).
         window_s: [f64; 2],
     },
-    /// Bisect the twirling / overwhirling boundary in one parameter.
-    /// Bisect a boundary in one parameter, each probe an ordinary run.
+    /// Bisect the twirling / overwhirling boundary (or the bend's growth rate's sign) in one
+    /// parameter, each probe an ordinary run.
     Bisect(Bisection),
 }
 
