@@ -342,8 +342,21 @@ impl ProbeResult {
         self.analysis["growth_rate_per_s"].as_f64()
     }
 
+    /// The growth rates over the window's halves (1/s), where the analysis has them.
+    fn growth_rate_halves(&self) -> [Option<f64>; 2] {
+        let halves = &self.analysis["growth_rate_halves_per_s"];
+        [halves[0].as_f64(), halves[1].as_f64()]
+    }
+
+    /// Whether the bend grows (`Some(true)`) or relaxes over the window, where the window
+    /// fixes the sign of its growth rate ([`stages::growth_sign`]).
+    fn grows(&self) -> Option<bool> {
+        stages::growth_sign(self.growth_rate()?, self.growth_rate_halves())
+    }
+
     /// Whether the probe lies below the boundary (`Some(true)`), above it (`Some(false)`), or
-    /// neither (`None`: undecided, failed, or without a growth rate), as `decide` reads it.
+    /// neither (`None`: undecided, failed, or a growth rate whose sign the window does not fix),
+    /// as `decide` reads it.
     fn below(&self, decide: BisectDecide) -> Option<bool> {
         match (decide, self.failure.is_some()) {
             (_, true) => None,
@@ -351,8 +364,8 @@ impl ProbeResult {
                 "twirling" => Some(true),
                 o => Outcome::left_twirling(o).then_some(false),
             },
-            (BisectDecide::GrowthRate, false) => match self.growth_rate() {
-                Some(sigma) => Some(sigma < 0.0),
+            (BisectDecide::GrowthRate, false) => match self.grows() {
+                Some(grows) => Some(!grows),
                 None => (self.outcome == "overwhirling").then_some(false),
             },
         }
@@ -361,10 +374,23 @@ impl ProbeResult {
     /// What the probe is, in the words of `decide`: its outcome, or its growth rate.
     fn describe(&self, decide: BisectDecide) -> String {
         match (decide, self.growth_rate()) {
-            (BisectDecide::GrowthRate, Some(sigma)) if self.failure.is_none() => format!(
-                "{} (growth rate {sigma:+.3} /s)",
-                if sigma < 0.0 { "relaxing" } else { "growing" }
-            ),
+            (BisectDecide::GrowthRate, Some(sigma)) if self.failure.is_none() => {
+                let [first, second] = self
+                    .growth_rate_halves()
+                    .map(|h| h.map_or("-".to_string(), |h| format!("{h:+.3}")));
+                let rates = format!(
+                    "growth rate {sigma:+.3} /s, {first} and {second} over the window's halves"
+                );
+                match self.grows() {
+                    Some(grows) => {
+                        format!("{} ({rates})", if grows { "growing" } else { "relaxing" })
+                    }
+                    None => format!(
+                        "{} with a growth rate of a sign the window does not fix ({rates})",
+                        self.outcome
+                    ),
+                }
+            }
             (BisectDecide::GrowthRate, None) if self.failure.is_none() => format!(
                 "{} without a growth rate (fewer than two samples in `window_s`)",
                 self.outcome
@@ -379,9 +405,18 @@ impl BisectDecide {
     fn sides(self) -> [&'static str; 2] {
         match self {
             BisectDecide::Outcome => ["twirling", "overwhirling or whirling"],
-            BisectDecide::GrowthRate => {
-                ["relaxing (growth rate < 0)", "growing (growth rate >= 0)"]
-            }
+            BisectDecide::GrowthRate => [
+                "relaxing (growth rate < 0 over the window and both its halves)",
+                "growing (growth rate >= 0 over the window and both its halves)",
+            ],
+        }
+    }
+
+    /// What decides a probe that this reading leaves on neither side: a longer run.
+    fn longer(self) -> &'static str {
+        match self {
+            BisectDecide::Outcome => "run longer (`duration_s`)",
+            BisectDecide::GrowthRate => "lengthen the window (`window_s` and `duration_s`)",
         }
     }
 }
@@ -396,15 +431,16 @@ struct Walk {
     end: Result<String, f64>,
 }
 
-/// The bisection of `probe.task`'s parameter over its bracket: both ends (low must lie below the
+/// The bisection of `task`'s parameter over its bracket: both ends (low must lie below the
 /// boundary, high above, as its `decide` reads a probe: [`ProbeResult::below`]), then
 /// `iterations` midpoints, keeping the probe below at the low end and the one above at the high
 /// end. It ends early, saying why, when an end lies on the wrong side or a probe on neither
-/// (undecided, its run too short to tell; failed, the guard stopped it). `get` gives the probe
+/// (undecided, its run too short to tell, or its window too short to fix its growth rate's
+/// sign; failed, the guard stopped it). `get` gives the probe
 /// at a value: runs it (`whirl run`), or reads it from the store, `None` when not there
 /// (`whirl plan`).
 fn walk(
-    probe: &Probe,
+    task: Bisection,
     mut get: impl FnMut(f64) -> Result<Option<ProbeResult>, Error>,
 ) -> Result<Walk, Error> {
     let Bisection {
@@ -413,72 +449,77 @@ fn walk(
         iterations,
         decide,
         ..
-    } = probe.task;
+    } = task;
     let name = parameter.name();
     let [below, above] = decide.sides();
-    let fix = match decide {
-        BisectDecide::Outcome => " or run longer",
-        BisectDecide::GrowthRate => "",
-    };
-    let mut walk = Walk {
-        probes: Vec::new(),
-        sides: None,
-        end: Ok(String::new()),
-    };
+    let longer = decide.longer();
+    let mut probes = Vec::new();
     for value in bracket {
         match get(value)? {
-            Some(p) => walk.probes.push(p),
+            Some(p) => probes.push(p),
             None => {
-                walk.end = Err(value);
-                return Ok(walk);
+                return Ok(Walk {
+                    probes,
+                    sides: None,
+                    end: Err(value),
+                })
             }
         }
     }
-    let ends = &walk.probes;
-    walk.end = Ok(if ends[0].below(decide) != Some(true) {
-        format!(
-            "the low end {name} = {:e} is {}, not {below}: lower it{fix}",
+    if probes[0].below(decide) != Some(true) {
+        let end = format!(
+            "the low end {name} = {:e} is {}, not {below}: lower it or {longer}",
             bracket[0],
-            ends[0].describe(decide)
-        )
-    } else if ends[1].below(decide) != Some(false) {
-        format!(
-            "the high end {name} = {:e} is {}, not {above}: raise it{fix}",
+            probes[0].describe(decide)
+        );
+        return Ok(Walk {
+            probes,
+            sides: None,
+            end: Ok(end),
+        });
+    }
+    if probes[1].below(decide) != Some(false) {
+        let end = format!(
+            "the high end {name} = {:e} is {}, not {above}: raise it or {longer}",
             bracket[1],
-            ends[1].describe(decide)
-        )
-    } else {
-        let (mut low, mut high) = (0, 1);
-        walk.sides = Some([low, high]);
-        let mut status = "bracketed".to_string();
-        for _ in 0..iterations {
-            let mid = 0.5 * (walk.probes[low].value + walk.probes[high].value);
-            let Some(p) = get(mid)? else {
-                walk.end = Err(mid);
-                return Ok(walk);
-            };
-            let side = p.below(decide);
-            let what = p.describe(decide);
-            walk.probes.push(p);
-            match side {
-                Some(true) => low = walk.probes.len() - 1,
-                Some(false) => high = walk.probes.len() - 1,
-                None => {
-                    status = format!(
-                        "stopped: {name} = {mid:e} is {what}; the boundary lies between the decided probes around it{}",
-                        match decide {
-                            BisectDecide::Outcome => "; run longer to narrow it",
-                            BisectDecide::GrowthRate => "",
-                        }
-                    );
-                    break;
-                }
+            probes[1].describe(decide)
+        );
+        return Ok(Walk {
+            probes,
+            sides: None,
+            end: Ok(end),
+        });
+    }
+    let (mut low, mut high) = (0, 1);
+    let mut status = "bracketed".to_string();
+    for _ in 0..iterations {
+        let mid = 0.5 * (probes[low].value + probes[high].value);
+        let Some(p) = get(mid)? else {
+            return Ok(Walk {
+                probes,
+                sides: Some([low, high]),
+                end: Err(mid),
+            });
+        };
+        let side = p.below(decide);
+        let what = p.describe(decide);
+        probes.push(p);
+        match side {
+            Some(true) => low = probes.len() - 1,
+            Some(false) => high = probes.len() - 1,
+            None => {
+                status = format!(
+                    "stopped: {name} = {mid:e} is {what}; the boundary lies between the decided probes around it; {longer} to narrow it"
+                );
+                break;
             }
-            walk.sides = Some([low, high]);
         }
-        status
-    });
-    Ok(walk)
+    }
+    Ok(Walk {
+        probes,
+        sides: Some([low, high]),
+        end: Ok(status),
+    })
 }
 
 /// A bisection as far as the store holds it ([`Runner::stored_bisection`]): the run keys of
@@ -744,8 +785,9 @@ impl<'a> Runner<'a> {
                     fields["end_at_overwhirling"] = json!(true);
                 }
                 // Absent for the default, so outcome bisections keep the keys they had.
-                if b.decide != BisectDecide::Outcome {
+                if b.decide == BisectDecide::GrowthRate {
                     fields["decide"] = json!(b.decide);
+                    fields["growth_sign"] = json!(stages::GROWTH_SIGN_VERSION);
                 }
                 key_of(fields)
             }
@@ -1232,7 +1274,7 @@ impl<'a> Runner<'a> {
 
     /// Bisects the boundary in the probe's parameter ([`walk`]), running each probe to its end.
     fn bisect(&mut self, probe: &Probe) -> Result<Checkpoint, Error> {
-        let w = walk(probe, |value| self.probe(probe, value).map(Some))?;
+        let w = walk(probe.task, |value| self.probe(probe, value).map(Some))?;
         let Ok(status) = &w.end else {
             unreachable!("every probe is run")
         };
@@ -1335,7 +1377,7 @@ impl<'a> Runner<'a> {
         };
         let probe = Probe::of(node, &initial, input_digest);
         let mut keys = Vec::new();
-        let walk = walk(&probe, |value| {
+        let walk = walk(probe.task, |value| {
             let (run, key, _) = Self::probe_run(&probe, value)?;
             keys.push(key.clone());
             // The series read once, for where the run ends and for its analysis; a damaged
@@ -1691,12 +1733,23 @@ impl<'a> Runner<'a> {
 mod tests {
     use super::*;
 
+    /// A probe with `outcome`, growth rate `growth_rate` over the window and the same over
+    /// each of its halves, and `failure`.
     fn probe(outcome: &str, growth_rate: Option<f64>, failure: Option<&str>) -> ProbeResult {
+        with_halves(outcome, growth_rate, [growth_rate; 2], failure)
+    }
+
+    fn with_halves(
+        outcome: &str,
+        growth_rate: Option<f64>,
+        halves: [Option<f64>; 2],
+        failure: Option<&str>,
+    ) -> ProbeResult {
         ProbeResult {
             value: 1e-12,
             outcome: outcome.to_string(),
             failure: failure.map(str::to_string),
-            analysis: json!({ "growth_rate_per_s": growth_rate }),
+            analysis: json!({ "growth_rate_per_s": growth_rate, "growth_rate_halves_per_s": halves }),
             run_key: String::new(),
         }
     }
@@ -1714,9 +1767,26 @@ mod tests {
             probe("undecided", Some(0.0), None).below(by_rate),
             Some(false)
         );
-        assert!(relaxing
+        assert!(relaxing.describe(by_rate).contains(
+            "relaxing (growth rate -0.200 /s, -0.200 and -0.200 over the window's halves)"
+        ));
+        // A rate whose halves have the other sign (the 0.877 c_c probe of the paper's scene),
+        // or only one of them: the window does not fix its sign, so no side.
+        let sawtooth = with_halves(
+            "undecided",
+            Some(0.0365),
+            [Some(-0.0147), Some(-0.0131)],
+            None,
+        );
+        assert_eq!(sawtooth.below(by_rate), None);
+        assert!(sawtooth
             .describe(by_rate)
-            .contains("relaxing (growth rate -0.200 /s)"));
+            .starts_with("undecided with a growth rate of a sign the window does not fix (growth rate +0.036 /s, -0.015 and -0.013"));
+        let one_half = with_halves("undecided", Some(0.05), [Some(0.07), Some(-0.01)], None);
+        assert_eq!(one_half.below(by_rate), None);
+        // ... unless it overwhirled, which puts it above.
+        let overwhirled = with_halves("overwhirling", Some(0.05), [Some(0.07), Some(-0.01)], None);
+        assert_eq!(overwhirled.below(by_rate), Some(false));
         // By the outcome: twirling below, overwhirling or a steady whirl above.
         assert_eq!(
             probe("twirling", Some(0.1), None).below(by_outcome),
@@ -1738,5 +1808,51 @@ mod tests {
         assert_eq!(failed.below(by_rate), None);
         assert_eq!(failed.below(by_outcome), None);
         assert_eq!(failed.describe(by_rate), "failed");
+    }
+
+    #[test]
+    fn a_growth_rate_bisection_stops_at_a_probe_whose_window_does_not_fix_the_sign() {
+        let task = Bisection {
+            parameter: BisectParameter::MotorForce,
+            bracket: [1.0, 2.0],
+            iterations: 3,
+            decide: BisectDecide::GrowthRate,
+            steps: 10,
+            checkpoint_every: 10,
+            end_at_overwhirling: true,
+            window_s: [2.0, 6.0],
+        };
+        // Relaxing below 1.25, growing above 1.75, and in between a whole window's slope the
+        // halves contradict.
+        let at = |value: f64| {
+            let p = match value {
+                v if v < 1.3 => probe("undecided", Some(-0.1), None),
+                v if v > 1.7 => probe("undecided", Some(0.1), None),
+                _ => with_halves("undecided", Some(0.03), [Some(-0.01), Some(-0.02)], None),
+            };
+            Ok(Some(ProbeResult { value, ..p }))
+        };
+        let w = walk(task, at).unwrap();
+        let values: Vec<f64> = w.probes.iter().map(|p| p.value).collect();
+        assert_eq!(values, [1.0, 2.0, 1.5]);
+        assert_eq!(w.sides, Some([0, 1]));
+        let status = w.end.unwrap();
+        assert!(
+            status.starts_with("stopped: scene.motor_force_dyne = 1.5e0 is undecided with a growth rate of a sign the window does not fix")
+                && status.ends_with("lengthen the window (`window_s` and `duration_s`) to narrow it"),
+            "{status}"
+        );
+        // The same probes with the sign of sigma alone would have gone on: a midpoint whose
+        // halves agree is decided, and the walk narrows past it.
+        let w = walk(task, |value| {
+            let sigma = if value < 1.6 { -0.1 } else { 0.1 };
+            Ok(Some(ProbeResult {
+                value,
+                ..probe("undecided", Some(sigma), None)
+            }))
+        })
+        .unwrap();
+        assert_eq!(w.probes.len(), 5);
+        assert_eq!(w.end.unwrap(), "bracketed");
     }
 }

@@ -510,9 +510,7 @@ pub fn growth_rate(t: &[f64], distance_nm: &[f64], window: [f64; 2]) -> Option<f
 }
 
 /// The [`growth_rate`] over the first and over the second half of `window` (1/s): how well the
-/// window determines sigma. Where the two differ by more than sigma itself, the window does
-/// not fix its sign (near onset the tip's distance from the axis fluctuates by about 10 % on a
-/// scale of a second, the paper's scene).
+/// window determines sigma ([`growth_sign`]).
 pub fn growth_rate_halves(t: &[f64], distance_nm: &[f64], window: [f64; 2]) -> [Option<f64>; 2] {
     let mid = 0.5 * (window[0] + window[1]);
     [
@@ -520,6 +518,26 @@ pub fn growth_rate_halves(t: &[f64], distance_nm: &[f64], window: [f64; 2]) -> [
         growth_rate(t, distance_nm, [mid, window[1]]),
     ]
 }
+
+/// The sign of the growth rate `sigma` over a window, where the window fixes it: `Some(true)`
+/// growing (sigma >= 0) or `Some(false)` relaxing (sigma < 0) when the rates over both of its
+/// halves ([`growth_rate_halves`]) have sigma's sign; `None` when a half has the other sign or
+/// no rate. Then ln d over the window is no straight line whose slope's sign a fit could trust:
+/// near onset |sigma| is a few hundredths per second, and the tip's distance d from the axis
+/// fluctuates by about 10 % on a scale of a second (the paper's scene), so a window of a few
+/// seconds can give sigma > 0 with both halves relaxing. [`GROWTH_SIGN_VERSION`] names this rule.
+pub fn growth_sign(sigma: f64, halves: [Option<f64>; 2]) -> Option<bool> {
+    let grows = sigma >= 0.0;
+    halves
+        .iter()
+        .all(|h| h.is_some_and(|h| (h >= 0.0) == grows))
+        .then_some(grows)
+}
+
+/// The version of [`growth_sign`]'s rule, in the keys of bisections decided by the growth rate
+/// (so their results are recomputed, from the stored runs, when it changes): 1, the sign of
+/// sigma alone; 2, sigma and both halves of the window agreeing.
+pub const GROWTH_SIGN_VERSION: u32 = 2;
 
 /// The analysis of a run's time series: the motor frequency (Hz) as the slope of the unwrapped
 /// motor angle over the [`frequency_window`] divided by 2 pi (Fig. 9), the crankshaft rate chi
@@ -716,5 +734,33 @@ mod tests {
         let wobbly: Vec<f64> = t.iter().map(|&t| 20.0 + (t - 2.5).abs()).collect();
         let [a, b] = growth_rate_halves(&t, &wobbly, [1.0, 4.0]).map(Option::unwrap);
         assert!(a < 0.0 && b > 0.0, "{a} {b}");
+    }
+
+    #[test]
+    fn the_window_fixes_the_growth_rate_sign_only_where_both_halves_share_it() {
+        let t: Vec<f64> = (0..41).map(|i| 0.1 * i as f64).collect();
+        let sign = |d: &[f64]| {
+            let sigma = growth_rate(&t, d, [1.0, 4.0]).unwrap();
+            (
+                sigma,
+                growth_sign(sigma, growth_rate_halves(&t, d, [1.0, 4.0])),
+            )
+        };
+        let growing: Vec<f64> = t.iter().map(|&t| 20.0 * (0.4 * t).exp()).collect();
+        let relaxing: Vec<f64> = t.iter().map(|&t| 20.0 * (-0.7 * t).exp()).collect();
+        assert_eq!(sign(&growing).1, Some(true));
+        assert_eq!(sign(&relaxing).1, Some(false));
+        // Each half relaxes, the second from higher up: the whole window's slope is positive,
+        // a sign the window does not fix (the 0.877 c_c probe of the paper's scene).
+        let sawtooth: Vec<f64> = t
+            .iter()
+            .map(|&t| if t < 2.5 { 20.0 } else { 24.0 } * (-0.05 * t).exp())
+            .collect();
+        let (sigma, fixed) = sign(&sawtooth);
+        assert!(sigma > 0.0, "{sigma}");
+        assert_eq!(fixed, None);
+        // A half without a rate fixes nothing.
+        assert_eq!(growth_sign(0.1, [Some(0.1), None]), None);
+        assert_eq!(growth_sign(-0.1, [Some(-0.2), Some(-0.05)]), Some(false));
     }
 }

@@ -205,27 +205,49 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     }
     // The midpoint is too short a run to tell its outcome; the `onset` bisection over the same
     // bracket decides its probes by the sign of their growth rate instead, so it goes on (its
-    // first midpoint is the same run), and each of its 3 midpoints halves the bracket.
+    // first midpoint is the same run), each decided midpoint halving the bracket. Its third
+    // midpoint, 0.81 of the theory's c_c, relaxes fast over the first half of the window
+    // (the start-up) and grows slowly over the second: the window does not fix its sign, so
+    // the bisection stops there with the bracket of the first two.
     assert_eq!(probes[2]["outcome"], "undecided", "{bisect}");
     assert!(bisect["status"].as_str().unwrap().starts_with("stopped:"));
     let onset_steps = run(&store, &[f, "--stage", "onset"]);
     let onset = &show(&store, &file, "onset")[0]["result"];
     let onset_probes = onset["probes"].as_array().unwrap();
     assert_eq!(onset["decide"], "growth_rate", "{onset}");
-    assert_eq!(onset["status"], "bracketed", "{onset}");
     assert_eq!(onset_probes.len(), 5, "{onset}");
     assert_eq!(onset_probes[2]["run_key"], probes[2]["run_key"]);
     assert_eq!(onset_steps, 2 * 50_000);
-    let [lo, hi] = [0, 1].map(|k| onset["bracket"][k].as_f64().unwrap());
+    let rates = |p: &Value| {
+        let a = &p["analysis"];
+        let halves = [0, 1].map(|k| a["growth_rate_halves_per_s"][k].as_f64().unwrap());
+        (num(a, "growth_rate_per_s"), halves)
+    };
+    let last = &onset_probes[4];
+    let (sigma, halves) = rates(last);
+    assert!(halves.iter().any(|&h| (h < 0.0) != (sigma < 0.0)), "{last}");
     assert!(
-        ((hi - lo) / ((1.5e-11 - 2.5e-12) / 8.0) - 1.0).abs() < 1e-9,
+        onset["status"].as_str().unwrap().starts_with(&format!(
+            "stopped: scene.motor_force_dyne = {:e} is undecided with a growth rate of a sign the window does not fix",
+            num(last, "value")
+        )),
         "{onset}"
     );
-    let sigma_at = |c: f64| {
-        let p = onset_probes.iter().find(|p| p["value"] == c).unwrap();
-        num(&p["analysis"], "growth_rate_per_s")
-    };
-    assert!(sigma_at(lo) < 0.0 && sigma_at(hi) >= 0.0, "{onset}");
+    let [lo, hi] = [0, 1].map(|k| onset["bracket"][k].as_f64().unwrap());
+    assert!(
+        ((hi - lo) / ((1.5e-11 - 2.5e-12) / 4.0) - 1.0).abs() < 1e-9,
+        "{onset}"
+    );
+    let rates_at = |c: f64| rates(onset_probes.iter().find(|p| p["value"] == c).unwrap());
+    let ((sigma_lo, halves_lo), (sigma_hi, halves_hi)) = (rates_at(lo), rates_at(hi));
+    assert!(
+        sigma_lo < 0.0 && halves_lo.iter().all(|&h| h < 0.0),
+        "{onset}"
+    );
+    assert!(
+        sigma_hi >= 0.0 && halves_hi.iter().all(|&h| h >= 0.0),
+        "{onset}"
+    );
     // A rerun computes nothing.
     assert_eq!(run(&store, &[f]), 0);
     // A flipped byte in the overwhirled run's last series segment: the rerun recomputes it from

@@ -113,19 +113,20 @@ pub const GROWTH_RATE_COLUMN: &str = "growth rate (1/s) (over the window's halve
 
 /// What the growth rate column of a case table is ([`crate::stages::growth_rate`],
 /// [`crate::stages::growth_rate_halves`]).
-pub const GROWTH_RATE_NOTE: &str = "Growth rate: the least-squares slope of ln(the tip's distance from the motor axis) over the fitted window, sigma in d ~ e^(sigma t); positive while the whirl grows, negative while the bend relaxes. In brackets the same slope over the first and over the second half of the window: where they differ by more than sigma itself, the window does not determine its sign.";
+pub const GROWTH_RATE_NOTE: &str = "Growth rate: the least-squares slope of ln(the tip's distance from the motor axis) over the fitted window, sigma in d ~ e^(sigma t); positive while the whirl grows, negative while the bend relaxes. In brackets the same slope over the first and over the second half of the window: where either has the other sign than sigma, the window does not fix sigma's sign, and a bisection decided by the growth rate leaves the probe on neither side.";
 
 /// A growth rate cell: sigma over the window of `analysis`, and over its halves, e.g.
 /// `+0.079 (-0.110, +0.240)`; `-` without a rate.
 pub fn growth_rate_cell(analysis: &Value) -> String {
-    let sigma = fmt_opt(analysis["growth_rate_per_s"].as_f64(), 3);
-    match analysis["growth_rate_halves_per_s"].as_array() {
-        Some(h) if analysis["growth_rate_per_s"].is_f64() => format!(
-            "{sigma} ({}, {})",
+    let sigma = analysis["growth_rate_per_s"].as_f64();
+    match (sigma, analysis["growth_rate_halves_per_s"].as_array()) {
+        (Some(_), Some(h)) => format!(
+            "{} ({}, {})",
+            fmt_opt(sigma, 3),
             fmt_opt(h.first().and_then(Value::as_f64), 3),
             fmt_opt(h.get(1).and_then(Value::as_f64), 3)
         ),
-        _ => sigma,
+        _ => fmt_opt(sigma, 3),
     }
 }
 
@@ -476,7 +477,7 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
         "Bisection on `{}`, {}: {}.",
         r["parameter"].as_str().unwrap_or("?"),
         if decided_by_growth_rate(r) {
-            "each probe's side decided by the sign of its growth rate"
+            "each probe's side decided by the sign of its growth rate, where both halves of the window share it"
         } else {
             "each probe's side decided by its outcome"
         },

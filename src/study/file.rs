@@ -111,8 +111,10 @@ pub enum BisectDecide {
     Outcome,
     /// The sign of the bend's growth rate sigma over `window_s`
     /// ([`crate::stages::growth_rate`], d ~ e^(sigma t) for the tip's distance d from the motor
-    /// axis): relaxing (sigma < 0) below, growing (sigma >= 0) above; a probe without a rate
-    /// (its run overwhirled before the window) is above if it overwhirled. From a small bend
+    /// axis): relaxing (sigma < 0) below, growing (sigma >= 0) above, where the rates over both
+    /// halves of the window have sigma's sign ([`crate::stages::growth_sign`]); a probe whose
+    /// window does not fix the sign, or without a rate (its run overwhirled before the window),
+    /// is above if it overwhirled and else stops the bisection. From a small bend
     /// this brackets the linear onset of the whirl with runs of the window's length, where the
     /// outcome near onset can take longer than 15 s to tell; the bifurcation is subcritical, so
     /// the outcome's boundary from a given bend can lie below it.
@@ -254,7 +256,7 @@ pub struct StageSpec {
     pub iterations: Option<u32>,
     /// `bisect`: what decides a probe's side of the boundary: `outcome` (twirling below,
     /// overwhirling above; the default) or `growth_rate` (the sign of the bend's growth rate
-    /// over `window_s`).
+    /// over `window_s`, where both of its halves share it).
     #[serde(default)]
     pub decide: Option<BisectDecide>,
     /// `moduli`: the sampling of the energy curves.
