@@ -10,7 +10,9 @@ STORE ?= whirl-store
 # `make paper JOBS=N`: each study's runs in N whirl processes at once, one solver thread each
 # (`whirl run --share` leaves to the others the runs they are computing), then one more pass
 # for what they left. The solver uses at most 2 threads, so on more cores JOBS > 1 runs more
-# branches at once. JOBS=1 (the default): one process.
+# branches at once; a bisection, one probe after another, gets the other processes' cores for
+# the probes it may need next (either side of the one being run). JOBS=1 (the default): one
+# process.
 JOBS ?= 1
 RUN_STUDY = $(if $(filter-out 1,$(JOBS)),for i in $$(seq $(JOBS)); do $(WHIRL) --store $(STORE) run --share --threads 1 $(1) & done; wait;) \
 	$(WHIRL) --store $(STORE) run $(1)

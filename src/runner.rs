@@ -115,6 +115,16 @@ pub enum Event {
         /// Found in the store (true) or stopped just now (false).
         recorded: bool,
     },
+    /// With `share`: a bisection's next probe is another process's, so this one runs a probe
+    /// the bisection may need after it ([`Runner::bisect`]).
+    Speculating {
+        /// The bisect node's id.
+        node: String,
+        /// The id of the probe it waits for.
+        waits_for: String,
+        /// The id of the probe run now.
+        probe: String,
+    },
     /// Something in the store was damaged or stale, reported and worked around.
     Warning(String),
 }
@@ -522,6 +532,29 @@ fn walk(
     })
 }
 
+/// The probes bisection `task` needs after the one at `next` that its walk `w` waits for:
+/// while at its ends, the high end (after the low one) and the first midpoint; then the
+/// midpoints of both halves `next` splits the bracket so far into (which one it needs depends
+/// on `next`'s side), none when `next` is its last midpoint. The values are the exact floats
+/// [`walk`] computes, so the probes' keys are the ones it will look for.
+fn after_next(task: Bisection, w: &Walk, next: f64) -> Vec<f64> {
+    let [low, high] = task.bracket;
+    let Some([lo, hi]) = w.sides else {
+        let first_mid = 0.5 * (low + high);
+        return if next == low {
+            vec![high, first_mid]
+        } else {
+            vec![first_mid]
+        };
+    };
+    // Midpoints so far: every probe after the two ends.
+    if w.probes.len() - 2 + 1 >= task.iterations as usize {
+        return Vec::new();
+    }
+    let (a, b) = (w.probes[lo].value, w.probes[hi].value);
+    vec![0.5 * (a + next), 0.5 * (next + b)]
+}
+
 /// A bisection as far as the store holds it ([`Runner::stored_bisection`]): the run keys of
 /// its probes (the last one's run not yet at its end when the walk is pending), the walk, and
 /// the bisect node's task.
@@ -598,6 +631,9 @@ pub struct Runner<'a> {
     pub share: bool,
     /// With `share`: the nodes left because another process held a trajectory they need.
     pub busy: Vec<String>,
+    /// Set while [`Runner::run`]'s last pass (with `share`) gives the bisections left to other
+    /// processes this process's core for their possible next probes.
+    speculate: bool,
 }
 
 fn key_of(value: serde_json::Value) -> Result<Key, Error> {
@@ -697,6 +733,7 @@ impl<'a> Runner<'a> {
             threads: crate::fluid::default_threads(),
             share: false,
             busy: Vec::new(),
+            speculate: false,
         }
     }
 
@@ -713,7 +750,44 @@ impl<'a> Runner<'a> {
     pub fn run(&mut self, study: &Study, targets: &[usize]) -> Result<(), Error> {
         let all: Vec<usize> = (0..study.nodes.len()).collect();
         let order = study.closure(if targets.is_empty() { &all } else { targets });
-        self.compute_in_order(study, &order)?;
+        let outputs = self.compute_in_order(study, &order)?;
+        if self.share {
+            self.speculate_on_left_bisections(study, &order, outputs)?;
+        }
+        Ok(())
+    }
+
+    /// With `share`, once nothing certain is left to compute: each bisect node of `order` left
+    /// because another process computes its next probe gets this process's core for the probes
+    /// it may need after that one ([`Runner::bisect`]); one these finish is done here, the
+    /// others stay in [`Runner::busy`]. On two cores this takes a bisection's wall time to
+    /// about 2/3 (an estimate: the probe run beside the awaited one is the one needed next
+    /// half the time).
+    fn speculate_on_left_bisections(
+        &mut self,
+        study: &Study,
+        order: &[usize],
+        mut outputs: Vec<Option<Output>>,
+    ) -> Result<(), Error> {
+        self.speculate = true;
+        for &i in order {
+            let node = &study.nodes[i];
+            if !matches!(node.task, Task::Bisect(_)) || !self.busy.contains(&node.id) {
+                continue;
+            }
+            match self.compute(study, i, &outputs) {
+                Ok(out) => {
+                    self.busy.retain(|id| id != &node.id);
+                    outputs[i] = out;
+                }
+                Err(Error::Store(StoreError::Locked { .. })) => {}
+                Err(e) => {
+                    self.speculate = false;
+                    return Err(e);
+                }
+            }
+        }
+        self.speculate = false;
         Ok(())
     }
 
@@ -1273,12 +1347,47 @@ impl<'a> Runner<'a> {
     }
 
     /// Bisects the boundary in the probe's parameter ([`walk`]), running each probe to its end.
+    ///
+    /// While speculating ([`Runner::speculate_on_left_bisections`]), a probe another process
+    /// holds does not fail the bisection at once: this process runs, one after the other, the
+    /// probes the bisection may need after it ([`after_next`]) that it has not yet run or
+    /// found here, replaying the walk after each (the other process may have finished its
+    /// probe meanwhile); when none is left, the held probe's error is returned (the node stays
+    /// left to the other process).
     fn bisect(&mut self, probe: &Probe) -> Result<Checkpoint, Error> {
-        let w = walk(probe.task, |value| self.probe(probe, value).map(Some))?;
-        let Ok(status) = &w.end else {
-            unreachable!("every probe is run")
-        };
-        Ok(bisect_result(probe, &w, status))
+        let mut tried: HashSet<u64> = HashSet::new();
+        loop {
+            let speculate = self.speculate;
+            let mut held = None;
+            let w = walk(probe.task, |value| match self.probe(probe, value) {
+                Err(e @ Error::Store(StoreError::Locked { .. })) if speculate => {
+                    held = Some(e);
+                    Ok(None)
+                }
+                r => r.map(Some),
+            })?;
+            let next = match &w.end {
+                Ok(status) => return Ok(bisect_result(probe, &w, status)),
+                Err(next) => *next,
+            };
+            let held = held.expect("a probe is missing only while speculating, when held");
+            let parameter = probe.task.parameter;
+            let Some(value) = after_next(probe.task, &w, next)
+                .into_iter()
+                .find(|v| tried.insert(v.to_bits()))
+            else {
+                return Err(held);
+            };
+            self.emit(Event::Speculating {
+                node: probe.node.id.clone(),
+                waits_for: probe_id(&probe.node.id, parameter, next),
+                probe: probe_id(&probe.node.id, parameter, value),
+            });
+            match self.probe(probe, value) {
+                Ok(_) | Err(Error::Store(StoreError::Locked { .. })) => {}
+                Err(e) => return Err(e),
+            }
+        }
     }
 
     /// The run of a bisection's probe at `value`: its node, its key (the one a run stage of
@@ -1808,6 +1917,42 @@ mod tests {
         assert_eq!(failed.below(by_rate), None);
         assert_eq!(failed.below(by_outcome), None);
         assert_eq!(failed.describe(by_rate), "failed");
+    }
+
+    #[test]
+    fn the_probes_after_the_awaited_one_are_both_halves_midpoints_until_the_last_iteration() {
+        let task = |iterations| Bisection {
+            parameter: BisectParameter::MotorForce,
+            bracket: [1.0, 2.0],
+            iterations,
+            decide: BisectDecide::Outcome,
+            steps: 10,
+            checkpoint_every: 10,
+            end_at_overwhirling: true,
+            window_s: [2.0, 6.0],
+        };
+        let at = |probes: &[f64], sides| Walk {
+            probes: probes
+                .iter()
+                .map(|&value| ProbeResult {
+                    value,
+                    ..probe("twirling", None, None)
+                })
+                .collect(),
+            sides,
+            end: Ok(String::new()),
+        };
+        // Awaiting the low end: the high end, then the first midpoint; the high end: the midpoint.
+        assert_eq!(after_next(task(3), &at(&[], None), 1.0), [2.0, 1.5]);
+        assert_eq!(after_next(task(3), &at(&[1.0], None), 2.0), [1.5]);
+        // Awaiting a midpoint: the midpoints of [low, it] and [it, high], as `walk` computes them.
+        let w = at(&[1.0, 2.0, 1.5], Some([2, 1]));
+        assert_eq!(
+            after_next(task(3), &w, 1.75),
+            [0.5 * (1.5 + 1.75), 0.5 * (1.75 + 2.0)]
+        );
+        // ... none after the last one.
+        assert!(after_next(task(2), &w, 1.75).is_empty());
     }
 
     #[test]

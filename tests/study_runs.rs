@@ -379,6 +379,111 @@ fn share_leaves_a_run_another_process_holds_to_it_and_computes_the_rest() {
     assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));
 }
 
+/// A bisection by the growth rate on a small filament whose ends (0.002 and 2 times a force
+/// that would whirl it) relax and grow within 1000 steps, and a run stage at its first
+/// midpoint, `MID`: the probe's key, which the test holds.
+const BISECTION: &str = r#"
+version = 1
+name = "bisection"
+
+[scene]
+grid = 32
+box_nm = 230.0
+inertia = false
+advection = false
+diagnostics_every = 10
+initial_bend_per_nm = 5e-3
+
+[scene.lattice]
+subunits_per_layer = 120
+motor_subunits = 24
+
+[[stage]]
+id = "filament"
+kind = "lattice"
+
+[[stage]]
+id = "midpoint"
+kind = "run"
+from = "filament"
+duration_s = 0.005
+checkpoint_every_s = 0.005
+sweep = { "scene.motor_force_dyne" = [MID] }
+
+[[stage]]
+id = "onset"
+kind = "bisect"
+from = "filament"
+parameter = "scene.motor_force_dyne"
+decide = "growth_rate"
+bracket = [1e-13, 1e-10]
+iterations = 2
+duration_s = 0.005
+checkpoint_every_s = 0.005
+window_s = [0.001, 0.005]
+"#;
+
+#[test]
+fn share_runs_the_probes_a_bisection_may_need_next_while_another_process_holds_its_next() {
+    let d = Dir::new("share-bisection");
+    let (low, high) = (1e-13, 1e-10);
+    let mid = 0.5 * (low + high);
+    let study = d.study(&BISECTION.replace("MID", &format!("{mid:e}")));
+    let f = study.to_str().unwrap();
+    assert_eq!(run_steps(&d.store(), &[f, "--stage", "filament"]), 0);
+    // This test process holds the first midpoint's run, as a whirl computing it would.
+    let rows = plan(&d.store(), &study);
+    let held_node = rows.iter().find(|r| r.0.starts_with("midpoint")).unwrap();
+    let key = key_of(&rows, &held_node.0);
+    let store = Store::open_existing(d.store()).unwrap();
+    let held = store.lock(&key, &Default::default()).unwrap();
+    let out = whirl(
+        &d.store(),
+        &["run", "--share", "--threads", "1", f, "--stage", "onset"],
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    // The two ends, then the midpoints of both halves the held probe splits the bracket into:
+    // the one the bisection needs next, whichever side the held probe falls on.
+    let probe = |v: f64| format!("onset[scene.motor_force_dyne={v:e}]");
+    assert!(
+        text.contains(&format!(
+            "onset: its next probe `{}` is another whirl's (--share)",
+            probe(mid)
+        )),
+        "{text}"
+    );
+    for v in [0.5 * (low + mid), 0.5 * (mid + high)] {
+        assert!(text.contains(&format!("running `{}`", probe(v))), "{text}");
+    }
+    let summary = text.lines().find(|l| l.starts_with("whirl run:")).unwrap();
+    assert!(
+        summary.starts_with("whirl run: 4000 steps executed")
+            && summary.contains("left to the other whirl processes")
+            && summary.ends_with(": onset"),
+        "{summary}"
+    );
+    // Released, the bisection runs the held probe alone: the one after it is in the store.
+    held.release().unwrap();
+    assert_eq!(run_steps(&d.store(), &[f, "--stage", "onset"]), 1000);
+    let shown = whirl(&d.store(), &["show", f, "onset", "--json"]);
+    let result: serde_json::Value = serde_json::from_slice(&shown.stdout).unwrap();
+    let result = &result[0]["result"];
+    assert_eq!(result["status"], "bracketed", "{result}");
+    let values: Vec<f64> = result["probes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["value"].as_f64().unwrap())
+        .collect();
+    assert_eq!(values.len(), 4, "{result}");
+    assert_eq!(values[..3], [low, high, mid]);
+    assert!(
+        [0.5 * (low + mid), 0.5 * (mid + high)].contains(&values[3]),
+        "{result}"
+    );
+}
+
 #[test]
 fn checkpoints_match_the_committed_layout_schema() {
     let committed = std::fs::read_to_string(

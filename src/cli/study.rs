@@ -39,7 +39,9 @@ pub struct RunArgs {
     /// Leave the runs another whirl process is computing (their trajectories locked) to it, and
     /// those below them, and compute the rest: start `whirl run --share --threads 1 STUDY` once
     /// per core to run that many branches at once; a last `whirl run STUDY` then computes what
-    /// they left (`make JOBS=N`).
+    /// they left (`make JOBS=N`). When nothing else is left, a bisection whose next probe
+    /// another process computes gets this one's core for the probes it may need after it
+    /// (either side of the awaited one), so two processes bisect faster than one.
     #[arg(long)]
     pub share: bool,
     #[command(flatten)]
@@ -119,7 +121,8 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
     };
     let store = Store::open(&store.store)?;
     let mut bar: Option<Progress> = None;
-    let mut on_event = |e: Event| match e {
+    let mut on_event = |e: Event| {
+        match e {
         Event::Reused { node } => println!("{node}: done, reused"),
         Event::Computing {
             node,
@@ -168,7 +171,15 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
                 "{node}: overwhirled at step {step} of {total} ({time:.4} s): the tip fell below the top of the motor part; the run ends here (end_at_overwhirling)"
             );
         }
+        Event::Speculating {
+            node,
+            waits_for,
+            probe,
+        } => println!(
+            "{node}: its next probe `{waits_for}` is another whirl's (--share): running `{probe}`, which it may need after that one"
+        ),
         Event::Warning(w) => eprintln!("whirl: warning: {w}"),
+    }
     };
     let mut runner = Runner::new(&store, &mut on_event);
     runner.threads = args.threads.get();
