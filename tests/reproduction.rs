@@ -285,6 +285,15 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
             "{needle} missing from the report:\n{md}"
         );
     }
+    // The onset line names the rate whose window does not fix its sign.
+    let unfixed = format!(
+        "The window does not fix the sign of the rate at c = {:.4e} dyne",
+        num(last, "value")
+    );
+    assert!(
+        md.contains(&unfixed),
+        "{unfixed} missing from the report:\n{md}"
+    );
     // The linear onset brackets the theory's critical torque, M_c = 8.865 A / L of this lattice's
     // bending modulus: the lattice, the motor and the fluid together turn the whirl on where
     // the resistive-force theory says.

@@ -504,8 +504,23 @@ fn decided_by_growth_rate(r: &Value) -> bool {
     r["decide"].as_str() == Some("growth_rate")
 }
 
-/// One case's motor force c (dyne), growth rate sigma (1/s) and motor frequency (Hz).
-type Rate = (f64, f64, Option<f64>);
+/// One case's motor force c (dyne), growth rate sigma (1/s), motor frequency (Hz), and
+/// whether its window fixes sigma's sign ([`crate::stages::growth_sign`]).
+type Rate = (f64, f64, Option<f64>, bool);
+
+/// The [`Rate`] of the run at motor force `force` from its `analysis`; `None` without a
+/// growth rate.
+fn rate(force: f64, analysis: &Value) -> Option<Rate> {
+    let sigma = analysis["growth_rate_per_s"].as_f64()?;
+    let halves = &analysis["growth_rate_halves_per_s"];
+    let fixed = crate::stages::growth_sign(sigma, [halves[0].as_f64(), halves[1].as_f64()]);
+    Some((
+        force,
+        sigma,
+        analysis["motor_frequency_hz"].as_f64(),
+        fixed.is_some(),
+    ))
+}
 
 /// Where the growth rate vanishes, from the two runs nearest the onset: the first pair
 /// adjacent in force whose rates change sign (one relaxes, the next grows), else the two runs
@@ -547,13 +562,7 @@ fn growth_onset(rates: &[Rate]) -> Option<(f64, Option<f64>, bool)> {
 fn rates_of(view: &StudyView, cases: &[Case]) -> Result<Vec<Rate>, Error> {
     let mut rates: Vec<Rate> = cases
         .iter()
-        .filter_map(|c| {
-            Some((
-                c.force,
-                c.num("growth_rate_per_s")?,
-                c.num("motor_frequency_hz"),
-            ))
-        })
+        .filter_map(|c| rate(c.force, &c.analysis))
         .collect();
     for stage in ["critical", "onset"] {
         for &i in &view.nodes(stage) {
@@ -561,13 +570,11 @@ fn rates_of(view: &StudyView, cases: &[Case]) -> Result<Vec<Rate>, Error> {
                 continue;
             };
             for p in r["probes"].as_array().into_iter().flatten() {
-                let a = &p["analysis"];
-                if let (Some(c), Some(sigma)) =
-                    (p["value"].as_f64(), a["growth_rate_per_s"].as_f64())
-                {
-                    if !rates.iter().any(|r| r.0 == c) {
-                        rates.push((c, sigma, a["motor_frequency_hz"].as_f64()));
-                    }
+                let Some(probe) = p["value"].as_f64().and_then(|c| rate(c, &p["analysis"])) else {
+                    continue;
+                };
+                if !rates.iter().any(|r| r.0 == probe.0) {
+                    rates.push(probe);
                 }
             }
         }
@@ -576,8 +583,9 @@ fn rates_of(view: &StudyView, cases: &[Case]) -> Result<Vec<Rate>, Error> {
 }
 
 /// The finding of [`growth_onset`] over the runs' `rates` ([`rates_of`]): an estimate that
-/// needs no run to reach its outcome, so it speaks where runs near onset are undecided; `None`
-/// with fewer than two growth rates.
+/// needs no run to reach its outcome, so it speaks where runs near onset are undecided (it
+/// names the runs whose window does not fix the sign of their rate); `None` with fewer than
+/// two growth rates.
 fn onset_finding(rates: &[Rate], theory: Option<Theory>) -> Option<String> {
     if rates.len() < 2 {
         return None;
@@ -607,7 +615,22 @@ fn onset_finding(rates: &[Rate], theory: Option<Theory>) -> Option<String> {
         },
         paper::CRITICAL_BRACKET_HZ[0],
         paper::CRITICAL_BRACKET_HZ[1]
-    ))
+    ) + &unfixed_signs(rates))
+}
+
+/// The sentence naming the `rates` whose window does not fix their sign (their halves
+/// disagree with sigma: [`crate::stages::growth_sign`]), empty when there are none.
+fn unfixed_signs(rates: &[Rate]) -> String {
+    let mut forces: Vec<f64> = rates.iter().filter(|r| !r.3).map(|r| r.0).collect();
+    if forces.is_empty() {
+        return String::new();
+    }
+    forces.sort_by(f64::total_cmp);
+    let list: Vec<String> = forces.iter().map(|c| format!("{c:.4e}")).collect();
+    format!(
+        " The window does not fix the sign of the rate at c = {} dyne (its halves disagree with it).",
+        list.join(", ")
+    )
 }
 
 /// The critical frequency: the bisection's bracket (when it has run) against the paper's, the
@@ -765,10 +788,10 @@ mod tests {
     fn the_onset_is_the_zero_of_the_growth_rate_between_the_cases_nearest_it() {
         // Far from onset the rates level off; the sign change is between 1.9 and 2.1e-12.
         let rates = [
-            (1.2e-12, -0.5, Some(1.7)),
-            (2.1e-12, 0.1, Some(2.9)),
-            (1.9e-12, -0.3, Some(2.6)),
-            (2.5e-12, 0.4, None),
+            (1.2e-12, -0.5, Some(1.7), true),
+            (2.1e-12, 0.1, Some(2.9), true),
+            (1.9e-12, -0.3, Some(2.6), true),
+            (2.5e-12, 0.4, None, true),
         ];
         let (onset, f, between) = growth_onset(&rates).unwrap();
         assert!((onset / 2.05e-12 - 1.0).abs() < 1e-12, "{onset}");
@@ -776,9 +799,9 @@ mod tests {
         assert!(between);
         // Every case grows: the line through the two slowest, extrapolated below them.
         let (onset, f, between) = growth_onset(&[
-            (3e-12, 0.9, None),
-            (2.5e-12, 0.4, Some(3.4)),
-            (2e-12, 0.2, Some(2.8)),
+            (3e-12, 0.9, None, true),
+            (2.5e-12, 0.4, Some(3.4), true),
+            (2e-12, 0.2, Some(2.8), true),
         ])
         .unwrap();
         assert!((onset / 1.5e-12 - 1.0).abs() < 1e-12, "{onset}");
@@ -789,12 +812,23 @@ mod tests {
         // One rate, or rates that fall with the force: no onset.
         assert_eq!(growth_onset(&rates[..1]), None);
         assert_eq!(
-            growth_onset(&[(1e-12, 0.4, None), (2e-12, 0.2, None)]),
+            growth_onset(&[(1e-12, 0.4, None, true), (2e-12, 0.2, None, true)]),
             None
         );
         assert_eq!(
-            growth_onset(&[(1e-12, 0.4, None), (1e-12, -0.4, None)]),
+            growth_onset(&[(1e-12, 0.4, None, true), (1e-12, -0.4, None, true)]),
             None
         );
+        // The finding names the rates whose window does not fix their sign.
+        let mut noisy = rates;
+        noisy[1].3 = false;
+        let finding = onset_finding(&noisy, None).unwrap();
+        assert!(
+            finding.ends_with(" The window does not fix the sign of the rate at c = 2.1000e-12 dyne (its halves disagree with it)."),
+            "{finding}"
+        );
+        assert!(!onset_finding(&rates, None)
+            .unwrap()
+            .contains("does not fix"));
     }
 }
