@@ -476,29 +476,23 @@ fn walk(
             }
         }
     }
-    if probes[0].below(decide) != Some(true) {
-        let end = format!(
-            "the low end {name} = {:e} is {}, not {below}: lower it or {longer}",
-            bracket[0],
-            probes[0].describe(decide)
-        );
-        return Ok(Walk {
-            probes,
-            sides: None,
-            end: Ok(end),
-        });
-    }
-    if probes[1].below(decide) != Some(false) {
-        let end = format!(
-            "the high end {name} = {:e} is {}, not {above}: raise it or {longer}",
-            bracket[1],
-            probes[1].describe(decide)
-        );
-        return Ok(Walk {
-            probes,
-            sides: None,
-            end: Ok(end),
-        });
+    let ends = [
+        ("low", true, below, "lower"),
+        ("high", false, above, "raise"),
+    ];
+    for (i, (end, is_below, side, fix)) in ends.into_iter().enumerate() {
+        if probes[i].below(decide) != Some(is_below) {
+            let status = format!(
+                "the {end} end {name} = {:e} is {}, not {side}: {fix} it or {longer}",
+                bracket[i],
+                probes[i].describe(decide)
+            );
+            return Ok(Walk {
+                probes,
+                sides: None,
+                end: Ok(status),
+            });
+        }
     }
     let (mut low, mut high) = (0, 1);
     let mut status = "bracketed".to_string();
@@ -1999,5 +1993,25 @@ mod tests {
         .unwrap();
         assert_eq!(w.probes.len(), 5);
         assert_eq!(w.end.unwrap(), "bracketed");
+        // An end on the wrong side ends the walk there, saying which way to move it.
+        for (sigma, end) in [(0.1, "the low end"), (-0.1, "the high end")] {
+            let w = walk(task, |value| {
+                Ok(Some(ProbeResult {
+                    value,
+                    ..probe("undecided", Some(sigma), None)
+                }))
+            })
+            .unwrap();
+            let status = w.end.unwrap();
+            assert_eq!((w.probes.len(), w.sides), (2, None));
+            let fix = if sigma > 0.0 { "lower it" } else { "raise it" };
+            assert!(
+                status.starts_with(&format!("{end} scene.motor_force_dyne = "))
+                    && status.ends_with(&format!(
+                        ": {fix} or lengthen the window (`window_s` and `duration_s`)"
+                    )),
+                "{status}"
+            );
+        }
     }
 }
