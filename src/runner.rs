@@ -753,8 +753,8 @@ impl<'a> Runner<'a> {
 
     /// With `share`, once nothing certain is left to compute: each bisect node of `order` left
     /// because another process computes its next probe gets this process's core for the probes
-    /// it may need after that one ([`Runner::bisect`]); one these finish is done here, the
-    /// others stay in [`Runner::busy`]. On two cores this takes a bisection's wall time to
+    /// it may need after that one ([`Runner::bisect`]); a bisection whose walk ends here is
+    /// done here, the others stay in [`Runner::busy`]. On two cores this takes a bisection's wall time to
     /// about 2/3 (an estimate: the probe run beside the awaited one is the one needed next
     /// half the time).
     fn speculate_on_left_bisections(
