@@ -359,9 +359,9 @@ impl ProbeResult {
     }
 
     /// Whether the bend grows (`Some(true)`) or relaxes over the window, where the window
-    /// fixes the sign of its growth rate ([`stages::growth_sign`]).
+    /// fixes the sign of its growth rate ([`stages::recorded_growth_sign`]).
     fn grows(&self) -> Option<bool> {
-        stages::growth_sign(self.growth_rate()?, self.growth_rate_halves())
+        stages::recorded_growth_sign(&self.analysis)
     }
 
     /// Whether the probe lies below the boundary (`Some(true)`), above it (`Some(false)`), or

@@ -534,6 +534,16 @@ pub fn growth_sign(sigma: f64, halves: [Option<f64>; 2]) -> Option<bool> {
         .then_some(grows)
 }
 
+/// The [`growth_sign`] of the growth rate an [`analyze`] result records (its
+/// `growth_rate_per_s` and `growth_rate_halves_per_s`); `None` without a rate.
+pub fn recorded_growth_sign(analysis: &serde_json::Value) -> Option<bool> {
+    let halves = &analysis["growth_rate_halves_per_s"];
+    growth_sign(
+        analysis["growth_rate_per_s"].as_f64()?,
+        [halves[0].as_f64(), halves[1].as_f64()],
+    )
+}
+
 /// The version of [`growth_sign`]'s rule, in the keys of bisections decided by the growth rate
 /// (so their results are recomputed, from the stored runs, when it changes): 1, the sign of
 /// sigma alone; 2, sigma and both halves of the window agreeing.

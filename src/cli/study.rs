@@ -121,8 +121,7 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
     };
     let store = Store::open(&store.store)?;
     let mut bar: Option<Progress> = None;
-    let mut on_event = |e: Event| {
-        match e {
+    let mut on_event = |e: Event| match e {
         Event::Reused { node } => println!("{node}: done, reused"),
         Event::Computing {
             node,
@@ -175,11 +174,12 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
             node,
             waits_for,
             probe,
-        } => println!(
-            "{node}: its next probe `{waits_for}` is another whirl's (--share): running `{probe}`, which it may need after that one"
-        ),
+        } => {
+            println!(
+                "{node}: its next probe `{waits_for}` is another whirl's (--share): running `{probe}`, which it may need after that one"
+            );
+        }
         Event::Warning(w) => eprintln!("whirl: warning: {w}"),
-    }
     };
     let mut runner = Runner::new(&store, &mut on_event);
     runner.threads = args.threads.get();

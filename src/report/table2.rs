@@ -511,14 +511,11 @@ type Rate = (f64, f64, Option<f64>, bool);
 /// The [`Rate`] of the run at motor force `force` from its `analysis`; `None` without a
 /// growth rate.
 fn rate(force: f64, analysis: &Value) -> Option<Rate> {
-    let sigma = analysis["growth_rate_per_s"].as_f64()?;
-    let halves = &analysis["growth_rate_halves_per_s"];
-    let fixed = crate::stages::growth_sign(sigma, [halves[0].as_f64(), halves[1].as_f64()]);
     Some((
         force,
-        sigma,
+        analysis["growth_rate_per_s"].as_f64()?,
         analysis["motor_frequency_hz"].as_f64(),
-        fixed.is_some(),
+        crate::stages::recorded_growth_sign(analysis).is_some(),
     ))
 }
 
