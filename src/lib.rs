@@ -23,6 +23,7 @@
 //! | the FFT fluid solve (4.11)-(4.12)              | [`fluid`]       |
 //! | a scene: box, grid, fluid, motor, initial bend  | [`scene`]       |
 //! | the state and the one step function            | [`model`]       |
+//! | time integrators; the implicit axis springs    | [`integrator`]  |
 //! | the stability estimate (largest stable dt)     | [`stability`]   |
 //! | time-series diagnostics                        | [`diagnostics`] |
 //! | the mean flow around the filament (pumping)    | [`flow`]        |
@@ -52,6 +53,7 @@ pub mod export;
 pub mod flow;
 pub mod fluid;
 pub mod ib;
+pub mod integrator;
 pub mod interrupt;
 pub mod lattice;
 pub mod model;

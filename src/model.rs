@@ -9,6 +9,7 @@ use crate::elastic::{add_elastic_forces, check_domain, SpringError, SpringLaw};
 use crate::error::ParamError;
 use crate::fluid::FluidSolver;
 use crate::ib::{Footprint, Grid, Stencils};
+use crate::integrator::{Integrator, TetherSolve};
 use crate::lattice::{AxisSpring, Lattice, Link};
 use crate::scene::Scene;
 use crate::units::nm;
@@ -31,6 +32,10 @@ pub struct State {
     pub motor_angle: f64,
     /// The unwrapped azimuth of the tip about the motor axis (rad), for unwrapping the next.
     pub tip_azimuth: f64,
+    /// With the implicit-tethers integrator: the positions (cm) at which the tethers' mobility
+    /// was last measured, once the motor part has twisted away from its initial configuration
+    /// ([`crate::integrator`]); `None`: the initial configuration.
+    pub tether_reference: Option<Vec<[f64; 3]>>,
 }
 
 /// The guard's limit on the advective CFL number max |u| dt / h of the fluid (with advection):
@@ -79,6 +84,9 @@ pub enum Tripped {
     /// A spring left the domain of its law.
     #[error(transparent)]
     Spring(#[from] SpringError),
+    /// The implicit tethers' system could not be set up at the state's reference.
+    #[error("the implicit tethers' mobility could not be measured: {0}")]
+    Tethers(String),
 }
 
 impl Tripped {
@@ -145,6 +153,8 @@ pub struct Model {
     /// u^{n+1}; swapped into the state when a step with inertia is accepted. In Stokes scenes
     /// it is valid on `footprint` only.
     velocity_scratch: [Vec<f64>; 3],
+    /// The implicit correction of the axis springs, with [`Integrator::ImplicitTethers`].
+    tethers: Option<TetherSolve>,
     /// Energy and largest point speed of the last step.
     last: StepSummary,
 }
@@ -176,7 +186,7 @@ impl Model {
         let offset = scene.offset_nm.map(nm);
         let axis = [half + offset[0], half + offset[1]];
         let base_z = half - 0.5 * lattice.length() + offset[2];
-        let axis_springs = lattice
+        let axis_springs: Vec<AxisSpring> = lattice
             .axis_springs
             .iter()
             .map(|a| AxisSpring {
@@ -204,6 +214,26 @@ impl Model {
             .iter()
             .map(|l| 0.5 * l.stiffness * (0.5 * l.rest_length).powi(2))
             .sum();
+        let tethers = match scene.integrator {
+            Integrator::Explicit => None,
+            Integrator::ImplicitTethers if axis_springs.is_empty() => None,
+            Integrator::ImplicitTethers => {
+                let reference: Vec<[f64; 3]> = lattice
+                    .positions
+                    .iter()
+                    .map(|p| [p[0] + axis[0], p[1] + axis[1], p[2] + base_z])
+                    .collect();
+                Some(TetherSolve::new(
+                    grid,
+                    scene.viscosity_poise,
+                    threads,
+                    scene.dt_s,
+                    axis,
+                    &axis_springs,
+                    &reference,
+                )?)
+            }
+        };
         let n = lattice.point_count();
         let markers = scene.markers.as_ref().map_or(0, |m| m.around * m.along);
         let field = || {
@@ -234,6 +264,7 @@ impl Model {
             footprint: Footprint::empty(&grid),
             velocity_scratch: field(),
             lattice,
+            tethers,
             last: StepSummary::default(),
         })
     }
@@ -289,6 +320,7 @@ impl Model {
             markers,
             motor_angle: 0.0,
             tip_azimuth: 0.0,
+            tether_reference: None,
         }
     }
 
@@ -500,6 +532,43 @@ impl Model {
             max_speed = max_speed.max(speed);
             *new = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
         }
+        if let Some(tethers) = &mut self.tethers {
+            // The correction uses the mobility measured at the state's reference configuration
+            // (measured anew if another one was built last), so that a resumed run repeats it.
+            if let Some(reference) = &state.tether_reference {
+                if !tethers.measured_at(reference) {
+                    *tethers = TetherSolve::new(
+                        self.grid,
+                        self.scene.viscosity_poise,
+                        self.fluid.threads(),
+                        dt,
+                        self.axis,
+                        &self.axis_springs,
+                        reference,
+                    )
+                    .map_err(|e| fail(Tripped::Tethers(e.to_string())))?;
+                }
+            }
+            // The tethered points and their neighbours move by the implicit correction too, so
+            // the guard and the summary take every point's speed from its displacement.
+            tethers.correct(
+                &state.positions,
+                &self.point_velocity,
+                &mut self.new_positions,
+            );
+            worst = (0, 0.0);
+            for (k, (x, new)) in state.positions.iter().zip(&self.new_positions).enumerate() {
+                let d = [new[0] - x[0], new[1] - x[1], new[2] - x[2]];
+                let speed = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() / dt;
+                if !speed.is_finite() {
+                    return Err(fail(Tripped::NonFinite { point: k }));
+                }
+                if speed > worst.1 {
+                    worst = (k, speed);
+                }
+            }
+            max_speed = worst.1;
+        }
         let moved_h = worst.1 * dt / self.grid.h;
         if moved_h > limit_h {
             return Err(fail(Tripped::FastPoint {
@@ -533,7 +602,13 @@ impl Model {
                 *x = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
             }
         }
-        // Accept the step.
+        // Accept the step; the next one measures the tethers' mobility anew where the motor
+        // part has twisted away from the configuration it was measured at.
+        if let Some(tethers) = &self.tethers {
+            if tethers.twist_since(&self.new_positions) > crate::integrator::REFRESH_TWIST_RAD {
+                state.tether_reference = Some(self.new_positions.clone());
+            }
+        }
         std::mem::swap(&mut state.positions, &mut self.new_positions);
         if let Some(u) = &mut state.velocity {
             std::mem::swap(u, &mut self.velocity_scratch);

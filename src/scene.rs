@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::elastic::SpringLaw;
 use crate::error::{require_non_negative, require_positive, ParamError};
 use crate::fluid::Precision;
+use crate::integrator::Integrator;
 use crate::lattice::LatticeParams;
 
 /// Passive fluid markers (Figs. 10-12) on a cylinder around the filament.
@@ -71,6 +72,12 @@ pub struct Scene {
     /// out of the scene's JSON when "f64", so the keys of f64 runs do not change.
     #[serde(skip_serializing_if = "Precision::is_double")]
     pub transform_precision: Precision,
+    /// The time integrator: "explicit" (default, the paper's scheme) or "implicit-tethers"
+    /// (the motor's axis springs backward Euler through the fluid, so dt is limited by the
+    /// lattice alone: see [`crate::integrator`]). Left out of the scene's JSON when
+    /// "explicit", so the keys of explicit runs do not change.
+    #[serde(skip_serializing_if = "Integrator::is_explicit")]
+    pub integrator: Integrator,
     /// The guard stops a run when a point moves more than this fraction of h in one step.
     /// Default 0.25: the 4-point kernel is smooth over h, and a stable run at the paper's dt
     /// moves points by about 1e-3 h per step.
@@ -111,6 +118,7 @@ impl Default for Scene {
             diagnostics_every: 200,
             diagnostics_every_s: None,
             transform_precision: Precision::Double,
+            integrator: Integrator::Explicit,
             max_step_fraction_of_h: 0.25,
             allow_unstable_dt: false,
         }

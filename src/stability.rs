@@ -64,6 +64,12 @@ pub fn estimate(
     stencils.update(&state.positions);
     let n = state.positions.len();
     let (links, axis) = model.springs();
+    // An integrator that takes the axis springs implicitly is limited by the lattice alone.
+    let axis = if model.scene.integrator.tethers_implicit() {
+        &[]
+    } else {
+        axis
+    };
     let law = model.spring_law();
     // A deterministic start vector, so estimates are reproducible.
     let mut seed = 0x2545_f491_4f6c_dd1du64;

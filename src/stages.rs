@@ -208,6 +208,7 @@ impl StopAttrs {
                 Tripped::FastFluid { .. } => "fast_fluid",
                 Tripped::RunawayEnergy { .. } => "runaway_energy",
                 Tripped::Spring(_) => "spring",
+                Tripped::Tethers(_) => "tethers",
             }
             .to_string(),
             message: err.to_string(),
@@ -305,6 +306,9 @@ pub fn state_to_checkpoint(state: &State, attrs: &StateAttrs) -> Checkpoint {
     if let Some(m) = &state.markers {
         cp = cp.with("markers", ArrayData::vec3(m));
     }
+    if let Some(r) = &state.tether_reference {
+        cp = cp.with("tether_reference", ArrayData::vec3(r));
+    }
     cp
 }
 
@@ -362,6 +366,19 @@ pub fn checkpoint_to_state(
             ))
         }
     };
+    let tether_reference = match cp.array("tether_reference") {
+        None => None,
+        Some(a) => Some(
+            a.to_vec3()
+                .filter(|r| r.len() == positions.len())
+                .ok_or_else(|| {
+                    bad(format!(
+                        "`tether_reference` is not an array of shape [{}, 3]",
+                        positions.len()
+                    ))
+                })?,
+        ),
+    };
     Ok(State {
         step,
         time: scalars[0],
@@ -370,6 +387,7 @@ pub fn checkpoint_to_state(
         markers,
         motor_angle: scalars[1],
         tip_azimuth: scalars[2],
+        tether_reference,
     })
 }
 

@@ -281,6 +281,9 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
             "relax_grid",
             "motor_full",
             "outcome_full",
+            "motor_implicit",
+            "outcome_implicit",
+            "relax_implicit",
         ] {
             assert!(!s.nodes_of(stage).is_empty(), "{name}: `{stage}`");
         }
@@ -289,6 +292,8 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
             ("relax_dt", false),
             ("motor_grid", true),
             ("relax_grid", true),
+            ("motor_implicit", false),
+            ("relax_implicit", false),
         ] {
             let nodes: Vec<&study::Node> = s.nodes_of(stage).iter().map(|&i| &s.nodes[i]).collect();
             assert!(nodes.len() >= 3, "{name}: `{stage}` has at least 3 rungs");
@@ -343,9 +348,17 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
                 "{name}: `{}` differs from its stage's first probe in dt only",
                 n.id
             );
-            stiffness.push(n.scene.lattice.axis_stiffness_per_s0);
+            stiffness.push((
+                n.scene.integrator.name(),
+                n.scene.lattice.axis_stiffness_per_s0,
+            ));
         }
         stiffness.dedup();
-        assert_eq!(stiffness, vec![1.0, 10.0, 25.0, 100.0], "{name}");
+        let expect: Vec<(&str, f64)> = [1.0, 10.0, 25.0, 100.0]
+            .map(|k| ("explicit", k))
+            .into_iter()
+            .chain([10.0, 25.0, 100.0].map(|k| ("implicit-tethers", k)))
+            .collect();
+        assert_eq!(stiffness, expect, "{name}");
     }
 }

@@ -1,7 +1,9 @@
 //! `whirl bench`: what a step of the paper's scene costs on this machine, in both schemes:
 //! median step time, a breakdown by phase, the ratio to a full FFT round trip (the "FFT floor":
 //! 3 forward and 3 inverse real 3-D transforms of the grid), steps per second, and the time a
-//! paper-length run of 3e6 steps would take. Medians, because machines are noisy.
+//! paper-length run of 3e6 steps would take; then, for each integrator at its dt, the wall time
+//! per simulated second and the projected time of a 15 s run. Medians, because machines are
+//! noisy.
 
 use std::time::Instant;
 
@@ -10,6 +12,7 @@ use rustfft::num_complex::Complex;
 
 use crate::fluid::{Fft3, FluidSolver, Precision};
 use crate::ib::Stencils;
+use crate::integrator::Integrator;
 use crate::model::Model;
 use crate::scene::Scene;
 use crate::Error;
@@ -128,6 +131,40 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         println!(
             "  3e6 steps (15 s simulated, a paper-length run): {:.1} h",
             3e6 * step / 3.6e6
+        );
+    }
+    println!();
+    println!("integrators (Stokes, f64): wall time per simulated second, and a 15 s run");
+    for (integrator, dt) in [
+        (Integrator::Explicit, 5e-6),
+        (
+            Integrator::ImplicitTethers,
+            crate::integrator::IMPLICIT_TETHERS_DT_S,
+        ),
+    ] {
+        let scene = Scene {
+            integrator,
+            dt_s: dt,
+            ..stokes.clone()
+        };
+        let setup = Instant::now();
+        let mut model = Model::with_threads(&scene, threads)?;
+        let setup_s = setup.elapsed().as_secs_f64();
+        let mut state = model.initial_state();
+        let mut failed = None;
+        let step = median_ms(n, || {
+            if let Err(e) = model.step(&mut state) {
+                failed.get_or_insert(e);
+            }
+        });
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        let per_second = step * 1e-3 / dt;
+        println!(
+            "{:<17} dt {dt:.3e} s: {step:.3} ms per step, {per_second:.1} s per simulated s, a 15 s run {:.1} min (model set-up {setup_s:.2} s)",
+            integrator.name(),
+            15.0 * per_second / 60.0
         );
     }
     Ok(())

@@ -39,6 +39,11 @@ pub struct SimulateArgs {
     /// Steady Stokes each step (no inertia, no advection).
     #[arg(long)]
     stokes: bool,
+    /// The time integrator: "explicit" (the paper's scheme) or "implicit-tethers" (the motor's
+    /// axis springs implicit, so dt may reach the lattice's own stability limit, about 1.5e-4 s
+    /// in the paper's scene against 1.3e-5 s).
+    #[arg(long, value_name = "NAME", value_parser = ["explicit", "implicit-tethers"])]
+    integrator: Option<String>,
     /// Steps between diagnostic samples (in place of the scene's diagnostics_every_s).
     #[arg(long)]
     every: Option<usize>,
@@ -73,6 +78,9 @@ fn scene(args: &SimulateArgs) -> Result<Scene, Error> {
         .unwrap_or(scene.initial_bend_per_nm);
     scene.grid = args.grid.unwrap_or(scene.grid);
     scene.dt_s = args.dt_s.unwrap_or(scene.dt_s);
+    if let Some(name) = &args.integrator {
+        scene.integrator = crate::integrator::Integrator::from_name(name)?;
+    }
     if let Some(every) = args.every {
         scene.diagnostics_every = every;
         scene.diagnostics_every_s = None;
@@ -115,11 +123,12 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
     let mut state = model.initial_state();
     let est = stability::estimate(&model, &state, 60)?;
     println!(
-        "scene: {}^3 grid, box {} nm, dt {:e} s, {}, {} transforms, c = {:e} dyne, initial bend {:e} /nm, {} steps ({:e} s)",
+        "scene: {}^3 grid, box {} nm, dt {:e} s, {}, {} integrator, {} transforms, c = {:e} dyne, initial bend {:e} /nm, {} steps ({:e} s)",
         scene.grid,
         scene.box_nm,
         scene.dt_s,
         if scene.inertia { "Navier-Stokes (the paper's scheme)" } else { "steady Stokes" },
+        scene.integrator.name(),
         scene.transform_precision.name(),
         scene.motor_force_dyne,
         scene.initial_bend_per_nm,

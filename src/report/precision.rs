@@ -24,8 +24,11 @@
 //! (a motor run in the paper's full scheme, with inertia and advection, compared with the
 //! dt-ladder rung of the same dt and grid), and optionally `motor_f32` with `outcome_f32` and
 //! `relax_f32` (the same motor and relaxation runs with f32 transforms, compared with the f64
-//! dt-ladder rungs of the same setting). Nothing is computed here but differences, norms and
-//! orders of stored values.
+//! dt-ladder rungs of the same setting), and optionally `motor_implicit`, `outcome_implicit`
+//! and `relax_implicit` (a dt ladder of the implicit-tethers integrator, swept over
+//! `scene.dt_s`, whose reference is the explicit dt ladder's: its errors are against the
+//! paper's scheme refined). Nothing is computed here but differences, norms and orders of
+//! stored values.
 
 use super::{Report, StudyView};
 use crate::plot::{log_log_plot, Axes, Series};
@@ -45,20 +48,32 @@ struct Ladder {
     relax: &'static str,
     /// It varies the grid (true) or dt (false).
     grid: bool,
+    /// The ladder whose reference (finest rung) this one is measured against, if not its own
+    /// finest rung: the implicit integrator's dt ladder ends at the explicit one's reference.
+    reference: Option<&'static str>,
 }
 
-const LADDERS: [Ladder; 2] = [
+const LADDERS: [Ladder; 3] = [
     Ladder {
         name: "dt",
         outcome: "outcome_dt",
         relax: "relax_dt",
         grid: false,
+        reference: None,
     },
     Ladder {
         name: "grid",
         outcome: "outcome_grid",
         relax: "relax_grid",
         grid: true,
+        reference: None,
+    },
+    Ladder {
+        name: "implicit-tethers dt",
+        outcome: "outcome_implicit",
+        relax: "relax_implicit",
+        grid: false,
+        reference: Some("dt"),
     },
 ];
 
@@ -164,7 +179,12 @@ fn step_size(view: &StudyView, i: usize, grid: bool) -> f64 {
 
 fn setting(view: &StudyView, i: usize) -> String {
     let scene = &view.study.nodes[i].scene;
-    format!("m = {}, dt = {:e} s", scene.grid, scene.dt_s)
+    let integrator = if scene.integrator.is_explicit() {
+        String::new()
+    } else {
+        format!(", {}", scene.integrator.name())
+    };
+    format!("m = {}, dt = {:e} s{integrator}", scene.grid, scene.dt_s)
 }
 
 /// The frequency rung of the analysis node `j` (of a motor run), or what is missing.
@@ -280,15 +300,27 @@ pub struct LadderResult {
 /// The ladders of the study as the store holds them, and what is missing (one message each).
 pub fn ladders(view: &StudyView) -> Result<(Vec<LadderResult>, Vec<String>), Error> {
     let mut missing = Vec::new();
-    let mut out = Vec::new();
+    let mut out: Vec<LadderResult> = Vec::new();
     for ladder in &LADDERS {
         let grid = ladder.grid;
-        let frequency = rungs(view, ladder.outcome, &mut missing, |j| {
+        let mut frequency = rungs(view, ladder.outcome, &mut missing, |j| {
             frequency_rung(view, j, grid)
         })?;
-        let tip = rungs(view, ladder.relax, &mut missing, |i| {
+        let mut tip = rungs(view, ladder.relax, &mut missing, |i| {
             tip_rung(view, i, grid)
         })?;
+        // A ladder measured against another's reference ends with that rung (when it has rungs
+        // of its own: a study without the ladder's stages leaves it empty).
+        if let Some(other) = ladder
+            .reference
+            .and_then(|r| out.iter().find(|l| l.name == r))
+        {
+            for (own, theirs) in [(&mut frequency, &other.frequency), (&mut tip, &other.tip)] {
+                if let (false, Some(last)) = (own.is_empty(), theirs.rungs.last()) {
+                    own.push(last.clone());
+                }
+            }
+        }
         let (frequency, tip) = (measure(frequency, false), measure(tip, true));
         out.push(LadderResult {
             name: ladder.name,

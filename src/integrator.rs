@@ -1,0 +1,429 @@
+//! The time integrators of the IB step, and the implicit treatment of the motor's axis springs.
+//!
+//! At the paper's Reynolds number a step is forward Euler on dX/dt = M F(X) (M = J L^-1 S the
+//! IB mobility), stable while dt < 2 / lambda_max(M K) ([`crate::stability`]). In the paper's
+//! scene the fastest mode is the collective motion of the inner motor points on their stiff
+//! axis springs (10 S0): it caps dt at 1.3e-5 s, while the lattice alone allows 1.5e-4 s.
+//!
+//! [`Integrator::ImplicitTethers`] takes the axis springs' force at the end of the step,
+//! linearised (backward Euler on the tethers, explicit for everything else). With the explicit
+//! displacement w = dt U^n of the tethered points (U^n the interpolated velocity of the step),
+//! the tethers' force changes by dF = -K_t (w + d_T) over the step, and every point moves by the
+//! extra d = dt M dF. Restricted to the tethered points T this is
+//!
+//! ```text
+//! (I + dt M_TT K_t) d_T = -dt M_TT K_t w,
+//! ```
+//!
+//! a 3 |T| system coupled through the fluid (a point-local fix would miss that coupling). An
+//! axis spring of stiffness k_j at its rest length (as built) has the Hessian k_j e_j e_j^T, e_j
+//! the unit radial vector, so K_t = B D B^T with B the |T| radial columns and D = diag(k_j).
+//! The Woodbury identity then gives the radial force corrections s (dyne) from a |T| x |T|
+//! system, and the displacement of every near point P from them:
+//!
+//! ```text
+//! (D^-1 + dt B^T M_TT B) s = B^T w,      d_P = -dt M_PT B s.
+//! ```
+//!
+//! M_PT B is measured by |T| Stokes solves of a unit radial force at each tethered point, and
+//! S = D^-1 + dt B^T M_TT B is inverted, at a reference configuration. The motor part turns
+//! about its axis while its points stay on their tethers, so a step rotates each near point's
+//! w and d into and out of the reference by that point's own turn about the axis:
+//! M(R X) = R M(X) R^T up to the grid's anisotropy, which only perturbs the implicit correction
+//! (the forces themselves are exact). The motor's torque also twists the motor part, which
+//! changes the mobility between its points: when a near point has turned by more than
+//! [`REFRESH_TWIST_RAD`] relative to the near points' mean since the reference, the next step
+//! measures the mobility anew at the current configuration, which the state keeps
+//! ([`crate::model::State::tether_reference`]) so that a resumed run repeats it. P is the motor
+//! part and the points within [`NEAR_RADIUS_H`] mesh widths of a tethered point; farther points
+//! miss the correction's far field, which is of order dt dF = O(dt^2) per step on a smooth
+//! solution.
+//!
+//! The result is first order in dt, like the explicit scheme, and its largest stable dt is the
+//! lattice's own, 2 / lambda_max(M K_links) (the stability estimate leaves the axis springs out
+//! for it). The Stokes mobility is used also with inertia: its memory rho h^2 / (mu dt) is below
+//! 1e-5 at the paper's dt and smaller at larger ones. The guide: docs/integrators.md.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ParamError;
+use crate::fluid::{FluidParams, FluidSolver, Precision};
+use crate::ib::{Footprint, Grid, Stencils};
+use crate::lattice::AxisSpring;
+
+/// The time integrator of a run: a scene field, `integrator = "explicit"` (the default, the
+/// paper's scheme bit for bit, left out of the scene's JSON so existing keys stay valid) or
+/// `"implicit-tethers"`.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
+pub enum Integrator {
+    /// Forward Euler on every force (the paper's section 4): stable below about 1.3e-5 s in the
+    /// paper's scene, set by the axis springs.
+    #[default]
+    #[serde(rename = "explicit")]
+    Explicit,
+    /// The axis springs backward Euler (linearised, through the fluid), the lattice and the
+    /// motor explicit: stable up to the lattice's own limit, about 1.5e-4 s in the paper's scene.
+    #[serde(rename = "implicit-tethers")]
+    ImplicitTethers,
+}
+
+impl Integrator {
+    /// Every integrator, in the order `--help` lists them.
+    pub const ALL: [Integrator; 2] = [Integrator::Explicit, Integrator::ImplicitTethers];
+
+    /// The name in a scene file and on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Integrator::Explicit => "explicit",
+            Integrator::ImplicitTethers => "implicit-tethers",
+        }
+    }
+
+    /// The integrator called `name`; the error lists the names.
+    pub fn from_name(name: &str) -> Result<Integrator, ParamError> {
+        Integrator::ALL
+            .into_iter()
+            .find(|i| i.name() == name)
+            .ok_or_else(|| {
+                ParamError::new(
+                    "integrator",
+                    name,
+                    "must be \"explicit\" or \"implicit-tethers\"",
+                )
+            })
+    }
+
+    /// True for the default, which scene JSON leaves out.
+    pub fn is_explicit(&self) -> bool {
+        *self == Integrator::Explicit
+    }
+
+    /// True if the axis springs are integrated implicitly, so the stability estimate leaves
+    /// them out.
+    pub fn tethers_implicit(&self) -> bool {
+        *self == Integrator::ImplicitTethers
+    }
+}
+
+/// The dt (s) that `whirl bench` times the implicit integrator at, and that the full studies
+/// use with it: two thirds of the lattice's stability limit in the paper's scene (1.509e-4 s).
+pub const IMPLICIT_TETHERS_DT_S: f64 = 1e-4;
+
+/// The implicit correction's mobility is measured anew when a near point has turned about the
+/// axis by more than this (rad) relative to the near points' mean turn since the configuration
+/// it was measured at: the twist of the motor part changes the mobility between its points,
+/// while a turn of the whole part is followed by rotating with each point.
+pub const REFRESH_TWIST_RAD: f64 = 0.1;
+
+/// Points within this many mesh widths of a tethered point get the implicit correction's
+/// displacement (beside the whole motor part): the 4-point kernels of two points interact
+/// directly within 4 h, beyond it only through the fluid's far field.
+pub const NEAR_RADIUS_H: f64 = 4.0;
+
+/// The implicit correction of the axis springs for one scene and dt (module docs).
+#[derive(Debug, Clone)]
+pub struct TetherSolve {
+    /// The motor axis (x, y) in the box (cm).
+    axis: [f64; 2],
+    /// dt (s).
+    dt: f64,
+    /// The positions it was measured at (cm).
+    measured_at: Vec<[f64; 3]>,
+    /// The near points P that the correction moves.
+    near: Vec<usize>,
+    /// Their unit directions from the axis in the reference configuration (x, y).
+    reference: Vec<[f64; 2]>,
+    /// Where each tethered (inner motor) point is in `near`.
+    tether_rows: Vec<usize>,
+    /// The tethered points' unit radial vectors e_j in the reference configuration: the
+    /// columns of B.
+    radial: Vec<[f64; 3]>,
+    /// Each near point's rotation (cos, sin) about the axis since the reference.
+    rotation: Vec<[f64; 2]>,
+    /// S^-1 = (D^-1 + dt B^T M_TT B)^-1, |T| x |T| row-major (dyne/cm).
+    s_inverse: Vec<f64>,
+    /// -dt M_PT B, (3 |P|) x |T| row-major (cm per dyne): the displacement of the near points
+    /// per unit radial force correction.
+    response: Vec<f64>,
+    /// B^T R^T w (cm), one per tethered point.
+    radial_scratch: Vec<f64>,
+    /// The radial force corrections s (dyne), one per tethered point.
+    forces: Vec<f64>,
+}
+
+impl TetherSolve {
+    /// Measures the mobility of the tethered points in the reference configuration
+    /// `positions` (the straight motor part as placed in the box) with |T| Stokes solves on
+    /// `threads` threads, and factors the tethers' system for `dt` (s).
+    pub fn new(
+        grid: Grid,
+        viscosity_poise: f64,
+        threads: usize,
+        dt: f64,
+        axis: [f64; 2],
+        axis_springs: &[AxisSpring],
+        positions: &[[f64; 3]],
+    ) -> Result<TetherSolve, ParamError> {
+        let tethered: Vec<usize> = axis_springs.iter().map(|a| a.point as usize).collect();
+        let radial: Vec<[f64; 3]> = axis_springs
+            .iter()
+            .map(|a| {
+                let p = positions[a.point as usize];
+                let d = [p[0] - a.anchor[0], p[1] - a.anchor[1], p[2] - a.anchor[2]];
+                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                d.map(|c| c / len)
+            })
+            .collect();
+        let motor_top = tethered
+            .iter()
+            .map(|&k| positions[k][2])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let reach = NEAR_RADIUS_H * grid.h;
+        let near: Vec<usize> = (0..positions.len())
+            .filter(|&k| {
+                positions[k][2] <= motor_top
+                    || tethered
+                        .iter()
+                        .any(|&j| crate::lattice::distance(positions[k], positions[j]) <= reach)
+            })
+            .collect();
+        let reference = near
+            .iter()
+            .map(|&k| {
+                let (x, y) = (positions[k][0] - axis[0], positions[k][1] - axis[1]);
+                let len = x.hypot(y);
+                [x / len, y / len]
+            })
+            .collect();
+        // The mobility columns M_PT e_j: a unit radial force at tethered point j, spread, solved
+        // on the near points' columns, interpolated at the near points.
+        let mut stokes = FluidSolver::with_threads(
+            grid,
+            FluidParams {
+                mu: viscosity_poise,
+                rho: 0.0,
+                dt: 0.0,
+                inertia: false,
+                advection: false,
+                precision: Precision::Double,
+            },
+            threads,
+        )?;
+        let near_positions: Vec<[f64; 3]> = near.iter().map(|&k| positions[k]).collect();
+        let mut near_stencils = Stencils::new(grid);
+        near_stencils.update(&near_positions);
+        let mut footprint = Footprint::empty(&grid);
+        near_stencils.add_to_footprint(&mut footprint);
+        footprint.finish();
+        let field = || std::array::from_fn::<Vec<f64>, 3, _>(|_| vec![0.0; grid.len()]);
+        let (mut force, mut velocity) = (field(), field());
+        let mut one = Stencils::new(grid);
+        let mut at_near = vec![[0.0; 3]; near.len()];
+        let (nt, np) = (tethered.len(), near.len());
+        let mut mobility = vec![0.0; 3 * np * nt];
+        for (j, (&k, e)) in tethered.iter().zip(&radial).enumerate() {
+            one.update(&[positions[k]]);
+            one.spread_add(&[*e], &mut force);
+            stokes.solve_on(&force, &footprint, &mut velocity);
+            near_stencils.interpolate(&velocity, &mut at_near);
+            footprint.zero(&mut force);
+            for (p, u) in at_near.iter().enumerate() {
+                for c in 0..3 {
+                    mobility[(3 * p + c) * nt + j] = u[c];
+                }
+            }
+        }
+        // S = D^-1 + dt B^T M_TT B.
+        let tether_rows: Vec<usize> = tethered
+            .iter()
+            .map(|k| near.iter().position(|q| q == k).expect("T is in P"))
+            .collect();
+        let mut s = vec![0.0; nt * nt];
+        for (i, (&p, e)) in tether_rows.iter().zip(&radial).enumerate() {
+            for j in 0..nt {
+                let along: f64 = (0..3).map(|c| e[c] * mobility[(3 * p + c) * nt + j]).sum();
+                s[i * nt + j] = dt * along;
+            }
+            s[i * nt + i] += 1.0 / axis_springs[i].stiffness;
+        }
+        let s_inverse = invert(nt, s).ok_or_else(|| {
+            ParamError::new(
+                "integrator",
+                "implicit-tethers",
+                "the tethers' implicit system is singular (axis springs of zero stiffness?)",
+            )
+        })?;
+        let response = mobility.iter().map(|m| -dt * m).collect();
+        Ok(TetherSolve {
+            axis,
+            dt,
+            rotation: vec![[1.0, 0.0]; near.len()],
+            measured_at: positions.to_vec(),
+            near,
+            reference,
+            tether_rows,
+            radial,
+            s_inverse,
+            response,
+            radial_scratch: vec![0.0; nt],
+            forces: vec![0.0; nt],
+        })
+    }
+
+    /// True if this solve was measured at `positions`.
+    pub fn measured_at(&self, positions: &[[f64; 3]]) -> bool {
+        self.measured_at == positions
+    }
+
+    /// The largest turn about the axis (rad) of a near point at `positions`, relative to the
+    /// near points' mean turn, since the configuration this solve was measured at.
+    pub fn twist_since(&self, positions: &[[f64; 3]]) -> f64 {
+        let turn = |k: usize, r0: &[f64; 2]| {
+            let (x, y) = (
+                positions[k][0] - self.axis[0],
+                positions[k][1] - self.axis[1],
+            );
+            (r0[0] * y - r0[1] * x).atan2(r0[0] * x + r0[1] * y)
+        };
+        // Turns relative to the first near point's, wrapped into (-pi, pi]: free of the wrap of
+        // the whole part's turn.
+        let first = turn(self.near[0], &self.reference[0]);
+        let relative = self.near.iter().zip(&self.reference).map(|(&k, r0)| {
+            let d = turn(k, r0) - first;
+            d.sin().atan2(d.cos())
+        });
+        let mean = relative.clone().sum::<f64>() / self.near.len() as f64;
+        relative.map(|t| (t - mean).abs()).fold(0.0, f64::max)
+    }
+
+    /// Adds the implicit correction d_P to `new_positions` (cm), from the points' positions
+    /// X^n (cm) and their interpolated velocities U^n (cm/s) of the explicit step.
+    pub fn correct(
+        &mut self,
+        positions: &[[f64; 3]],
+        velocities: &[[f64; 3]],
+        new_positions: &mut [[f64; 3]],
+    ) {
+        // Each near point's rotation about the axis since the reference, as (cos, sin).
+        for ((r, &k), r0) in self
+            .rotation
+            .iter_mut()
+            .zip(&self.near)
+            .zip(&self.reference)
+        {
+            let (x, y) = (
+                positions[k][0] - self.axis[0],
+                positions[k][1] - self.axis[1],
+            );
+            let len = x.hypot(y);
+            *r = [(r0[0] * x + r0[1] * y) / len, (r0[0] * y - r0[1] * x) / len];
+        }
+        // B^T w with w = dt U_T, each w_j in its point's reference frame.
+        for ((b, &row), e) in self
+            .radial_scratch
+            .iter_mut()
+            .zip(&self.tether_rows)
+            .zip(&self.radial)
+        {
+            let [cos, sin] = self.rotation[row];
+            let w = velocities[self.near[row]].map(|c| self.dt * c);
+            let w0 = [cos * w[0] + sin * w[1], -sin * w[0] + cos * w[1], w[2]];
+            *b = e[0] * w0[0] + e[1] * w0[1] + e[2] * w0[2];
+        }
+        // s = S^-1 B^T w.
+        let nt = self.tether_rows.len();
+        for (i, f) in self.forces.iter_mut().enumerate() {
+            let row = &self.s_inverse[i * nt..(i + 1) * nt];
+            *f = row
+                .iter()
+                .zip(&self.radial_scratch)
+                .map(|(a, b)| a * b)
+                .sum();
+        }
+        // d_P = -dt M_PT B s, each d_p turned from its point's reference frame.
+        for (p, (&k, &[cos, sin])) in self.near.iter().zip(&self.rotation).enumerate() {
+            let mut d0 = [0.0; 3];
+            for (c, d) in d0.iter_mut().enumerate() {
+                let row = &self.response[(3 * p + c) * nt..(3 * p + c + 1) * nt];
+                *d = row.iter().zip(&self.forces).map(|(a, b)| a * b).sum();
+            }
+            let x = &mut new_positions[k];
+            x[0] += cos * d0[0] - sin * d0[1];
+            x[1] += sin * d0[0] + cos * d0[1];
+            x[2] += d0[2];
+        }
+    }
+}
+
+/// The inverse of the n x n row-major matrix `a` by Gauss-Jordan elimination with partial
+/// pivoting; `None` if it is singular.
+fn invert(n: usize, mut a: Vec<f64>) -> Option<Vec<f64>> {
+    let mut inv = vec![0.0; n * n];
+    for i in 0..n {
+        inv[i * n + i] = 1.0;
+    }
+    for col in 0..n {
+        let pivot =
+            (col..n).max_by(|&r, &q| a[r * n + col].abs().total_cmp(&a[q * n + col].abs()))?;
+        if a[pivot * n + col] == 0.0 || !a[pivot * n + col].is_finite() {
+            return None;
+        }
+        for c in 0..n {
+            a.swap(col * n + c, pivot * n + c);
+            inv.swap(col * n + c, pivot * n + c);
+        }
+        let scale = 1.0 / a[col * n + col];
+        for c in 0..n {
+            a[col * n + c] *= scale;
+            inv[col * n + c] *= scale;
+        }
+        for r in 0..n {
+            if r != col {
+                let f = a[r * n + col];
+                if f != 0.0 {
+                    for c in 0..n {
+                        a[r * n + c] -= f * a[col * n + c];
+                        inv[r * n + c] -= f * inv[col * n + c];
+                    }
+                }
+            }
+        }
+    }
+    Some(inv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_bad_names_list_the_valid_ones() {
+        for i in Integrator::ALL {
+            assert_eq!(Integrator::from_name(i.name()).unwrap(), i);
+        }
+        let e = Integrator::from_name("rk4").unwrap_err().to_string();
+        assert!(
+            e.contains("explicit") && e.contains("implicit-tethers"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn inverse_times_matrix_is_identity() {
+        let n = 5;
+        let a: Vec<f64> = (0..n * n)
+            .map(|i| ((i * 7 + 3) % 11) as f64 - 5.0 + if i % (n + 1) == 0 { 20.0 } else { 0.0 })
+            .collect();
+        let inv = invert(n, a.clone()).unwrap();
+        for r in 0..n {
+            for c in 0..n {
+                let v: f64 = (0..n).map(|k| a[r * n + k] * inv[k * n + c]).sum();
+                let expect = if r == c { 1.0 } else { 0.0 };
+                assert!((v - expect).abs() < 1e-12, "({r},{c}) = {v}");
+            }
+        }
+        assert!(invert(2, vec![1.0, 2.0, 2.0, 4.0]).is_none());
+    }
+}

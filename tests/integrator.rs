@@ -1,0 +1,225 @@
+//! The implicit axis springs (`integrator = "implicit-tethers"`): stable far beyond the explicit
+//! limit and up to the lattice's own, converging to the explicit trajectory at first order, and
+//! resumable bit for bit on any thread count.
+
+use whirl::elastic::elastic_energy;
+use whirl::integrator::Integrator;
+use whirl::lattice::LatticeParams;
+use whirl::model::{Model, State};
+use whirl::scene::Scene;
+use whirl::stability;
+use whirl::stages;
+
+/// A short filament (120 subunits, 56 nm; motor 24 subunits) in a 230 nm box on a 32^3 grid
+/// (the paper's h), steady Stokes.
+fn small_scene(integrator: Integrator) -> Scene {
+    Scene {
+        grid: 32,
+        box_nm: 230.0,
+        inertia: false,
+        advection: false,
+        lattice: LatticeParams {
+            subunits_per_layer: 120,
+            motor_subunits: 24,
+            ..Default::default()
+        },
+        motor_force_dyne: 2.3e-12,
+        initial_bend_per_nm: 2e-3,
+        integrator,
+        ..Scene::default()
+    }
+}
+
+fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| {
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The state after `duration` (s) at `dt` (s), or the step that failed.
+fn run_for(scene: &Scene, dt: f64, duration: f64) -> Result<State, u64> {
+    let mut model = Model::new(&Scene {
+        dt_s: dt,
+        ..scene.clone()
+    })
+    .unwrap();
+    let mut state = model.initial_state();
+    let steps = (duration / dt).round() as u64;
+    for _ in 0..steps {
+        model.step(&mut state).map_err(|e| e.step)?;
+    }
+    Ok(state)
+}
+
+/// With axis springs of 100 S0 the explicit limit is set by them; the implicit integrator's
+/// estimate leaves them out and is many times larger, and it is the real limit of the implicit
+/// step: a perturbed filament relaxes at 0.8 times it and blows up at 1.25 times it, while the
+/// explicit step blows up at the same 0.8.
+#[test]
+fn implicit_tethers_are_stable_up_to_the_lattice_limit() {
+    let stiff = |integrator| Scene {
+        motor_force_dyne: 0.0,
+        initial_bend_per_nm: 0.0,
+        lattice: LatticeParams {
+            axis_stiffness_per_s0: 100.0,
+            ..small_scene(integrator).lattice
+        },
+        ..small_scene(integrator)
+    };
+    let estimate = |integrator| {
+        let model = Model::new(&stiff(integrator)).unwrap();
+        let state = model.initial_state();
+        stability::estimate(&model, &state, 80).unwrap()
+    };
+    let (explicit, implicit) = (
+        estimate(Integrator::Explicit),
+        estimate(Integrator::ImplicitTethers),
+    );
+    assert!(
+        explicit.stiffest[0].description.contains("axis spring"),
+        "{:?}",
+        explicit.stiffest
+    );
+    assert!(
+        !implicit.stiffest[0].description.contains("axis spring"),
+        "{:?}",
+        implicit.stiffest
+    );
+    assert!(
+        implicit.max_stable_dt_s > 10.0 * explicit.max_stable_dt_s,
+        "explicit {:e} s, implicit {:e} s",
+        explicit.max_stable_dt_s,
+        implicit.max_stable_dt_s
+    );
+    let energy_after = |integrator, dt: f64, steps: u64| {
+        let mut model = Model::new(&Scene {
+            dt_s: dt,
+            ..stiff(integrator)
+        })
+        .unwrap();
+        let mut s = model.initial_state();
+        let mut x = 0x9e3779b97f4a7c15u64;
+        for p in s.positions.iter_mut() {
+            for c in p.iter_mut() {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                *c += 1e-9 * ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
+            }
+        }
+        let (links, axis) = model.springs();
+        let e0 = elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap();
+        for _ in 0..steps {
+            if model.step(&mut s).is_err() {
+                return f64::INFINITY;
+            }
+        }
+        let (links, axis) = model.springs();
+        elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap() / e0
+    };
+    let dt = implicit.max_stable_dt_s;
+    let below = energy_after(Integrator::ImplicitTethers, 0.8 * dt, 400);
+    let above = energy_after(Integrator::ImplicitTethers, 1.25 * dt, 400);
+    let explicit_below = energy_after(Integrator::Explicit, 0.8 * dt, 400);
+    eprintln!("implicit dt_max = {dt:e} s (explicit {:e} s); energy ratio after 400 steps: 0.8 dt_max {below:e}, 1.25 dt_max {above:e}, explicit at 0.8 dt_max {explicit_below:e}", explicit.max_stable_dt_s);
+    assert!(
+        below < 1.0,
+        "the implicit step grew below its limit: {below}"
+    );
+    assert!(
+        above > 1e3,
+        "the implicit step did not grow above its limit: {above}"
+    );
+    assert!(
+        explicit_below > 1e3,
+        "the explicit step did not blow up: {explicit_below}"
+    );
+}
+
+/// The implicit step is a first-order scheme for the same equations: its distance from a
+/// fine explicit reference halves with dt (observed order within 0.7 to 1.4) and is a small
+/// fraction of the distance the points travel.
+#[test]
+fn implicit_tethers_converge_to_the_explicit_trajectory() {
+    let duration = 0.008;
+    let reference = run_for(&small_scene(Integrator::Explicit), 2.5e-6, duration).unwrap();
+    let start = Model::new(&small_scene(Integrator::Explicit))
+        .unwrap()
+        .initial_state();
+    let travel = max_distance(&reference.positions, &start.positions);
+    let error = |dt| {
+        let state = run_for(&small_scene(Integrator::ImplicitTethers), dt, duration).unwrap();
+        max_distance(&state.positions, &reference.positions)
+    };
+    let (coarse, fine) = (error(1e-4), error(5e-5));
+    let order = (coarse / fine).log2();
+    eprintln!(
+        "travel {travel:e} cm; error at dt 1e-4 s {coarse:e} cm, at 5e-5 s {fine:e} cm; order {order:.3}"
+    );
+    assert!((0.7..1.4).contains(&order), "observed order {order}");
+    assert!(
+        coarse < 0.05 * travel,
+        "error {coarse:e} of travel {travel:e}"
+    );
+}
+
+/// The implicit step's only memory is the state's tether reference (the configuration its
+/// mobility was last measured at): a run continued through a checkpoint by a new model (as a
+/// resume builds one) on another thread count equals the straight run, bit for bit, after the
+/// motor part has twisted enough for the mobility to be measured anew.
+#[test]
+fn implicit_tethers_resume_bitwise_on_any_thread_count() {
+    let scene = Scene {
+        dt_s: 1e-4,
+        ..small_scene(Integrator::ImplicitTethers)
+    };
+    let steps = 300;
+    let straight = {
+        let mut model = Model::with_threads(&scene, 1).unwrap();
+        let mut state = model.initial_state();
+        for _ in 0..steps {
+            model.step(&mut state).unwrap();
+        }
+        state
+    };
+    let resumed = {
+        let mut model = Model::with_threads(&scene, 2).unwrap();
+        let mut state = model.initial_state();
+        while state.tether_reference.is_none() {
+            model.step(&mut state).unwrap();
+        }
+        let refreshed_at = state.step;
+        for _ in 0..7 {
+            model.step(&mut state).unwrap();
+        }
+        assert!(
+            refreshed_at + 7 < steps,
+            "the reference was first renewed at step {refreshed_at}"
+        );
+        let cp = stages::state_to_checkpoint(
+            &state,
+            &stages::StateAttrs::new("test", &scene, &state, 0.0),
+        );
+        let mut model = Model::with_threads(&scene, 2).unwrap();
+        let mut state = stages::checkpoint_to_state(&model, &cp, "test").unwrap();
+        while state.step < steps {
+            model.step(&mut state).unwrap();
+        }
+        state
+    };
+    let bits = |s: &State| -> Vec<u64> {
+        s.positions
+            .iter()
+            .chain(s.tether_reference.iter().flatten())
+            .flatten()
+            .map(|x| x.to_bits())
+            .collect()
+    };
+    assert!(straight.tether_reference.is_some());
+    assert_eq!(bits(&straight), bits(&resumed));
+    let start = Model::new(&scene).unwrap().initial_state();
+    assert!(max_distance(&straight.positions, &start.positions) > 1e-8);
+}
