@@ -101,6 +101,28 @@ kind = "run"
 from = "filament"
 scene = { initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0, transform_precision = "f32" }
 duration_s = 0.002
+
+[[stage]]
+id = "motor_implicit"
+kind = "run"
+from = "filament"
+scene = { initial_bend_per_nm = 8.6e-4, integrator = "implicit-tethers" }
+duration_s = 0.002
+sweep = { "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }
+
+[[stage]]
+id = "outcome_implicit"
+kind = "analyze"
+from = "motor_implicit"
+window_s = [0.00095, 0.00205]
+
+[[stage]]
+id = "relax_implicit"
+kind = "run"
+from = "filament"
+scene = { initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0, integrator = "implicit-tethers" }
+duration_s = 0.002
+sweep = { "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }
 "#;
 
 fn text(out: &std::process::Output) -> String {
@@ -193,6 +215,26 @@ fn a_dt_ladder_in_stokes_converges_at_first_order_and_the_report_shows_it() {
         }
     }
 
+    // The implicit integrator's ladder ends at the explicit ladder's reference, and its errors
+    // against it fall with dt.
+    let implicit = found
+        .iter()
+        .find(|l| l.name == "implicit-tethers dt")
+        .unwrap();
+    for (quantity, m) in [("frequency", &implicit.frequency), ("tip", &implicit.tip)] {
+        let sizes: Vec<f64> = m.rungs.iter().map(|r| r.step_size).collect();
+        assert_eq!(sizes, vec![5e-5, 2.5e-5, 1.25e-5, 2.5e-6], "{quantity}");
+        let e = &m.conv.error;
+        eprintln!(
+            "implicit {quantity}: errors {e:?}, relative {:?}",
+            m.relative
+        );
+        assert!(
+            e[0] > e[1] && e[1] > e[2] && e[2] > 0.0 && e[3] == 0.0,
+            "implicit {quantity}: errors fall toward the explicit reference: {e:?}"
+        );
+    }
+
     let grid = found.iter().find(|l| l.name == "grid").unwrap();
     let hs: Vec<f64> = grid.frequency.rungs.iter().map(|r| r.step_size).collect();
     assert_eq!(hs, vec![230.0 / 24.0, 230.0 / 32.0, 230.0 / 40.0]);
@@ -210,6 +252,13 @@ fn a_dt_ladder_in_stokes_converges_at_first_order_and_the_report_shows_it() {
     assert_eq!(rows.len(), 4, "{md}");
     assert!(rows[3].contains("reference") && rows[0].contains("m = 32, dt = 2e-5 s"));
     assert_eq!(md.lines().filter(|l| l.starts_with("| grid |")).count(), 3);
+    assert_eq!(
+        md.lines()
+            .filter(|l| l.starts_with("| implicit-tethers dt | m = 32, dt = "))
+            .count(),
+        4,
+        "{md}"
+    );
     assert!(
         !md.contains("Missing:")
             && md.contains("Recommended settings")
