@@ -9,7 +9,7 @@ time series as numpy arrays and prints them with their units. With --json, print
 instead (what tests/export.rs compares with `whirl show --json`).
 
 The layout (README, "Studies, keys and the store"):
-  STORE/store.json                             {"whirl_store_format": 1}
+  STORE/store.json                             {"whirl_store_format": 2}
   STORE/entries/<key>/                         a Zarr v3 group; attrs["whirl"]["kind"] is
                                                "result" or "trajectory"
   STORE/entries/<key>/checkpoints/<step:012>/  a checkpoint: positions [points, 3], scalars

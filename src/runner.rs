@@ -29,7 +29,8 @@ use crate::scene::Scene;
 use crate::stability::{self, StabilityEstimate};
 use crate::stages::{self, Outcome};
 use crate::store::{
-    ArrayData, Checkpoint, Key, LockOptions, LockStatus, Lookup, Store, StoreError, TimeSeries,
+    ArrayData, Checkpoint, Key, LockOptions, LockStatus, Lookup, Remedy, Repair, Store, StoreError,
+    TimeSeries,
 };
 use crate::study::{At, BisectDecide, BisectParameter, Bisection, Node, Study, Task};
 use crate::Error;
@@ -1134,6 +1135,11 @@ impl<'a> Runner<'a> {
     ///
     /// A run that ends at overwhirling stops at its first overwhirled sample at or before
     /// `target` ([`end_step`]), saving its checkpoint there, and returns that checkpoint's digest.
+    ///
+    /// A stored trajectory is reused only if every group up to `target` verifies
+    /// ([`crate::store::Trajectory::check`]); otherwise each damaged group is repaired as its
+    /// [`Remedy`] says (the same words `whirl verify` prints), which ends bitwise equal to an
+    /// undamaged run.
     fn advance(
         &mut self,
         node: &Node,
@@ -1143,15 +1149,52 @@ impl<'a> Runner<'a> {
         checkpoint_every: u64,
     ) -> Result<Reached, Error> {
         let traj = self.store.trajectory(key);
-        let end_at_overwhirling = ends_at_overwhirling(node);
-        let mut target = end_step(self.store, key, target, end_at_overwhirling)?;
-        if let Ok(cp) = traj.load(target) {
-            self.reused += 1;
-            self.emit(Event::Reused {
-                node: node.id.clone(),
-            });
-            return Ok(Reached::Target(cp.content_digest()));
+        let target = end_step(self.store, key, target, ends_at_overwhirling(node))?;
+        // Reused only if every group up to the target verifies: what `whirl verify` reports
+        // damaged is repaired here, as its remedy says.
+        let check = traj.check(Some(target))?;
+        if check.damaged.is_empty() {
+            if let Ok(cp) = traj.load(target) {
+                self.reused += 1;
+                self.emit(Event::Reused {
+                    node: node.id.clone(),
+                });
+                return Ok(Reached::Target(cp.content_digest()));
+            }
         }
+        for r in &check.damaged {
+            self.emit(Event::Warning(format!("`{}`: {r}", node.id)));
+        }
+        // A damaged checkpoint before the target is recomputed on its own, from the one before
+        // it (the trajectory beyond it stays); a broken series, damaged metadata and a damaged
+        // target are repaired on the way to the target.
+        for r in &check.damaged {
+            if let Remedy::Recompute { step, .. } = r.remedy {
+                if step < target {
+                    if let Reached::Stopped(s) =
+                        self.integrate(node, key, initial.clone(), step, checkpoint_every)?
+                    {
+                        return Ok(Reached::Stopped(s));
+                    }
+                }
+            }
+        }
+        self.integrate(node, key, initial, target, checkpoint_every)
+    }
+
+    /// Integrates the trajectory `key` of run `node` to step `target` (already [`end_step`]),
+    /// under its lock: repairs the entry's metadata ([`crate::store::Trajectory::create`]),
+    /// resumes ([`crate::store::Trajectory::resume`]) and steps, as [`Runner::advance`] says.
+    fn integrate(
+        &mut self,
+        node: &Node,
+        key: &Key,
+        initial: State,
+        mut target: u64,
+        checkpoint_every: u64,
+    ) -> Result<Reached, Error> {
+        let traj = self.store.trajectory(key);
+        let end_at_overwhirling = ends_at_overwhirling(node);
         let mut lock = self.store.lock(
             key,
             &LockOptions {
@@ -1165,10 +1208,10 @@ impl<'a> Runner<'a> {
                 node.id, info.pid, info.host
             )));
         }
-        let resume = traj.resume(&lock, target)?;
-        for d in &resume.damaged {
-            self.emit(Event::Warning(format!("{d}")));
+        if traj.dir().exists() {
+            traj.create(&lock)?;
         }
+        let resume = traj.resume(&lock, target)?;
         if let Some((step, stop)) = resume
             .from
             .as_ref()
@@ -1186,6 +1229,17 @@ impl<'a> Runner<'a> {
                     recorded: true,
                 });
                 return Ok(Reached::Stopped(step));
+            }
+        }
+        if let Some((step, cp)) = &resume.from {
+            if *step == target && stages::StopAttrs::of(cp).is_none() {
+                // Only metadata was repaired: the target checkpoint is there and verified.
+                lock.release()?;
+                self.reused += 1;
+                self.emit(Event::Reused {
+                    node: node.id.clone(),
+                });
+                return Ok(Reached::Target(cp.content_digest()));
             }
         }
         let mut model = Model::with_threads(&node.scene, self.threads)?;
@@ -1637,6 +1691,8 @@ impl<'a> Runner<'a> {
             // A partial run's wall time per step so far, from its latest checkpoint.
             let mut wall_per_step = None;
             let mut probe_keys = Vec::new();
+            // What `whirl run` repairs of a stored output (as `whirl verify` says it).
+            let mut damage = Vec::new();
             let (state, digest) = match node.task {
                 Task::Run { steps, .. } => {
                     let traj = self.store.trajectory(&key);
@@ -1644,6 +1700,7 @@ impl<'a> Runner<'a> {
                     match traj.load(last) {
                         Ok(cp) => {
                             end = Some(last);
+                            damage = traj.check(Some(last))?.damaged;
                             (NodeState::Done, Some(cp.content_digest()))
                         }
                         Err(_) => match traj.latest_verified(steps)?.found {
@@ -1688,7 +1745,14 @@ impl<'a> Runner<'a> {
                         }
                         (NodeState::Done, Some(cp.content_digest()))
                     }
-                    _ => (NodeState::Missing, None),
+                    Lookup::Damaged(d) => {
+                        damage.push(Repair {
+                            damage: d,
+                            remedy: Remedy::Result,
+                        });
+                        (NodeState::Missing, None)
+                    }
+                    Lookup::Missing => (NodeState::Missing, None),
                 },
             };
             // A bisection not done: how far the store holds its probes.
@@ -1720,6 +1784,16 @@ impl<'a> Runner<'a> {
                 ),
                 _ => bisection_why
                     .unwrap_or_else(|| "missing: no output with this key in the store".to_string()),
+            };
+            let why = match damage.as_slice() {
+                [] => why,
+                damage => {
+                    let each: Vec<String> = damage.iter().map(Repair::to_string).collect();
+                    match state {
+                        NodeState::Done => format!("{why}; but damaged: {}", each.join("; ")),
+                        _ => format!("damaged: {}", each.join("; ")),
+                    }
+                }
             };
             if let Some(d) = digest {
                 outputs[i] = Some(Output {

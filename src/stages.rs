@@ -238,14 +238,17 @@ impl StateAttrs {
     }
 }
 
-/// The store's tag of every group: its format and kind.
+/// The store's tag of every group: its format, kind and attribute digest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GroupTag {
-    /// The group format (1).
+    /// The group format (2).
     pub format: u32,
     /// `checkpoint`, `result`, `series-segment`, `trajectory`, ...
     pub kind: String,
+    /// blake3 (hex) of `whirl-attributes-v1\n` and the canonical JSON of the group's whole
+    /// attributes object without this member: every attribute value is covered.
+    pub attributes_blake3: String,
 }
 
 /// The digest record of one array.

@@ -1011,3 +1011,117 @@ fn a_killed_writer_leaves_only_complete_checkpoints() {
     store.gc(&keep).unwrap();
     assert!(fs::read_dir(store.tmp_dir()).unwrap().next().is_none());
 }
+
+// ---------------------------------------------------------------- attribute digests
+
+/// Rewrites the attributes of the group at `dir` with `edit` (as a hand edit of its zarr.json).
+fn edit_group_attrs(
+    dir: &Path,
+    edit: impl FnOnce(&mut serde_json::Map<String, serde_json::Value>),
+) {
+    let meta = dir.join("zarr.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&fs::read(&meta).unwrap()).unwrap();
+    edit(v["attributes"].as_object_mut().unwrap());
+    fs::write(&meta, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+}
+
+#[test]
+fn an_edited_attribute_of_any_group_is_detected_by_read_and_verify() {
+    let (_t, store) = store();
+    let key = Key::of(&json!({"traj": "attrs"})).unwrap();
+    let traj = store.trajectory(&key);
+    let l = lock(&store, &key);
+    run(&traj, &l, None, 20);
+    drop(l);
+    let result = Key::of(&json!({"result": "attrs"})).unwrap();
+    store.write_result(&result, &sample()).unwrap();
+    let groups: Vec<(&str, PathBuf, &str, serde_json::Value)> = vec![
+        (
+            "a result's value",
+            store.entry_dir(&result),
+            "time_s",
+            json!(0.006),
+        ),
+        (
+            "a result's nested value",
+            store.entry_dir(&result),
+            "key",
+            json!({"grid": 65}),
+        ),
+        (
+            "a checkpoint's time",
+            traj.checkpoint_dir(10).unwrap(),
+            "time_s",
+            json!(7.0),
+        ),
+        (
+            "a checkpoint's new attribute",
+            traj.checkpoint_dir(10).unwrap(),
+            "scene",
+            json!({}),
+        ),
+        (
+            "a segment's bounds",
+            traj.series_dir().join("000000000020"),
+            "columns",
+            json!(["tip_x", "motor_angle"]),
+        ),
+        ("the trajectory root", traj.dir(), "note", json!("edited")),
+        (
+            "the checkpoints group",
+            traj.checkpoints_dir(),
+            "note",
+            json!(1),
+        ),
+        ("the series group", traj.series_dir(), "note", json!(1)),
+    ];
+    for (what, dir, name, value) in groups {
+        let saved = fs::read(dir.join("zarr.json")).unwrap();
+        edit_group_attrs(&dir, |a| {
+            a.insert(name.to_string(), value.clone());
+        });
+        let e = whirl::store::checkpoint::read_header(&dir).unwrap_err();
+        assert_eq!(e.exit_code(), 2, "{what}: {e}");
+        assert!(
+            e.to_string().contains(&dir.display().to_string()),
+            "{what}: {e}"
+        );
+        assert!(e.to_string().contains("attribute"), "{what}: {e}");
+        let report = store.verify().unwrap();
+        let damaged: Vec<_> = report.damaged().collect();
+        assert!(
+            damaged.iter().any(|d| d.path == dir),
+            "{what}: verify names {}: {damaged:?}",
+            dir.display()
+        );
+        fs::write(dir.join("zarr.json"), saved).unwrap();
+        assert!(store.verify().unwrap().is_clean(), "{what}: restored");
+    }
+    // The edit of a value the caller reads back: a checkpoint and a result are not loaded.
+    edit_group_attrs(&traj.checkpoint_dir(20).unwrap(), |a| {
+        a.insert("time_s".into(), json!(99.0));
+    });
+    assert!(matches!(traj.load(20), Err(StoreError::Corrupt(_))));
+    edit_group_attrs(&store.entry_dir(&result), |a| {
+        a.insert("step".into(), json!(1001));
+    });
+    assert!(matches!(
+        store.load_result(&result).unwrap(),
+        Lookup::Damaged(_)
+    ));
+}
+
+#[test]
+fn a_store_of_the_format_before_attribute_digests_is_refused_with_what_to_do() {
+    let (_t, store) = store();
+    let marker = store.root().join("store.json");
+    fs::write(&marker, br#"{"whirl_store_format": 1}"#).unwrap();
+    for e in [
+        Store::open(store.root()).unwrap_err(),
+        Store::open_existing(store.root()).unwrap_err(),
+    ] {
+        assert_eq!(e.exit_code(), 2, "{e}");
+        let msg = e.to_string();
+        assert!(msg.contains("format 1") && msg.contains("--store"), "{msg}");
+    }
+}

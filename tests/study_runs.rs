@@ -529,3 +529,294 @@ fn checkpoints_match_the_committed_layout_schema() {
         "inertia: the velocity is saved; no markers"
     );
 }
+
+/// Every file under `store`'s `entries/`, by path relative to the store, with its bytes; a
+/// checkpoint's `zarr.json` as its attributes without the wall and CPU seconds spent (which a
+/// recomputation measures anew) and the attribute digest that covers them.
+fn entries_snapshot(store: &Path) -> Vec<(String, Vec<u8>)> {
+    snapshot(&store.join("entries"))
+        .into_iter()
+        .map(|(p, bytes)| {
+            let rel = p
+                .strip_prefix(store)
+                .unwrap()
+                .to_string_lossy()
+                .into_owned();
+            let parts: Vec<&str> = rel.split('/').collect();
+            let checkpoint_meta =
+                parts.len() == 5 && parts[2] == "checkpoints" && parts[4] == "zarr.json";
+            if !checkpoint_meta {
+                return (rel, bytes);
+            }
+            let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+            let attrs = v["attributes"].as_object_mut().unwrap();
+            attrs.remove("wall_s");
+            attrs.remove("cpu_s");
+            attrs["whirl"]
+                .as_object_mut()
+                .unwrap()
+                .remove("attributes_blake3");
+            (rel, serde_json::to_vec(&v).unwrap())
+        })
+        .collect()
+}
+
+/// Copies the folder `from` to `to` (which must not exist).
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let t = to.join(e.file_name());
+        if e.path().is_dir() {
+            copy_dir(&e.path(), &t);
+        } else {
+            std::fs::copy(e.path(), t).unwrap();
+        }
+    }
+}
+
+/// Damages a copy of a finished store with `damage`, checks that `whirl verify` reports it
+/// (exit 2) with `remedy` (what `whirl run` does), that `whirl run` repairs it, executing
+/// `steps`, and that the store then verifies and equals the undamaged one bit for bit.
+fn repaired(
+    base: &Dir,
+    study: &Path,
+    name: &str,
+    remedy: &str,
+    steps: u64,
+    damage: &dyn Fn(&Path),
+) {
+    let store = base.0.join(name);
+    copy_dir(&base.store(), &store);
+    damage(&store);
+    let verify = whirl(&store, &["verify"]);
+    let text = String::from_utf8_lossy(&verify.stdout);
+    assert_eq!(verify.status.code(), Some(2), "{name}: {text}");
+    assert!(text.contains(remedy), "{name}: {text}");
+    assert_eq!(
+        run_steps(&store, &[study.to_str().unwrap()]),
+        steps,
+        "{name}: steps executed by the repair"
+    );
+    let verify = whirl(&store, &["verify"]);
+    assert!(
+        verify.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&verify.stdout)
+    );
+    assert!(
+        entries_snapshot(&store) == entries_snapshot(&base.store()),
+        "{name}: the repaired store equals the undamaged one"
+    );
+    assert_eq!(run_steps(&store, &[study.to_str().unwrap()]), 0, "{name}");
+}
+
+#[test]
+fn the_damage_verify_reports_is_repaired_by_run_to_a_bitwise_equal_store() {
+    let d = Dir::new("repair");
+    let study = d.study(STUDY);
+    run_steps(&d.store(), &[study.to_str().unwrap()]);
+    let key = key_of(&plan(&d.store(), &study), "warmup");
+    let entry = |store: &Path| store.join("entries").join(key.as_str());
+    // The warm-up: checkpoints and segments every 50 steps up to 200.
+    repaired(
+        &d,
+        &study,
+        "truncated-segment-chunk",
+        "from its checkpoint at step 50",
+        150,
+        &|s| {
+            let chunk = entry(s).join("series/000000000100/motor_angle_rad/c/0");
+            std::fs::OpenOptions::new()
+                .write(true)
+                .open(chunk)
+                .unwrap()
+                .set_len(4)
+                .unwrap();
+        },
+    );
+    repaired(
+        &d,
+        &study,
+        "deleted-middle-segment",
+        "from its checkpoint at step 50",
+        150,
+        &|s| {
+            std::fs::remove_dir_all(entry(s).join("series/000000000100")).unwrap();
+        },
+    );
+    repaired(
+        &d,
+        &study,
+        "damaged-middle-checkpoint",
+        "recomputes the checkpoint at step 100 from the checkpoint at step 50",
+        50,
+        &|s| {
+            let chunk = entry(s).join("checkpoints/000000000100/positions/c/0/0");
+            let mut bytes = std::fs::read(&chunk).unwrap();
+            bytes[100] ^= 0x01;
+            std::fs::write(&chunk, bytes).unwrap();
+        },
+    );
+    repaired(
+        &d,
+        &study,
+        "deleted-root-metadata",
+        "rewrites this metadata",
+        0,
+        &|s| {
+            std::fs::remove_file(entry(s).join("zarr.json")).unwrap();
+        },
+    );
+    repaired(
+        &d,
+        &study,
+        "deleted-series",
+        "recomputes this run from its start",
+        200,
+        &|s| {
+            std::fs::remove_dir_all(entry(s).join("series")).unwrap();
+        },
+    );
+    repaired(
+        &d,
+        &study,
+        "deleted-checkpoints",
+        "recomputes this run from its start",
+        200,
+        &|s| {
+            std::fs::remove_dir_all(entry(s).join("checkpoints")).unwrap();
+        },
+    );
+    // The repaired store's layout is what zarr-python readers expect (the checkpoints group
+    // was recreated).
+    let store = d.0.join("deleted-checkpoints");
+    let meta: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(entry(&store).join("checkpoints/zarr.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(meta["attributes"]["whirl"]["kind"], "checkpoints");
+    let has_zarr = Command::new("python3")
+        .args(["-c", "import zarr, numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if has_zarr {
+        let out = Command::new("python3")
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/read_store.py"))
+            .arg(&store)
+            .arg("--json")
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+/// An edit of a group's attributes.
+type AttrEdit = Box<dyn Fn(&mut serde_json::Map<String, serde_json::Value>)>;
+
+/// Applies `edit` to the attributes in the group metadata file `meta`, as a hand edit would.
+fn edit_attrs(meta: &Path, edit: &dyn Fn(&mut serde_json::Map<String, serde_json::Value>)) {
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(meta).unwrap()).unwrap();
+    edit(v["attributes"].as_object_mut().unwrap());
+    std::fs::write(meta, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+}
+
+#[test]
+fn an_edited_attribute_is_detected_by_verify_and_on_read_and_not_reused() {
+    let d = Dir::new("attrs");
+    let study = d.study(STUDY);
+    run_steps(&d.store(), &[study.to_str().unwrap()]);
+    let rows = plan(&d.store(), &study);
+    let outcome = key_of(&rows, "outcome[bend_per_nm=0.002]");
+    let warmup = key_of(&rows, "warmup");
+    let number = |v: &serde_json::Value| v.as_f64().unwrap();
+    // One digit of each analysis value, and of a checkpoint's scene and time.
+    let edits: Vec<(&str, &Key, &str, AttrEdit)> = vec![
+        (
+            "motor_frequency_hz",
+            &outcome,
+            "",
+            Box::new(move |a| {
+                let f = number(&a["motor_frequency_hz"]);
+                a["motor_frequency_hz"] = (f + 90.0).into();
+            }),
+        ),
+        (
+            "samples",
+            &outcome,
+            "",
+            Box::new(|a| {
+                let n = a["samples"].as_u64().unwrap();
+                a["samples"] = (n + 1).into();
+            }),
+        ),
+        (
+            "run_end_s",
+            &outcome,
+            "",
+            Box::new(move |a| {
+                let t = number(&a["run_end_s"]);
+                a["run_end_s"] = (t * 2.0).into();
+            }),
+        ),
+        (
+            "scene",
+            &warmup,
+            "checkpoints/000000000200",
+            Box::new(move |a| {
+                let f = number(&a["scene"]["motor_force_dyne"]);
+                a["scene"]["motor_force_dyne"] = (f * 1.5).into();
+            }),
+        ),
+        (
+            "time_s",
+            &warmup,
+            "checkpoints/000000000200",
+            Box::new(move |a| {
+                let t = number(&a["time_s"]);
+                a["time_s"] = (t + 1e-4).into();
+            }),
+        ),
+    ];
+    for (name, key, group, edit) in edits {
+        let store = d.0.join(name);
+        copy_dir(&d.store(), &store);
+        let meta = store
+            .join("entries")
+            .join(key.as_str())
+            .join(group)
+            .join("zarr.json");
+        edit_attrs(&meta, &*edit);
+        let verify = whirl(&store, &["verify"]);
+        let text = String::from_utf8_lossy(&verify.stdout);
+        assert_eq!(verify.status.code(), Some(2), "{name}: {text}");
+        assert!(text.contains("attribute values differ"), "{name}: {text}");
+        if group.is_empty() {
+            let show = whirl(&store, &["show", study.to_str().unwrap(), "outcome"]);
+            let err = String::from_utf8_lossy(&show.stderr);
+            assert_eq!(show.status.code(), Some(2), "{name}: {err}");
+            assert!(
+                err.contains(key.as_str())
+                    && err.contains("whirl run")
+                    && !err.contains("panicked"),
+                "{name}: {err}"
+            );
+        }
+        let out = whirl(&store, &["run", study.to_str().unwrap()]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{name}: {text}");
+        assert!(
+            text.contains("1 stages computed"),
+            "{name}: not reused: {text}"
+        );
+        assert!(whirl(&store, &["verify"]).status.success(), "{name}");
+        assert!(
+            entries_snapshot(&store) == entries_snapshot(&d.store()),
+            "{name}: recomputed bit for bit"
+        );
+    }
+}

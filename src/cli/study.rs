@@ -305,6 +305,17 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
         let node = &study.nodes[i];
         let row = &rows[i];
         let mut v = serde_json::json!({"node": node.id, "kind": node.kind.name(), "key": row.key, "state": row.state});
+        if let (Some(key), false) = (&row.key, matches!(node.task, Task::Run { .. })) {
+            let key = key
+                .parse()
+                .map_err(|e: crate::store::StoreError| Error::Store(e))?;
+            if let Lookup::Damaged(d) = store.load_result(&key)? {
+                return Err(Error::Input(format!(
+                    "{d}; `whirl run {}` recomputes it",
+                    args.study.display()
+                )));
+            }
+        }
         if let (Some(key), NodeState::Done) = (&row.key, &row.state) {
             let key = key
                 .parse()
@@ -389,7 +400,7 @@ pub fn report(args: ReportArgs, store: &StoreArgs) -> Result<(), Error> {
 pub fn verify(store: &StoreArgs) -> Result<(), Error> {
     let store = Store::open_existing(&store.store)?;
     let report = store.verify()?;
-    let damaged: Vec<String> = report.damaged().map(|d| d.to_string()).collect();
+    let damaged: Vec<String> = report.repairs().map(|r| r.to_string()).collect();
     for d in &damaged {
         println!("damaged: {d}");
     }
@@ -402,7 +413,9 @@ pub fn verify(store: &StoreArgs) -> Result<(), Error> {
         Ok(())
     } else {
         Err(Error::Input(format!(
-            "{} damaged groups in {}; damaged checkpoints are ignored and recomputed by `whirl run`",
+            "{} damaged groups in {}; damaged groups are never read, and `whirl run` of a study \
+             that uses an entry repairs it as each line says (`whirl gc` removes the entries \
+             none of your studies uses)",
             damaged.len(),
             store.root().display()
         )))

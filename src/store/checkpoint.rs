@@ -1,6 +1,6 @@
 //! A checkpoint: named arrays plus JSON attributes, stored as one plain Zarr v3 group.
 //!
-//! # The group format (whirl group format 1)
+//! # The group format (whirl group format 2)
 //!
 //! ```text
 //! <group>/zarr.json            {"zarr_format": 3, "node_type": "group", "attributes": {...}}
@@ -12,8 +12,11 @@
 //!
 //! The group attributes are the caller's JSON object plus two reserved members:
 //!
-//! - `"whirl": {"format": 1, "kind": "<kind>"}`: the format version and what the group is
-//!   (`checkpoint`, `result`, `series-segment`);
+//! - `"whirl": {"format": 2, "kind": "<kind>", "attributes_blake3": "<hex>"}`: the format
+//!   version, what the group is (`checkpoint`, `result`, `series-segment`, `trajectory`, ...),
+//!   and the digest of every attribute value: blake3 of `whirl-attributes-v1\n` followed by the
+//!   canonical JSON ([`super::key`]) of the whole attributes object without
+//!   `whirl.attributes_blake3` itself (so the caller's values, the kind and the `digests` below);
 //! - `"digests": {"<array>": {"blake3": "<hex>", "dtype": "float64", "shape": [n, 3]}, ...}`:
 //!   for every array, blake3 of its raw little-endian element bytes in C order (what
 //!   `numpy.ascontiguousarray(a).astype('<f8').tobytes()` gives), its data type and shape.
@@ -22,9 +25,12 @@
 //! zarrs' `_zarrs` version attribute is not written, so the bytes do not depend on the zarrs
 //! version. zarr-python 3 opens such a group with `zarr.open_group(path, mode="r")`.
 //!
-//! Reading ([`read_checkpoint`]) verifies everything: the group metadata, that the set of array
-//! folders equals the set of digests, each array's data type, shape, chunk presence, chunk length,
-//! crc32c, and blake3 digest. Any failure is a [`StoreError::Corrupt`] naming the group folder,
+//! Format 1 (whirl before the attribute digest) is not read: its attributes are not covered.
+//!
+//! Reading ([`read_checkpoint`]) verifies everything: the group metadata and its attribute digest
+//! (also [`read_header`], which every reader of a group's attributes goes through), that the set
+//! of array folders equals the set of digests, each array's data type, shape, chunk presence,
+//! chunk length, crc32c, and blake3 digest. Any failure is a [`StoreError::Corrupt`] naming the group folder,
 //! the array and the problem; nothing from a damaged group is returned.
 
 use std::collections::BTreeMap;
@@ -42,8 +48,15 @@ use zarrs::filesystem::FilesystemStore;
 use super::error::{io_err, Damage, Problem, StoreError};
 use super::key::canonical_json_value;
 
-/// The group format version written in the `whirl` attribute.
-pub const GROUP_FORMAT: u64 = 1;
+/// The group format version written in the `whirl` attribute. 2: the attributes are covered by
+/// `whirl.attributes_blake3`.
+pub const GROUP_FORMAT: u64 = 2;
+
+/// Hashed before the canonical attributes text in `whirl.attributes_blake3`.
+pub const ATTRIBUTES_PREFIX: &str = "whirl-attributes-v1\n";
+
+/// The member of the `whirl` attribute holding the attribute digest.
+const ATTRIBUTES_DIGEST: &str = "attributes_blake3";
 
 /// Attribute names reserved by the store (the caller's attributes may not use them).
 pub const RESERVED_ATTRS: [&str; 2] = ["whirl", "digests"];
@@ -547,10 +560,7 @@ pub fn write_group(dir: &Path, cp: &Checkpoint, kind: &str) -> Result<(), StoreE
     }
 
     let mut all = Map::new();
-    all.insert(
-        "whirl".into(),
-        serde_json::json!({"format": GROUP_FORMAT, "kind": kind}),
-    );
+    all.insert("whirl".into(), group_tag(kind));
     for (k, v) in attrs {
         all.insert(k.clone(), v.clone());
     }
@@ -570,8 +580,35 @@ fn store_chunk<T: Element>(
     array.store_chunk_opt(origin, data, opts)
 }
 
-/// Writes a Zarr v3 group `zarr.json` with these attributes into `dir` (not atomic).
-pub fn write_plain_group(dir: &Path, attrs: Map<String, Value>) -> Result<(), StoreError> {
+/// The `whirl` attribute of a group of `kind`, without its attribute digest (which
+/// [`write_plain_group`] adds).
+pub fn group_tag(kind: &str) -> Value {
+    serde_json::json!({"format": GROUP_FORMAT, "kind": kind})
+}
+
+/// blake3 hex of [`ATTRIBUTES_PREFIX`] and the canonical JSON of `attrs` (a group's whole
+/// attributes object, without `whirl.attributes_blake3`).
+fn attributes_digest(attrs: &Map<String, Value>) -> String {
+    let mut h = blake3::Hasher::new();
+    h.update(ATTRIBUTES_PREFIX.as_bytes());
+    h.update(canonical_json_value(&Value::Object(attrs.clone())).as_bytes());
+    h.finalize().to_hex().to_string()
+}
+
+/// Writes a Zarr v3 group `zarr.json` with these attributes into `dir` (not atomic), adding the
+/// attribute digest to their `whirl` member (an object, [`group_tag`]).
+pub fn write_plain_group(dir: &Path, mut attrs: Map<String, Value>) -> Result<(), StoreError> {
+    let digest = attributes_digest(&attrs);
+    match attrs.get_mut("whirl") {
+        Some(Value::Object(tag)) => {
+            tag.insert(ATTRIBUTES_DIGEST.into(), Value::String(digest));
+        }
+        _ => {
+            return Err(StoreError::BadInput(
+                "a group's attributes need a `whirl` object".into(),
+            ))
+        }
+    }
     fs::create_dir_all(dir).map_err(io_err("cannot create folder", dir))?;
     let store = Arc::new(FilesystemStore::new(dir).map_err(|e| StoreError::zarr(dir, e))?);
     let group = zarrs::group::GroupBuilder::new()
@@ -626,16 +663,31 @@ pub fn read_header(dir: &Path) -> Result<GroupHeader, StoreError> {
         Some(_) => return Err(bad("attributes is not an object".into())),
     };
     let fmt_bad = |m: &str| StoreError::corrupt(Damage::group(dir, Problem::Format(m.into())));
-    let whirl = attrs
-        .remove("whirl")
-        .ok_or_else(|| fmt_bad("no `whirl` attribute"))?;
-    let format = whirl.get("format").and_then(Value::as_u64);
+    let Some(Value::Object(tag)) = attrs.get_mut("whirl") else {
+        return Err(fmt_bad("no `whirl` attribute"));
+    };
+    let format = tag.get("format").and_then(Value::as_u64);
     if format != Some(GROUP_FORMAT) {
         return Err(fmt_bad(&format!(
             "format {} (this build reads format {GROUP_FORMAT})",
-            whirl.get("format").unwrap_or(&Value::Null)
+            tag.get("format").unwrap_or(&Value::Null)
         )));
     }
+    let stored = tag.remove(ATTRIBUTES_DIGEST);
+    let computed = attributes_digest(&attrs);
+    match stored {
+        Some(Value::String(s)) if s == computed => {}
+        stored => {
+            return Err(StoreError::corrupt(Damage::group(
+                dir,
+                Problem::AttributesMismatch {
+                    stored: stored.map(|s| s.as_str().unwrap_or("(not a string)").to_string()),
+                    computed,
+                },
+            )))
+        }
+    }
+    let whirl = attrs.remove("whirl").unwrap_or_default();
     let kind = whirl
         .get("kind")
         .and_then(Value::as_str)

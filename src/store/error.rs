@@ -63,6 +63,14 @@ pub enum Problem {
     },
     /// A time-series segment is inconsistent with its neighbours.
     Series(String),
+    /// The group's attribute values do not hash to `whirl.attributes_blake3`: an attribute was
+    /// edited or damaged (or the digest is missing).
+    AttributesMismatch {
+        /// Recorded in `whirl.attributes_blake3` (`None`: absent).
+        stored: Option<String>,
+        /// Computed from the attributes read.
+        computed: String,
+    },
 }
 
 impl fmt::Display for Problem {
@@ -98,6 +106,15 @@ impl fmt::Display for Problem {
                 short(computed)
             ),
             Problem::Series(m) => write!(f, "time series inconsistent: {m}"),
+            Problem::AttributesMismatch { stored, computed } => write!(
+                f,
+                "attribute values differ from their digest (stored {}, computed {}...): an \
+                 attribute in zarr.json was edited or damaged",
+                stored
+                    .as_deref()
+                    .map_or("none".to_string(), |s| format!("{}...", short(s))),
+                short(computed)
+            ),
         }
     }
 }

@@ -6,7 +6,7 @@
 //!
 //! ```text
 //! <store>/                        default ./whirl-store, chosen by the caller
-//!   store.json                    {"whirl_store_format": 1}: marks the folder as a store
+//!   store.json                    {"whirl_store_format": 2}: marks the folder as a store
 //!   entries/<key>/                one entry per stage key (64 hex digits, see [`Key`])
 //!     a result entry:             the entry folder is one Zarr group (whirl.kind = "result")
 //!       zarr.json, <array>/...      committed as a whole by one rename
@@ -22,15 +22,17 @@
 //!                                 leave it alone
 //! ```
 //!
-//! Every group (result, checkpoint, segment) has the format of [`checkpoint`]: plain Zarr v3,
-//! one chunk per array, little-endian bytes plus crc32c, and a blake3 digest of each array's bytes
-//! in the group attributes. Steps are zero-padded to 12 digits so that folder order is step order.
+//! Every group (result, checkpoint, segment, and the trajectory's own groups) has the format of
+//! [`checkpoint`]: plain Zarr v3, one chunk per array, little-endian bytes plus crc32c, a blake3
+//! digest of each array's bytes in the group attributes, and a blake3 digest of all the group's
+//! attribute values. Steps are zero-padded to 12 digits so that folder order is step order.
 //!
 //! # Guarantees
 //!
 //! - Atomic commit: every group is written under `tmp/`, fsynced, and renamed into place
 //!   ([`fsio::commit_dir`]). A crash at any moment leaves either no group or a complete one.
-//! - Verified reads: loading verifies every digest; a damaged or torn group is reported
+//! - Verified reads: loading verifies every digest, of the arrays and of the attribute values
+//!   (reading a group's attributes alone verifies theirs); a damaged or torn group is reported
 //!   ([`StoreError::Corrupt`], [`Lookup::Damaged`], [`Latest::damaged`]) and treated as missing,
 //!   never loaded.
 //! - Locks: one writer per entry ([`Store::lock`]); stale locks are detected and reported, and
@@ -66,8 +68,9 @@ use error::io_err;
 /// The default store folder, relative to the working directory.
 pub const DEFAULT_STORE_DIR: &str = "whirl-store";
 
-/// The store format written in `store.json`.
-pub const STORE_FORMAT: u64 = 1;
+/// The store format written in `store.json`. 2: every group's attributes are covered by a digest
+/// ([`checkpoint`]); a format-1 store is refused with what to do ([`Store::open`]).
+pub const STORE_FORMAT: u64 = 2;
 
 /// The largest step a checkpoint folder name (12 digits) can hold.
 pub const MAX_STEP: u64 = 999_999_999_999;
@@ -115,6 +118,66 @@ pub enum EntryKind {
     Unknown,
 }
 
+/// What `whirl run` does about one damaged group, when it computes a stage that uses the entry
+/// (the runner acts on exactly these: [`trajectory::Trajectory::check`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Remedy {
+    /// A trajectory's group metadata (`zarr.json` of the entry, `checkpoints/` or `series/`) is
+    /// rewritten; nothing is recomputed.
+    Rewrite,
+    /// The trajectory's series is broken (a damaged or missing segment, or a missing `series/`
+    /// or `checkpoints/` folder): the run resumes from its checkpoint at this step (`None`: from
+    /// its start); everything after it is removed and recomputed.
+    ResumeFrom(Option<u64>),
+    /// The checkpoint at `step` is recomputed from the checkpoint at `from` (`None`: from the
+    /// start); nothing else changes.
+    Recompute {
+        /// The damaged checkpoint's step.
+        step: u64,
+        /// The latest verified checkpoint before it.
+        from: Option<u64>,
+    },
+    /// A result entry is recomputed.
+    Result,
+}
+
+impl std::fmt::Display for Remedy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Remedy::Rewrite => write!(f, "rewrites this metadata; nothing is recomputed"),
+            Remedy::ResumeFrom(Some(s)) => write!(
+                f,
+                "resumes this run from its checkpoint at step {s} and recomputes everything \
+                 after it"
+            ),
+            Remedy::ResumeFrom(None) => write!(f, "recomputes this run from its start"),
+            Remedy::Recompute { step, from } => write!(
+                f,
+                "recomputes the checkpoint at step {step} from {}",
+                from.map_or("the run's start".to_string(), |a| format!(
+                    "the checkpoint at step {a}"
+                ))
+            ),
+            Remedy::Result => write!(f, "recomputes this result"),
+        }
+    }
+}
+
+/// A damaged group and what `whirl run` does about it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Repair {
+    /// What is damaged.
+    pub damage: Damage,
+    /// What `whirl run` does.
+    pub remedy: Remedy,
+}
+
+impl std::fmt::Display for Repair {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}; `whirl run` {}", self.damage, self.remedy)
+    }
+}
+
 /// The verification of one entry.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EntryReport {
@@ -126,8 +189,8 @@ pub struct EntryReport {
     pub groups: usize,
     /// Arrays verified intact.
     pub arrays: usize,
-    /// Damaged groups, each naming its array and problem.
-    pub damaged: Vec<Damage>,
+    /// Damaged groups, each naming its array and problem, with what `whirl run` does about it.
+    pub damaged: Vec<Repair>,
     /// Folders that do not belong to the layout.
     pub unknown: Vec<PathBuf>,
 }
@@ -161,6 +224,11 @@ pub struct VerifyReport {
 impl VerifyReport {
     /// Every damaged group of every entry.
     pub fn damaged(&self) -> impl Iterator<Item = &Damage> {
+        self.repairs().map(|r| &r.damage)
+    }
+
+    /// Every damaged group of every entry, with what `whirl run` does about it.
+    pub fn repairs(&self) -> impl Iterator<Item = &Repair> {
         self.entries.iter().flat_map(|e| e.damaged.iter())
     }
 
@@ -283,6 +351,16 @@ impl Store {
         })?;
         match v.get("whirl_store_format").and_then(Value::as_u64) {
             Some(STORE_FORMAT) => Ok(()),
+            Some(1) => Err(StoreError::NotAStore {
+                path: self.root.clone(),
+                reason: format!(
+                    "store.json declares format 1, written by an older whirl whose digests do not \
+                     cover attribute values (analysis results, a checkpoint's scene and time); \
+                     this build reads format {STORE_FORMAT} only. Run your studies into a new \
+                     store (`whirl --store NEW_DIR run STUDY`), and remove this one when the new \
+                     one holds what you need"
+                ),
+            }),
             other => Err(StoreError::NotAStore {
                 path: self.root.clone(),
                 reason: format!(
@@ -482,12 +560,22 @@ impl Store {
                     EntryKind::Other(h.kind)
                 };
                 let mut r = EntryReport::new(key.clone(), kind);
-                r.check(read_checkpoint(&dir).map(|cp| cp.arrays.len()))?;
+                r.check(
+                    read_checkpoint(&dir).map(|cp| cp.arrays.len()),
+                    Remedy::Result,
+                )?;
                 Ok(r)
+            }
+            // A trajectory whose root metadata is damaged still holds its checkpoints and series.
+            Err(StoreError::Corrupt(_)) if trajectory::looks_like_trajectory(&dir) => {
+                self.trajectory(key).verify()
             }
             Err(StoreError::Corrupt(d)) => {
                 let mut r = EntryReport::new(key.clone(), EntryKind::Unknown);
-                r.damaged.push(*d);
+                r.damaged.push(Repair {
+                    damage: *d,
+                    remedy: Remedy::Result,
+                });
                 Ok(r)
             }
             Err(StoreError::NotFound { path, .. }) => Err(StoreError::NotFound {

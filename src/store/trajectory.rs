@@ -24,17 +24,22 @@
 //! when the run continues from the tip of the trajectory, cuts the checkpoints and series back to
 //! that step. A resumed run then appends exactly what an uninterrupted run would have.
 
-use std::path::PathBuf;
+use std::fs;
+use std::path::{Path, PathBuf};
 
-use serde_json::{json, Map};
+use serde_json::Map;
 
-use super::checkpoint::{read_checkpoint, read_header, write_group, write_plain_group, Checkpoint};
-use super::error::{Damage, StoreError};
-use super::fsio::{commit_dir, remove_dir_atomic, subdirs, Replace};
+use super::checkpoint::{
+    group_tag, read_checkpoint, read_header, write_group, write_plain_group, Checkpoint,
+};
+use super::error::{io_err, Damage, Problem, StoreError};
+use super::fsio::{
+    commit_dir, remove_dir_atomic, subdirs, unique_name, write_file_atomic, Replace,
+};
 use super::key::Key;
 use super::lock::StoreLock;
 use super::series::{read_chain, read_segment, segment_dirs, segment_info, TimeSeries};
-use super::{parse_step_dir, step_dir_name, EntryKind, EntryReport, Store};
+use super::{parse_step_dir, step_dir_name, EntryKind, EntryReport, Remedy, Repair, Store};
 
 /// A handle on the trajectory entry of one key. Creating the handle does no I/O.
 #[derive(Debug, Clone)]
@@ -112,29 +117,44 @@ impl Trajectory {
         lock.check_ours()
     }
 
-    /// Creates the entry root (atomically) if it does not exist. Fails if the entry exists but is
-    /// not a trajectory.
+    /// Creates the entry root (atomically) if it does not exist, and repairs it if it does: a
+    /// missing or damaged `zarr.json` of the entry, of `checkpoints/` or of `series/` is
+    /// rewritten, a missing `checkpoints/` or `series/` folder recreated (each atomically). Fails
+    /// if the entry holds something other than a trajectory.
     pub fn create(&self, lock: &StoreLock) -> Result<(), StoreError> {
         self.check_lock(lock)?;
-        if !self.exists() {
-            let group = |kind: &str| {
-                let mut m = Map::new();
-                m.insert("whirl".into(), json!({"format": 1, "kind": kind}));
-                m
-            };
-            commit_dir(&self.store.tmp_dir(), &self.dir(), Replace::Keep, |t| {
-                write_plain_group(t, group("trajectory"))?;
-                write_plain_group(&t.join("checkpoints"), group("checkpoints"))?;
-                write_plain_group(&t.join("series"), group("series"))
-            })?;
+        let tmp = self.store.tmp_dir();
+        match read_header(&self.dir()) {
+            Ok(h) if h.kind == "trajectory" => {}
+            Ok(h) => {
+                return Err(StoreError::BadInput(format!(
+                    "entry {} holds a {}, not a trajectory",
+                    self.dir().display(),
+                    h.kind
+                )))
+            }
+            Err(StoreError::NotFound { .. }) => {
+                commit_dir(&tmp, &self.dir(), Replace::Keep, |t| {
+                    write_plain_group(t, plain_group("trajectory"))?;
+                    write_plain_group(&t.join("checkpoints"), plain_group("checkpoints"))?;
+                    write_plain_group(&t.join("series"), plain_group("series"))
+                })?;
+            }
+            Err(StoreError::Corrupt(_)) => rewrite_metadata(&tmp, &self.dir(), "trajectory")?,
+            Err(e) => return Err(e),
         }
-        let header = read_header(&self.dir())?;
-        if header.kind != "trajectory" {
-            return Err(StoreError::BadInput(format!(
-                "entry {} holds a {}, not a trajectory",
-                self.dir().display(),
-                header.kind
-            )));
+        for sub in ["checkpoints", "series"] {
+            let dir = self.dir().join(sub);
+            match read_header(&dir) {
+                Ok(h) if h.kind == sub => {}
+                Err(StoreError::NotFound { .. }) => {
+                    commit_dir(&tmp, &dir, Replace::Keep, |t| {
+                        write_plain_group(t, plain_group(sub))
+                    })?;
+                }
+                Ok(_) | Err(StoreError::Corrupt(_)) => rewrite_metadata(&tmp, &dir, sub)?,
+                Err(e) => return Err(e),
+            }
         }
         Ok(())
     }
@@ -365,56 +385,177 @@ impl Trajectory {
     }
 
     /// Rechecks every group of the entry: the root, every checkpoint, every series segment, and
-    /// the chaining of the segments.
+    /// the chaining of the segments; each damage with what `whirl run` does about it.
     pub fn verify(&self) -> Result<EntryReport, StoreError> {
+        self.check(None)
+    }
+
+    /// Checks the entry up to step `through` (everything if `None`): its three group metadata
+    /// files, every checkpoint at or before `through`, the series chain up to it (and, with
+    /// `None`, every segment). Each damaged group comes with its [`Remedy`], which is what
+    /// [`Trajectory::create`], [`Trajectory::resume`] and a run to the damaged step do:
+    ///
+    /// - damaged metadata: [`Remedy::Rewrite`]; a missing `checkpoints/` or `series/` folder:
+    ///   [`Remedy::ResumeFrom`] the start (nothing usable is left);
+    /// - a broken series chain (a damaged or missing segment, or a series ending before the
+    ///   latest checkpoint): [`Remedy::ResumeFrom`] the latest verified checkpoint it reaches;
+    ///   damaged checkpoints after that step go with it;
+    /// - any other damaged checkpoint: [`Remedy::Recompute`] from the latest verified one before.
+    ///
+    /// An entry that does not exist gives an empty report.
+    pub fn check(&self, through: Option<u64>) -> Result<EntryReport, StoreError> {
         let mut report = EntryReport::new(self.key.clone(), EntryKind::Trajectory);
+        let push = |r: &mut EntryReport, damage: Damage, remedy: Remedy| {
+            if !r.damaged.iter().any(|x| x.damage.path == damage.path) {
+                r.damaged.push(Repair { damage, remedy });
+            }
+        };
         match read_header(&self.dir()) {
             Ok(h) if h.kind == "trajectory" => report.groups += 1,
             Ok(h) => {
                 report.kind = EntryKind::Other(h.kind);
                 return Ok(report);
             }
-            Err(StoreError::Corrupt(d)) => {
-                report.damaged.push(*d);
-                return Ok(report);
-            }
+            Err(StoreError::Corrupt(d)) => push(&mut report, *d, Remedy::Rewrite),
+            Err(StoreError::NotFound { .. }) => return Ok(report),
             Err(e) => return Err(e),
         }
         for sub in ["checkpoints", "series"] {
-            match read_header(&self.dir().join(sub)) {
-                Ok(_) => report.groups += 1,
-                Err(StoreError::Corrupt(d)) => report.damaged.push(*d),
-                Err(StoreError::NotFound { path, .. }) => report.unknown.push(path),
+            let dir = self.dir().join(sub);
+            match read_header(&dir) {
+                Ok(h) if h.kind == sub => report.groups += 1,
+                Ok(h) => push(
+                    &mut report,
+                    Damage::group(
+                        &dir,
+                        Problem::Format(format!("kind `{}`, expected `{sub}`", h.kind)),
+                    ),
+                    Remedy::Rewrite,
+                ),
+                Err(StoreError::Corrupt(d)) => push(&mut report, *d, Remedy::Rewrite),
+                Err(StoreError::NotFound { .. }) => push(
+                    &mut report,
+                    Damage::group(&dir, Problem::GroupMetadata("the folder is missing".into())),
+                    Remedy::ResumeFrom(None),
+                ),
                 Err(e) => return Err(e),
             }
         }
+        let chain = read_chain(&self.series_dir(), through, true)?;
+        // Every checkpoint folder up to `through`, read and verified.
+        let mut verified = Vec::new();
+        let mut bad = Vec::new();
+        let mut last_step = None;
         for (name, dir) in subdirs(&self.checkpoints_dir())? {
-            if parse_step_dir(&name).is_none() {
+            let Some(step) = parse_step_dir(&name) else {
                 report.unknown.push(dir);
                 continue;
-            }
-            report.check(read_checkpoint(&dir).map(|cp| cp.arrays.len()))?;
-        }
-        for (name, dir) in subdirs(&self.series_dir())? {
-            if parse_step_dir(&name).is_none() {
-                report.unknown.push(dir);
+            };
+            if through.is_some_and(|t| step > t) {
                 continue;
             }
-            report.check(read_segment(&dir).map(|(_, ts)| ts.names().len() + 2))?;
-        }
-        let chain = read_chain(&self.series_dir(), None, false)?;
-        if let Some(d) = chain.damage {
-            if !report.damaged.contains(&d) && !report.damaged.iter().any(|x| x.path == d.path) {
-                report.damaged.push(d);
+            last_step = last_step.max(Some(step));
+            match read_checkpoint(&dir) {
+                Ok(cp) => {
+                    report.groups += 1;
+                    report.arrays += cp.arrays.len();
+                    verified.push(step);
+                }
+                Err(StoreError::Corrupt(d)) => bad.push((step, *d)),
+                Err(e) => return Err(e),
             }
+        }
+        verified.sort_unstable();
+        bad.sort_by_key(|(s, _)| *s);
+        // Where a run resumes if the series is broken: the latest verified checkpoint it reaches.
+        let resume_from = verified
+            .iter()
+            .rev()
+            .copied()
+            .find(|&s| Some(s) <= chain.good_end);
+        let series_damage = match chain.damage {
+            Some(d) => Some(d),
+            None if last_step > chain.good_end => Some(Damage::group(
+                &self.series_dir(),
+                Problem::Series(format!(
+                    "the series ends at step {}, before the checkpoint at step {}; its \
+                     segments after that step are missing",
+                    chain.good_end.map_or("(none)".into(), |e| e.to_string()),
+                    last_step.unwrap_or_default()
+                )),
+            )),
+            None => None,
+        };
+        let broken = series_damage.is_some();
+        if let Some(d) = series_damage {
+            push(&mut report, d, Remedy::ResumeFrom(resume_from));
+        }
+        if through.is_none() {
+            for (name, dir) in subdirs(&self.series_dir())? {
+                if parse_step_dir(&name).is_none() {
+                    report.unknown.push(dir);
+                    continue;
+                }
+                match read_segment(&dir) {
+                    Ok((_, ts)) => {
+                        report.groups += 1;
+                        report.arrays += ts.names().len() + 2;
+                    }
+                    Err(StoreError::Corrupt(d)) => {
+                        push(&mut report, *d, Remedy::ResumeFrom(resume_from))
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+        for (step, d) in bad {
+            let remedy = if broken && Some(step) > resume_from {
+                Remedy::ResumeFrom(resume_from)
+            } else {
+                Remedy::Recompute {
+                    step,
+                    from: verified.iter().rev().copied().find(|&s| s < step),
+                }
+            };
+            push(&mut report, d, remedy);
         }
         Ok(report)
     }
 }
 
+/// Whether the entry folder `dir` holds a trajectory's `checkpoints/` or `series/` folder (so its
+/// damaged root metadata is a trajectory's, to rewrite).
+pub(crate) fn looks_like_trajectory(dir: &Path) -> bool {
+    dir.join("checkpoints").is_dir() || dir.join("series").is_dir()
+}
+
+/// The metadata of a group of `kind` with no attributes of its own (a trajectory's root,
+/// `checkpoints/`, `series/`).
+fn plain_group(kind: &str) -> Map<String, serde_json::Value> {
+    let mut m = Map::new();
+    m.insert("whirl".into(), group_tag(kind));
+    m
+}
+
+/// Replaces the `zarr.json` of the existing folder `dir` with that of a plain group of `kind`,
+/// atomically (staged in `tmp`), leaving the rest of the folder alone.
+fn rewrite_metadata(tmp: &Path, dir: &Path, kind: &str) -> Result<(), StoreError> {
+    let staged = tmp.join(unique_name());
+    let bytes = write_plain_group(&staged, plain_group(kind)).and_then(|()| {
+        let path = staged.join("zarr.json");
+        fs::read(&path).map_err(io_err("cannot read", &path))
+    });
+    let _ = fs::remove_dir_all(&staged);
+    write_file_atomic(tmp, &dir.join("zarr.json"), &bytes?)
+}
+
 impl EntryReport {
-    /// Counts a verified group of `arrays` arrays, or records its damage.
-    pub(crate) fn check(&mut self, read: Result<usize, StoreError>) -> Result<(), StoreError> {
+    /// Counts a verified group of `arrays` arrays, or records its damage with `remedy`.
+    pub(crate) fn check(
+        &mut self,
+        read: Result<usize, StoreError>,
+        remedy: Remedy,
+    ) -> Result<(), StoreError> {
         match read {
             Ok(n) => {
                 self.groups += 1;
@@ -422,7 +563,7 @@ impl EntryReport {
                 Ok(())
             }
             Err(StoreError::Corrupt(d)) => {
-                self.damaged.push(*d);
+                self.damaged.push(Repair { damage: *d, remedy });
                 Ok(())
             }
             Err(e) => Err(e),

@@ -14,7 +14,7 @@ import zarr
 def main(path):
     g = zarr.open_group(path, mode="r")
     attrs = dict(g.attrs)
-    assert attrs["whirl"] == {"format": 1, "kind": "checkpoint"}, attrs["whirl"]
+    assert attrs["whirl"]["format"] == 2 and attrs["whirl"]["kind"] == "checkpoint", attrs["whirl"]
     assert attrs["step"] == 1000
     assert attrs["time_s"] == 0.005000000000000001
     assert attrs["key"]["motor_force_dyne"] == 2.2e-12
