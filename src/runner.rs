@@ -629,6 +629,9 @@ pub struct Runner<'a> {
     /// Set while [`Runner::run`]'s last pass (with `share`) gives the bisections left to other
     /// processes this process's core for their possible next probes.
     speculate: bool,
+    /// The keys of the outputs computed or reused so far: what the runs still to come may read,
+    /// recorded in their locks so that `whirl gc` leaves them alone meanwhile.
+    reads: Vec<Key>,
 }
 
 fn key_of(value: serde_json::Value) -> Result<Key, Error> {
@@ -729,6 +732,7 @@ impl<'a> Runner<'a> {
             share: false,
             busy: Vec::new(),
             speculate: false,
+            reads: Vec::new(),
         }
     }
 
@@ -814,6 +818,11 @@ impl<'a> Runner<'a> {
             match self.compute(study, i, &outputs) {
                 Ok(out) => {
                     missing[i] = out.is_none().then_some("was stopped by the guard");
+                    if let Some(o) = &out {
+                        if !self.reads.contains(&o.key) {
+                            self.reads.push(o.key.clone());
+                        }
+                    }
                     outputs[i] = out;
                 }
                 Err(Error::Store(StoreError::Locked { holder, .. })) if self.share => {
@@ -1195,12 +1204,13 @@ impl<'a> Runner<'a> {
     ) -> Result<Reached, Error> {
         let traj = self.store.trajectory(key);
         let end_at_overwhirling = ends_at_overwhirling(node);
-        let mut lock = self.store.lock(
+        let mut lock = self.store.lock_reading(
             key,
             &LockOptions {
                 break_stale: true,
                 ..LockOptions::default()
             },
+            &self.reads,
         )?;
         if let Some((info, why)) = lock.broke() {
             self.emit(Event::Warning(format!(

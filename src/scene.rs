@@ -161,6 +161,7 @@ impl Scene {
         require_positive("density_g_per_cm3", self.density_g_per_cm3)?;
         require_positive("box_nm", self.box_nm)?;
         crate::ib::Grid::new(self.grid, crate::units::nm(self.box_nm))?;
+        self.check_fits_in_memory()?;
         if self.advection && !self.inertia {
             return Err(ParamError::new(
                 "advection",
@@ -328,6 +329,58 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// A lower bound of the bytes a model allocates per grid cell: twelve float64 values (the fluid
+/// velocity, the force density and their spectra). Measured: about 115 bytes per cell at 64^3
+/// (maximum resident size of `whirl simulate --steps 1`, both schemes), so a scene refused by
+/// [`Scene::check_fits_in_memory`] cannot fit.
+pub const MIN_BYTES_PER_CELL: u64 = 96;
+
+impl Scene {
+    /// The memory a model of this scene needs at least, in bytes: grid^3 cells of
+    /// [`MIN_BYTES_PER_CELL`] (saturating).
+    pub fn min_memory_bytes(&self) -> u64 {
+        (self.grid as u64)
+            .checked_pow(3)
+            .and_then(|cells| cells.checked_mul(MIN_BYTES_PER_CELL))
+            .unwrap_or(u64::MAX)
+    }
+
+    /// Refuses a grid whose fields cannot fit in this machine's memory (`MemTotal` in
+    /// `/proc/meminfo`; not checked where that cannot be read), before anything allocates or
+    /// writes: an allocation failure would abort the process instead of reporting.
+    fn check_fits_in_memory(&self) -> Result<(), ParamError> {
+        let Some(total) = machine_memory_bytes() else {
+            return Ok(());
+        };
+        let need = self.min_memory_bytes();
+        if need <= total {
+            return Ok(());
+        }
+        let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
+        let largest = ((total / MIN_BYTES_PER_CELL) as f64).cbrt().floor() as usize;
+        Err(ParamError::new(
+            "grid",
+            self.grid,
+            format!(
+                "needs at least {:.1} GiB ({MIN_BYTES_PER_CELL} bytes per cell of grid^3), more \
+                 than this machine's memory, {:.1} GiB (MemTotal in /proc/meminfo); use grid <= {} \
+                 here, or run it on a machine with more memory",
+                gib(need),
+                gib(total),
+                largest - largest % 2
+            ),
+        ))
+    }
+}
+
+/// This machine's memory (`MemTotal` of `/proc/meminfo`) in bytes, if it can be read.
+fn machine_memory_bytes() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    kib.checked_mul(1024)
 }
 
 /// The smallest even grid (the FFT needs an even m) of at least `cells` cells.

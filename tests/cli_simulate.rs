@@ -176,3 +176,41 @@ fn bench_prints_both_schemes_and_precisions_against_the_fft_floor() {
     assert_eq!(text.matches("3e6 steps").count(), 4, "{text}");
     assert_eq!(text.matches(", f32 transforms: ").count(), 2, "{text}");
 }
+
+#[test]
+fn simulate_refuses_what_cannot_fit_or_end_and_an_unwritable_csv_before_running() {
+    let cases: [(&str, Vec<&str>, &str); 5] = [
+        ("huge grid", vec!["--grid", "4096"], "GiB"),
+        ("grid 1024", vec!["--grid", "1024", "--stokes"], "MemTotal"),
+        (
+            "huge duration",
+            vec!["--duration-s", "1e300", "--stokes"],
+            "999999999999 steps",
+        ),
+        (
+            "tiny dt",
+            vec!["--dt-s", "1e-300", "--duration-s", "0.01", "--stokes"],
+            "999999999999 steps",
+        ),
+        (
+            "csv in a missing folder",
+            vec!["--csv", "/nonexistent/dir/x.csv", "--steps", "100000000"],
+            "/nonexistent/dir",
+        ),
+    ];
+    for (name, args, needle) in cases {
+        // Each would run for a long time (or abort) if not refused first.
+        let out = whirl(&[&["simulate"], args.as_slice()].concat());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(
+            err.contains(needle) && !err.contains("panicked"),
+            "{name}: {err}"
+        );
+        assert!(
+            String::from_utf8_lossy(&out.stdout).is_empty(),
+            "{name}: nothing ran"
+        );
+    }
+    assert!(!std::path::Path::new("/nonexistent/dir").exists());
+}

@@ -1125,3 +1125,73 @@ fn a_store_of_the_format_before_attribute_digests_is_refused_with_what_to_do() {
         assert!(msg.contains("format 1") && msg.contains("--store"), "{msg}");
     }
 }
+
+// ---------------------------------------------------------------- leftovers and gc
+
+#[test]
+fn a_killed_writers_leftover_in_tmp_is_removed_when_the_store_is_next_opened() {
+    let (_t, store) = store();
+    let ours = fsio::unique_name();
+    let (_, host) = fsio::parse_owner(&ours).unwrap();
+    let dead = store.tmp_dir().join(format!("{}.1.0.{host}", dead_pid()));
+    let live = store.tmp_dir().join(ours);
+    let elsewhere = store.tmp_dir().join("12345.1.0.elsewhere");
+    for dir in [&dead, &live, &elsewhere] {
+        fs::create_dir_all(dir.join("positions")).unwrap();
+        fs::write(dir.join("zarr.json"), b"{}").unwrap();
+    }
+    Store::open(store.root()).unwrap();
+    assert!(!dead.exists(), "a dead writer's leftover is removed");
+    assert!(live.exists(), "a live writer's folder is left alone");
+    assert!(elsewhere.exists(), "another host's folder waits for gc");
+}
+
+#[test]
+fn gc_leaves_alone_what_a_live_locks_run_reads() {
+    let (_t, store) = store();
+    let [read, other, running] =
+        ["read", "other", "running"].map(|n| Key::of(&json!({ "n": n })).unwrap());
+    store.write_result(&read, &sample()).unwrap();
+    store.write_result(&other, &sample()).unwrap();
+    let l = store
+        .lock_reading(
+            &running,
+            &LockOptions::default(),
+            std::slice::from_ref(&read),
+        )
+        .unwrap();
+    let report = store.gc(&HashSet::new()).unwrap();
+    assert!(store.entry_dir(&read).exists(), "{report:?}");
+    assert!(report.in_use.contains(&read));
+    assert!(!store.entry_dir(&other).exists());
+    l.release().unwrap();
+    store.gc(&HashSet::new()).unwrap();
+    assert!(
+        !store.entry_dir(&read).exists(),
+        "collected once the run is over"
+    );
+}
+
+#[test]
+fn gc_prints_a_readable_report() {
+    let (t, store) = store();
+    let orphan = Key::of(&json!({"orphan": 1})).unwrap();
+    store.write_result(&orphan, &sample()).unwrap();
+    let study = t.path().join("lattice.toml");
+    fs::write(
+        &study,
+        "version = 1\nname = \"l\"\n[[stage]]\nid = \"filament\"\nkind = \"lattice\"\n",
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .arg("--store")
+        .arg(store.root())
+        .args(["gc", study.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains(&format!("removed entry {orphan}")), "{text}");
+    assert!(text.contains("whirl gc: removed 1 entries"), "{text}");
+    assert!(!text.contains("GcReport") && !text.contains('{'), "{text}");
+}

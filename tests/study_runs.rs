@@ -820,3 +820,69 @@ fn an_edited_attribute_is_detected_by_verify_and_on_read_and_not_reused() {
         );
     }
 }
+
+#[test]
+fn what_cannot_fit_or_end_is_refused_before_anything_is_written() {
+    let d = Dir::new("refuse");
+    let cases = [
+        (
+            "grid 4096",
+            STUDY.replace("grid = 32", "grid = 4096"),
+            "MemTotal",
+        ),
+        (
+            "grid 1024",
+            STUDY.replace("grid = 32", "grid = 1024"),
+            "GiB",
+        ),
+        (
+            "dt 1e-300",
+            STUDY.replace(
+                "diagnostics_every = 10",
+                "diagnostics_every = 10\ndt_s = 1e-300",
+            ),
+            "999999999999 steps",
+        ),
+        (
+            "duration 1e300",
+            STUDY.replace("duration_s = 0.001\n", "duration_s = 1e300\n"),
+            "999999999999 steps",
+        ),
+        (
+            "window past the run's end",
+            STUDY.replace("window_s = [0.0, 0.0005]", "window_s = [0.0, 0.002]"),
+            "ends after its run `after` end at 0.0005 s",
+        ),
+    ];
+    for (name, text, needle) in cases {
+        let study = d.study(&text);
+        for command in ["run", "plan"] {
+            let out = whirl(&d.store(), &[command, study.to_str().unwrap()]);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{name}, {command}: {err}");
+            assert!(
+                err.contains("study.toml:") && err.contains(needle) && !err.contains("panicked"),
+                "{name}, {command}: {err}"
+            );
+            assert!(!d.store().exists(), "{name}, {command}: nothing written");
+        }
+    }
+}
+
+#[test]
+fn a_missing_or_non_utf8_study_file_is_named_with_what_is_wrong() {
+    let d = Dir::new("unreadable");
+    let missing = d.0.join("no-such-study.toml");
+    let binary = d.0.join("binary.toml");
+    std::fs::write(&binary, b"version = 1\nname = \"\xff\xfe\"\n").unwrap();
+    for (path, needle) in [(&missing, "no such study file"), (&binary, "not UTF-8")] {
+        let out = whirl(&d.store(), &["run", path.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(&format!("{}: ", path.display())) && err.contains(needle),
+            "{err}"
+        );
+        assert!(!err.contains(":0:0"), "{err}");
+    }
+}

@@ -1,7 +1,7 @@
 //! `whirl simulate`: one run of a scene, from a straight or bent filament, for a number of steps
 //! or simulated seconds, with progress, a summary, and the diagnostics as CSV.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 
@@ -80,6 +80,43 @@ fn scene(args: &SimulateArgs) -> Result<Scene, Error> {
     Ok(scene)
 }
 
+/// Checks, before the run, that the CSV file `path` can be written (its folder exists and takes
+/// a new file, or the file exists and opens for writing), leaving nothing behind.
+fn check_writable(path: &Path) -> Result<(), Error> {
+    let bad = |why: String| {
+        Error::Input(format!(
+            "--csv {}: {why}; pick a writable path (its folder must exist)",
+            path.display()
+        ))
+    };
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !folder.is_dir() {
+        return Err(bad(format!(
+            "the folder {} does not exist",
+            folder.display()
+        )));
+    }
+    if path.is_dir() {
+        return Err(bad("it is a folder".into()));
+    }
+    let opened = if path.exists() {
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map(|_| ())
+    } else {
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .and_then(|_| std::fs::remove_file(path))
+    };
+    opened.map_err(|e| bad(format!("cannot write it: {e}")))
+}
+
 /// Writes samples as CSV with the column names of [`diagnostics::NAMES`].
 fn write_csv(path: &PathBuf, samples: &[Sample]) -> Result<(), Error> {
     let mut text = diagnostics::NAMES.join(",");
@@ -97,6 +134,9 @@ fn write_csv(path: &PathBuf, samples: &[Sample]) -> Result<(), Error> {
 
 /// Runs `whirl simulate`.
 pub fn run(args: SimulateArgs) -> Result<(), Error> {
+    if let Some(path) = &args.csv {
+        check_writable(path)?;
+    }
     let scene = scene(&args)?;
     let mut model = Model::with_threads(&scene, args.threads.get())?;
     for w in scene.warnings() {
@@ -112,6 +152,22 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
         }
         (None, None) => 1000,
     };
+    if steps > crate::store::MAX_STEP {
+        let (name, value) = match args.duration_s {
+            Some(t) if args.steps.is_none() => ("duration_s", format!("{t:e}")),
+            _ => ("steps", steps.to_string()),
+        };
+        return Err(crate::ParamError::new(
+            name,
+            value,
+            format!(
+                "must come to at most {} steps (of dt_s = {:e} s), the longest run whirl stores",
+                crate::store::MAX_STEP,
+                scene.dt_s
+            ),
+        )
+        .into());
+    }
     let mut state = model.initial_state();
     let est = stability::estimate(&model, &state, 60)?;
     println!(

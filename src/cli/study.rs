@@ -438,7 +438,30 @@ pub fn gc(args: GcArgs, store: &StoreArgs) -> Result<(), Error> {
             ..Default::default()
         },
     )?;
-    println!("{report:#?}");
+    let verb = if args.dry_run {
+        "would remove"
+    } else {
+        "removed"
+    };
+    let mib = |b: u64| b as f64 / f64::from(1u32 << 20);
+    for (key, size) in &report.removed {
+        println!("{verb} entry {key} ({:.1} MiB)", mib(*size));
+    }
+    for key in &report.in_use {
+        println!("kept entry {key}: a running whirl holds it or reads it");
+    }
+    for path in report.removed_tmp.iter().chain(&report.removed_locks) {
+        println!("{verb} {}", path.display());
+    }
+    println!(
+        "whirl gc: {verb} {} entries, {} abandoned temporary files and {} stale locks ({:.1} MiB); kept {} entries the studies need and {} in use",
+        report.removed.len(),
+        report.removed_tmp.len(),
+        report.removed_locks.len(),
+        mib(report.bytes_freed),
+        report.kept.len(),
+        report.in_use.len()
+    );
     Ok(())
 }
 

@@ -160,14 +160,8 @@ pub fn parse_owner(name: &str) -> Option<(u32, String)> {
 /// Whether a temporary folder or file named by [`unique_name`] is abandoned: its writer is a dead
 /// process on this host, or it is older than `stale_after` (other hosts, unparsable names).
 pub fn is_abandoned(path: &Path, stale_after: Duration) -> bool {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    if let Some((pid, host)) = parse_owner(&name) {
-        if host == sanitize(&super::lock::hostname()) {
-            return !super::lock::pid_alive(pid);
-        }
+    if let Some(pid) = local_writer(path) {
+        return !super::lock::pid_alive(pid);
     }
     let age = fs::symlink_metadata(path)
         .and_then(|m| m.modified())
@@ -175,6 +169,33 @@ pub fn is_abandoned(path: &Path, stale_after: Duration) -> bool {
         .and_then(|t| SystemTime::now().duration_since(t).ok())
         .unwrap_or_default();
     age > stale_after
+}
+
+/// Whether `path` (named by [`unique_name`]) was written by a process of this host that is gone:
+/// a leftover no live writer can be using.
+pub fn written_by_dead_process(path: &Path) -> bool {
+    local_writer(path).is_some_and(|pid| !super::lock::pid_alive(pid))
+}
+
+/// The pid of the writer of `path` (named by [`unique_name`]), if it ran on this host.
+fn local_writer(path: &Path) -> Option<u32> {
+    let name = path.file_name()?.to_str()?;
+    let (pid, host) = parse_owner(name)?;
+    (host == sanitize(&super::lock::hostname())).then_some(pid)
+}
+
+/// Removes the file or folder `path`; `Ok(false)` if it was already gone.
+pub fn remove_path(path: &Path) -> Result<bool, StoreError> {
+    let removed = if path.is_dir() {
+        fs::remove_dir_all(path)
+    } else {
+        fs::remove_file(path)
+    };
+    match removed {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(io_err("cannot remove", path)(e)),
+    }
 }
 
 /// Commits a folder atomically to `final_dir`.

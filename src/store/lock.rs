@@ -47,6 +47,10 @@ pub struct LockInfo {
     pub acquired_unix_ms: u64,
     /// The holder's last heartbeat, milliseconds since the Unix epoch.
     pub heartbeat_unix_ms: u64,
+    /// The entries the holder's run reads (the outputs its study computed or reused before):
+    /// [`super::Store::gc`] leaves them alone while the lock is held. Absent when none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub reads: Vec<Key>,
 }
 
 impl LockInfo {
@@ -59,6 +63,7 @@ impl LockInfo {
             token: unique_name(),
             acquired_unix_ms: now,
             heartbeat_unix_ms: now,
+            reads: Vec::new(),
         }
     }
 
@@ -230,17 +235,22 @@ impl Drop for StoreLock {
 /// lock file.
 ///
 /// Errors: [`StoreError::Locked`] if a live holder has it; [`StoreError::StaleLock`] if a dead
-/// holder has it and `opts.break_stale` is false.
+/// holder has it and `opts.break_stale` is false. `reads` is recorded in the lock file
+/// ([`LockInfo::reads`]).
 pub fn acquire(
     path: &Path,
     tmp_dir: &Path,
     key: &Key,
     opts: &LockOptions,
+    reads: &[Key],
 ) -> Result<StoreLock, StoreError> {
     let mut broke = None;
     // A few rounds: a lock may vanish or be broken between our attempts.
     for _ in 0..4 {
-        let info = LockInfo::for_this_process();
+        let info = LockInfo {
+            reads: reads.to_vec(),
+            ..LockInfo::for_this_process()
+        };
         if try_link(path, tmp_dir, &info)? {
             return Ok(StoreLock {
                 path: path.to_path_buf(),
@@ -334,6 +344,7 @@ pub fn status(path: &Path, stale_after: Duration) -> Result<LockStatus, StoreErr
                     token: String::new(),
                     acquired_unix_ms: 0,
                     heartbeat_unix_ms: 0,
+                    reads: Vec::new(),
                 },
                 reason: StaleReason::Unreadable(m),
             })

@@ -16,7 +16,8 @@
 //!       series/<end:012>/           time-series segments, see [`series`]
 //!   locks/<key>.lock              a lock file per entry being written, see [`lock`]
 //!   tmp/                          folders and files being written; leftovers are ignored by
-//!                                 readers and removed by [`Store::gc`]
+//!                                 readers, removed when the store is next opened for writing
+//!                                 (those of dead processes of this host) or by [`Store::gc`]
 //!   jobs/<study>/                 Slurm job scripts, logs and the jobs record of `whirl
 //!                                 submit` ([`crate::slurm`]); not entries: verify and gc
 //!                                 leave it alone
@@ -264,7 +265,8 @@ pub struct GcReport {
     pub removed: Vec<(Key, u64)>,
     /// Entries kept because they are in the keep set.
     pub kept: Vec<Key>,
-    /// Entries not in the keep set but left alone because a live process holds their lock.
+    /// Entries not in the keep set but left alone because a live process holds their lock, or
+    /// holds a lock that says its run reads them ([`LockInfo::reads`]).
     pub in_use: Vec<Key>,
     /// Abandoned temporary folders and files removed.
     pub removed_tmp: Vec<PathBuf>,
@@ -324,7 +326,20 @@ impl Store {
             let bytes = serde_json::to_vec_pretty(&body).unwrap_or_default();
             fsio::write_file_atomic(&store.tmp_dir(), &marker, &bytes)?;
         }
+        store.remove_dead_leftovers();
         Ok(store)
+    }
+
+    /// Removes the leftovers in `tmp/` of writers on this host whose process is gone (a kill -9
+    /// mid-write): their names say whose they are ([`fsio::parse_owner`]), so no live writer's
+    /// folder is touched. Leftovers of other hosts wait for [`Store::gc`]'s age rule. Best
+    /// effort: a leftover that cannot be removed (a read-only store) stays, ignored by readers.
+    fn remove_dead_leftovers(&self) {
+        for path in list_children(&self.tmp_dir()).unwrap_or_default() {
+            if fsio::written_by_dead_process(&path) {
+                let _ = fsio::remove_path(&path);
+            }
+        }
     }
 
     /// Opens an existing store without creating anything (for read-only commands).
@@ -503,7 +518,18 @@ impl Store {
 
     /// Acquires the lock of entry `key`; see [`lock`] for the semantics.
     pub fn lock(&self, key: &Key, opts: &LockOptions) -> Result<StoreLock, StoreError> {
-        lock::acquire(&self.lock_path(key), &self.tmp_dir(), key, opts)
+        self.lock_reading(key, opts, &[])
+    }
+
+    /// Acquires the lock of entry `key` for a writer that also reads the entries `reads`, which
+    /// [`Store::gc`] then leaves alone while the lock is held.
+    pub fn lock_reading(
+        &self,
+        key: &Key,
+        opts: &LockOptions,
+        reads: &[Key],
+    ) -> Result<StoreLock, StoreError> {
+        lock::acquire(&self.lock_path(key), &self.tmp_dir(), key, opts, reads)
     }
 
     /// The status of entry `key`'s lock, judging staleness with `stale_after`.
@@ -591,8 +617,8 @@ impl Store {
         self.gc_with(keep, &GcOptions::default())
     }
 
-    /// Removes every entry whose key is not in `keep` (unless a live process holds its lock: such
-    /// an entry is reported in [`GcReport::in_use`]), stale lock files of absent entries, and
+    /// Removes every entry whose key is not in `keep` (unless a live process holds its lock, or a
+    /// lock whose run reads it: such an entry is reported in [`GcReport::in_use`]), stale lock files of absent entries, and
     /// abandoned leftovers in `tmp/` (see [`fsio::is_abandoned`]). Each entry is removed under its
     /// lock, by renaming it into `tmp/` and deleting it, so it disappears atomically.
     pub fn gc_with(&self, keep: &HashSet<Key>, opts: &GcOptions) -> Result<GcReport, StoreError> {
@@ -601,13 +627,24 @@ impl Store {
             stale_after: opts.stale_after,
             break_stale: true,
         };
+        // What live runs read: their locks say.
+        let mut read = HashSet::new();
+        for path in list_children(&self.locks_dir())? {
+            if let LockStatus::Held(info) = lock::status(&path, opts.stale_after)? {
+                read.extend(info.reads);
+            }
+        }
         for key in self.keys()? {
             if keep.contains(&key) {
                 report.kept.push(key);
                 continue;
             }
             let dir = self.entry_dir(&key);
-            if let LockStatus::Held(_) = self.lock_status(&key, opts.stale_after)? {
+            let held = matches!(
+                self.lock_status(&key, opts.stale_after)?,
+                LockStatus::Held(_)
+            );
+            if held || read.contains(&key) {
                 report.in_use.push(key);
                 continue;
             }
@@ -650,17 +687,8 @@ impl Store {
         for path in list_children(&self.tmp_dir())? {
             if fsio::is_abandoned(&path, opts.stale_after) {
                 let size = fsio::tree_size(&path);
-                if !opts.dry_run {
-                    let removed = if path.is_dir() {
-                        fs::remove_dir_all(&path)
-                    } else {
-                        fs::remove_file(&path)
-                    };
-                    match removed {
-                        Ok(()) => {}
-                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
-                        Err(e) => return Err(io_err("cannot remove", &path)(e)),
-                    }
+                if !opts.dry_run && !fsio::remove_path(&path)? {
+                    continue;
                 }
                 report.bytes_freed += size;
                 report.removed_tmp.push(path);

@@ -17,13 +17,13 @@ use file::{FromSpec, StageSpec, StudyFile, FORMAT_VERSION};
 
 /// A study file that cannot be used, with where and why.
 #[derive(Debug, Clone, PartialEq, Error)]
-#[error("{path}:{line}:{column}: {message}")]
+#[error("{path}{}: {message}", location(*.line, *.column))]
 pub struct StudyError {
     /// The study file.
     pub path: String,
-    /// 1-based line.
+    /// 1-based line; 0 for the file as a whole (it cannot be read).
     pub line: usize,
-    /// 1-based column.
+    /// 1-based column; 0 with line 0.
     pub column: usize,
     /// What is wrong and what would be valid.
     pub message: String,
@@ -262,13 +262,36 @@ pub fn schema_text() -> String {
     serde_json::to_string_pretty(&schema).expect("a schema is JSON") + "\n"
 }
 
+/// `:line:column` of a [`StudyError`], nothing for the file as a whole (line 0).
+fn location(line: usize, column: usize) -> String {
+    if line == 0 {
+        String::new()
+    } else {
+        format!(":{line}:{column}")
+    }
+}
+
 /// Reads, validates and expands the study file at `path`.
 pub fn load(path: &Path) -> Result<Study, StudyError> {
-    let text = std::fs::read_to_string(path).map_err(|e| StudyError {
+    let whole = |message: String| StudyError {
         path: path.display().to_string(),
         line: 0,
         column: 0,
-        message: format!("cannot read the study file: {e}"),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| {
+        whole(match e.kind() {
+            std::io::ErrorKind::NotFound => {
+                "no such study file; check the path (the studies are in studies/*.toml)".into()
+            }
+            _ => format!("cannot read the study file: {e}"),
+        })
+    })?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        whole(format!(
+            "the study file is not UTF-8 text (an invalid byte at offset {}); save it as UTF-8",
+            e.utf8_error().valid_up_to()
+        ))
     })?;
     parse(path, &text)
 }
@@ -481,6 +504,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, StudyError> {
                     check_compatible(&src, &spec, &scene, &nodes[p])?;
                 }
                 let task = task(&src, &spec, &scene)?;
+                check_window_in_run(&src, &spec, &task, &scene, input.map(|(p, _)| &nodes[p]))?;
                 nodes_of_stage[i].push(nodes.len());
                 nodes.push(Node {
                     id: format!("{}{label}", spec.id.get_ref()),
@@ -785,6 +809,46 @@ fn check_compatible(
     Ok(())
 }
 
+/// Refuses an analysis window that ends a sample interval or more after the run it reads (an
+/// analyze stage's input run, a bisection's own probe runs): no sample could lie there, and the
+/// result would be recorded as if measured over the whole window. (Less is allowed: a window may
+/// reach half a sample beyond the samples it holds, as precision studies set it.)
+fn check_window_in_run(
+    src: &Source,
+    spec: &StageSpec,
+    task: &Task,
+    scene: &Scene,
+    input: Option<&Node>,
+) -> Result<(), StudyError> {
+    let (window_s, steps, run_scene, run) = match (task, input) {
+        (Task::Analyze { window_s }, Some(node)) => match node.task {
+            Task::Run { steps, .. } => (
+                *window_s,
+                steps,
+                &node.scene,
+                format!("its run `{}`", node.stage),
+            ),
+            _ => return Ok(()),
+        },
+        (Task::Bisect(b), _) => (b.window_s, b.steps, scene, "its probe runs".to_string()),
+        _ => return Ok(()),
+    };
+    let run_end_s = steps as f64 * run_scene.dt_s;
+    let sample_s = run_scene.sample_every() as f64 * run_scene.dt_s;
+    if window_s[1] >= run_end_s + sample_s {
+        return Err(src.error(
+            src.key_in_block(spec.id.span().start, "window_s"),
+            format!(
+                "stage `{}`: `window_s` = {window_s:?} ends after {run} end at {run_end_s} s \
+                 (no sample lies past it); end the window at or before {run_end_s} s, or \
+                 lengthen the run",
+                spec.id.get_ref()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// A run's (or a bisect probe's) steps and checkpoint cadence from `duration_s` and
 /// `checkpoint_every_s`.
 fn run_steps(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<(u64, u64), StudyError> {
@@ -800,7 +864,20 @@ fn run_steps(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<(u64, u64)
             ),
         ));
     }
-    let steps = (d / scene.dt_s).round() as u64;
+    let steps = (d / scene.dt_s).round();
+    if steps > crate::store::MAX_STEP as f64 {
+        return Err(src.error(
+            at("duration_s"),
+            format!(
+                "stage `{id}`: `duration_s` = {d:e} s is {steps:e} steps of dt_s = {:e} s, more \
+                 than the {} steps a run may have (the store names checkpoints by 12-digit \
+                 steps); shorten it or use a larger dt_s",
+                scene.dt_s,
+                crate::store::MAX_STEP
+            ),
+        ));
+    }
+    let steps = steps as u64;
     let every_s = spec.checkpoint_every_s.unwrap_or(d / 10.0);
     if !(every_s.is_finite() && every_s > 0.0) {
         return Err(src.error(
