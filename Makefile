@@ -84,8 +84,11 @@ stability-quick: build
 	$(call RUN_STUDY,studies/stability-quick.toml)
 	$(WHIRL) --store $(STORE) report studies/stability-quick.toml --out $(OUT)/stability-quick
 
+# Test parts that skip (the Python readers where they are not installed) append a line to
+# WHIRL_SKIP_LOG; each is printed as `test-skip: ...` after the tests, and .ci/run counts them.
 test:
-	$(CARGO) test
+	@skips=$$(mktemp); WHIRL_SKIP_LOG=$$skips $(CARGO) test; rc=$$?; \
+	sed 's/^/test-skip: /' $$skips; echo "test-skips: $$(wc -l < $$skips)"; rm -f $$skips; exit $$rc
 
 # A real single-node Slurm cluster (installed from Debian's packages if missing, as root):
 # `whirl submit` of tests/slurm/study.toml, a time-limit warning, the requeue, digests equal to

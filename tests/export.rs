@@ -1,7 +1,8 @@
 //! `whirl export --vtk` read back by VTK's own reader (tests/python/read_vtk.py) and checked
 //! here too; `examples/read_store.py` (zarr-python) against `whirl show --json`; `whirl
-//! completions`; the examples of `whirl --help`. The Python parts skip, saying so, when their
-//! packages are missing.
+//! completions`; the examples of `whirl --help`. The Python parts fail when `.ci/run` requires
+//! them (`WHIRL_REQUIRE_PYTHON`); elsewhere they skip when their packages are missing, saying
+//! so and recording the skip for `make test`'s count (`support::python_has`).
 
 mod support;
 
@@ -9,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::{json, Value};
-use support::{snapshot, whirl, Dir};
+use support::{python_has, snapshot, whirl, Dir, Skip};
 
 /// The tiny scene of tests/support (16^3 grid, a 28 nm filament, 8 markers; steady Stokes) as a
 /// study: the lattice, a run swept over the motor force (two branches, checkpoints every 4
@@ -69,19 +70,6 @@ fn show(store: &Path, study: &Path, stage: &str) -> Vec<Value> {
         .as_array()
         .unwrap()
         .clone()
-}
-
-/// Whether `python3` can import `modules`; prints why a test is skipped if not.
-fn python_has(modules: &str) -> bool {
-    let has = Command::new("python3")
-        .args(["-c", &format!("import {modules}")])
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false);
-    if !has {
-        eprintln!("skipped: python3 cannot import {modules} (pip install them to run this part)");
-    }
-    has
 }
 
 /// Runs a Python script with `args`; its standard output as JSON.
@@ -215,7 +203,11 @@ fn export_writes_what_vtk_reads_and_only_reads_the_store() {
     assert!(first == snapshot(&vtk), "a second export differs");
 
     // VTK's reader, against the store read by zarr-python.
-    if !python_has("vtkmodules.vtkIOXML, zarr, numpy") {
+    if !python_has(
+        "vtkmodules.vtkIOXML, zarr, numpy",
+        "export: VTK's reader against the store (tests/python/read_vtk.py)",
+        Skip::Part,
+    ) {
         return;
     }
     let manifest = d.0.join("manifest.json");
@@ -300,7 +292,11 @@ fn export_refuses_bad_input_with_exit_2() {
 
 #[test]
 fn the_python_example_reads_what_whirl_show_reports() {
-    if !python_has("zarr, numpy") {
+    if !python_has(
+        "zarr, numpy",
+        "export: examples/read_store.py against `whirl show`",
+        Skip::WholeTest,
+    ) {
         return;
     }
     let d = Dir::new("read-store");

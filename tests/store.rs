@@ -6,6 +6,8 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+mod support;
+
 use serde::Serialize;
 use serde_json::json;
 use tempfile::TempDir;
@@ -855,13 +857,12 @@ fn a_non_store_folder_is_refused() {
 
 #[test]
 fn zarr_python_reads_a_checkpoint() {
-    let has_zarr = std::process::Command::new("python3")
-        .args(["-c", "import zarr, numpy"])
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false);
-    if !has_zarr {
-        eprintln!("skipped: python3 with zarr>=3 and numpy is not installed");
+    // blake3 too, so that the script rechecks every array's digest.
+    if !support::python_has(
+        "zarr, numpy, blake3",
+        "store: zarr-python reads a checkpoint (tests/python/read_checkpoint.py)",
+        support::Skip::WholeTest,
+    ) {
         return;
     }
     let (_t, store) = store();
@@ -879,7 +880,11 @@ fn zarr_python_reads_a_checkpoint() {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
-    eprint!("{}", String::from_utf8_lossy(&out.stdout));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("ok:") && !stdout.contains("not rechecked"),
+        "{stdout}"
+    );
 }
 
 #[test]
@@ -908,17 +913,14 @@ fn a_result_never_replaces_a_trajectory() {
 
 const CRASH_ENV: &str = "WHIRL_STORE_CRASH_CHILD";
 
-/// Helper run as a child process by `a_killed_writer_leaves_only_complete_checkpoints`: writes
-/// checkpoints of a trajectory forever. Does nothing when run as an ordinary test.
-#[test]
-fn crash_child_writer() {
-    let Ok(root) = std::env::var(CRASH_ENV) else {
-        return;
-    };
-    let store = Store::open(&root).unwrap();
+/// The writer of the crash test: like a runner, takes the lock of the `{"crash": 1}` trajectory
+/// in the store at `root` (breaking the previous, killed writer's), resumes after its latest
+/// checkpoint and saves a checkpoint (with a large array, so that a kill can land inside a
+/// write) and its one-sample series segment at every step, up to step `last` (forever without).
+fn crash_writer(root: &Path, last: Option<u64>) {
+    let store = Store::open(root).unwrap();
     let key = Key::of(&json!({"crash": 1})).unwrap();
     let traj = store.trajectory(&key);
-    // Like a runner: take the lock (breaking the previous, killed writer's), resume, go on.
     let opts = LockOptions {
         break_stale: true,
         ..LockOptions::default()
@@ -931,13 +933,35 @@ fn crash_child_writer() {
         .map_or(0, |(s, _)| s + 1);
     let big: Vec<[f64; 3]> = (0..5_000).map(|i| [i as f64, 0.5, -1.0]).collect();
     let mut pending = TimeSeries::new(&NAMES).unwrap();
-    for s in start.. {
+    for s in (start..).take_while(|&s| last.is_none_or(|last| s <= last)) {
         let (t, v) = diag(s);
         pending.push(s, t, &v).unwrap();
         let cp = state(s).with("big", ArrayData::vec3(&big));
         traj.save(&l, s, &cp, &pending).unwrap();
         pending.clear();
     }
+}
+
+/// Run as a child process by `a_killed_writer_leaves_only_complete_checkpoints` (with
+/// `WHIRL_STORE_CRASH_CHILD` naming the store), writes checkpoints forever. Run as an ordinary
+/// test, it checks the writer that the crash test relies on: two writers in turn, the second
+/// resuming after the first's last checkpoint, leave every step's checkpoint and the series of
+/// an uninterrupted writer.
+#[test]
+fn crash_child_writer() {
+    if let Ok(root) = std::env::var(CRASH_ENV) {
+        crash_writer(Path::new(&root), None);
+        return;
+    }
+    let (_t, store) = store();
+    crash_writer(store.root(), Some(2));
+    crash_writer(store.root(), Some(4));
+    let traj = store.trajectory(&Key::of(&json!({"crash": 1})).unwrap());
+    assert_eq!(traj.steps().unwrap(), vec![0, 1, 2, 3, 4]);
+    assert_eq!(traj.series(None).unwrap(), straight(4));
+    let big = traj.load(4).unwrap();
+    assert_eq!(big.array("big").unwrap().len(), 5_000 * 3);
+    assert!(store.verify().unwrap().is_clean());
 }
 
 #[test]

@@ -127,3 +127,65 @@ pub fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     out.sort();
     out
 }
+
+/// The environment variable that makes the Python readers required: set (to 1) by `.ci/run`,
+/// which installs them, so that a missing reader fails the test instead of skipping it.
+pub const REQUIRE_PYTHON: &str = "WHIRL_REQUIRE_PYTHON";
+
+/// The environment variable naming a file that every skipped test part appends one line to
+/// (`make test` sets it and prints the lines, which `.ci/run` counts in its totals).
+pub const SKIP_LOG: &str = "WHIRL_SKIP_LOG";
+
+/// What a skip leaves out: the whole test (which the harness then counts as passed, so
+/// `.ci/run` takes it off the passes) or a part of it (the rest ran and passed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Skip {
+    /// The test does nothing else.
+    WholeTest,
+    /// The test's other parts ran.
+    Part,
+}
+
+/// Whether `python3` can import `modules` (comma-separated, as in an import statement). If it
+/// cannot: with `WHIRL_REQUIRE_PYTHON` set, the test fails here; otherwise `what` (the whole
+/// test or a part of it, `skip`) is skipped, which is printed and recorded in the
+/// `WHIRL_SKIP_LOG` file, so that it is counted as a skip and not as a pass.
+pub fn python_has(modules: &str, what: &str, skip: Skip) -> bool {
+    let out = Command::new("python3")
+        .args(["-c", &format!("import {modules}")])
+        .output();
+    let why = match &out {
+        Ok(o) if o.status.success() => return true,
+        Ok(o) => format!(
+            "python3 cannot import {modules}: {}",
+            String::from_utf8_lossy(&o.stderr).trim()
+        ),
+        Err(e) => format!("python3 does not run: {e}"),
+    };
+    assert!(
+        std::env::var_os(REQUIRE_PYTHON).is_none(),
+        "{what}: required ({REQUIRE_PYTHON} is set) but {why}"
+    );
+    record_skip(what, &why, skip);
+    false
+}
+
+/// Prints that `what` is skipped and why, and appends it to the `WHIRL_SKIP_LOG` file if set, as
+/// `whole test: WHAT: WHY` or `part: WHAT: WHY`.
+pub fn record_skip(what: &str, why: &str, skip: Skip) {
+    eprintln!("skipped: {what}: {why}");
+    if let Some(log) = std::env::var_os(SKIP_LOG) {
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log)
+            .unwrap_or_else(|e| panic!("the skip log {}: {e}", Path::new(&log).display()));
+        let why = why.replace('\n', " ");
+        let kind = match skip {
+            Skip::WholeTest => "whole test",
+            Skip::Part => "part",
+        };
+        writeln!(f, "{kind}: {what}: {why}").unwrap();
+    }
+}
