@@ -104,8 +104,16 @@ fn trajectory_at(store: &Path, key: &Key, step: u64) -> (String, whirl::store::T
     )
 }
 
+/// The steps of the checkpoints of trajectory `key` in `store` (none before the run starts).
+fn checkpoint_steps(store: &Path, key: &Key) -> Vec<u64> {
+    Store::open_existing(store)
+        .ok()
+        .and_then(|s| s.trajectory(key).steps().ok())
+        .unwrap_or_default()
+}
+
 #[test]
-fn a_run_killed_at_random_moments_resumes_bit_for_bit() {
+fn a_run_killed_after_its_checkpoints_resumes_from_them_bit_for_bit() {
     let long = STUDY.replace(
         "duration_s = 0.001\ncheckpoint_every_s = 0.00025",
         "duration_s = 0.003\ncheckpoint_every_s = 0.0002",
@@ -117,38 +125,59 @@ fn a_run_killed_at_random_moments_resumes_bit_for_bit() {
     let key = key_of(&plan(&straight.store(), &study), "warmup");
     let reference = trajectory_at(&straight.store(), &key, 600);
 
+    // SIGKILL as soon as the warm-up's checkpoint at or past each of these steps is on disk
+    // (checkpoints every 40 steps): the store is watched, not a clock. Each rerun must start
+    // from the latest checkpoint the killed one left, which is past step 0 and before the end.
     let killed = Dir::new("killed");
     let study = killed.study(&long);
-    let mut seed = 0x853c49e6748fea9bu64 ^ std::process::id() as u64;
-    let mut kills = 0;
-    for _ in 0..4 {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        let delay = 150 + seed % 700;
+    let mut resumed_from = 0;
+    for target in [40, 200, 440] {
         let mut child = Command::new(env!("CARGO_BIN_EXE_whirl"))
             .arg("--store")
             .arg(killed.store())
             .args(["run", study.to_str().unwrap()])
-            .stdout(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(delay));
-        if child.try_wait().unwrap().is_none() {
-            kills += 1;
+        let mut stdout = child.stdout.take().unwrap();
+        let reader = std::thread::spawn(move || {
+            let mut text = String::new();
+            std::io::Read::read_to_string(&mut stdout, &mut text).unwrap();
+            text
+        });
+        while checkpoint_steps(&killed.store(), &key).last() < Some(&target) {
+            assert!(
+                child.try_wait().unwrap().is_none(),
+                "the run ended before its checkpoint at step {target}"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(1));
         }
         // SIGKILL: no chance to clean up.
         child.kill().unwrap();
         child.wait().unwrap();
+        let said = reader.join().unwrap();
+        assert!(
+            said.contains(&format!("warmup: running steps {resumed_from}..600")),
+            "the run started from the last kill's checkpoint, step {resumed_from}: {said}"
+        );
+        let latest = *checkpoint_steps(&killed.store(), &key).last().unwrap();
+        assert!(
+            (target..600).contains(&latest) && latest % 40 == 0,
+            "killed after the checkpoint at {target}, before the end: {latest}"
+        );
+        resumed_from = latest;
     }
-    assert!(kills >= 1, "at least one kill landed mid-run");
     let rows = plan(&killed.store(), &study);
-    assert!(
-        rows.iter().any(|r| r.2 != "done"),
-        "the killed run is unfinished: {rows:?}"
+    let warmup = rows.iter().find(|r| r.0 == "warmup").unwrap();
+    assert_eq!(warmup.2, "partial", "{rows:?}");
+    // The rerun computes the rest of the warm-up from the last kill's checkpoint, and the two
+    // branches.
+    assert_eq!(
+        run_steps(&killed.store(), &[study.to_str().unwrap()]),
+        600 - resumed_from + 2 * 100,
+        "from step {resumed_from}"
     );
-    run_steps(&killed.store(), &[study.to_str().unwrap()]);
     assert_eq!(
         trajectory_at(&killed.store(), &key, 600),
         reference,
@@ -192,6 +221,58 @@ fn branches_share_the_warmup_and_lengthening_computes_only_the_added_steps() {
         "only the added steps"
     );
     assert!(plan(&d.store(), &longer).iter().all(|r| r.2 == "done"));
+}
+
+/// The checkpoint cadence is not in any key: a study that differs only in it plans the same
+/// keys, finds everything done and computes nothing; computed afresh with the other cadence,
+/// the runs end bit for bit where the first ones did, with their checkpoints where the new
+/// cadence puts them.
+#[test]
+fn the_checkpoint_cadence_stays_out_of_the_keys() {
+    let d = Dir::new("cadence");
+    let study = d.study(STUDY);
+    assert_eq!(run_steps(&d.store(), &[study.to_str().unwrap()]), 400);
+    let before = plan(&d.store(), &study);
+    let other = STUDY.replace(
+        "checkpoint_every_s = 0.00025",
+        "checkpoint_every_s = 0.0001",
+    );
+    assert_ne!(other, STUDY);
+    let changed = d.study(&other);
+    assert_eq!(
+        plan(&d.store(), &changed),
+        before,
+        "the same keys, all done"
+    );
+    assert_eq!(run_steps(&d.store(), &[changed.to_str().unwrap()]), 0);
+
+    let fresh = Dir::new("cadence-fresh");
+    let changed = fresh.study(&other);
+    assert_eq!(run_steps(&fresh.store(), &[changed.to_str().unwrap()]), 400);
+    assert_eq!(plan(&fresh.store(), &changed), before);
+    let key = key_of(&before, "warmup");
+    assert_eq!(
+        checkpoint_steps(&d.store(), &key),
+        [0, 50, 100, 150, 200],
+        "every 0.00025 s = 50 steps"
+    );
+    assert_eq!(
+        checkpoint_steps(&fresh.store(), &key),
+        [0, 20, 40, 60, 80, 100, 120, 140, 160, 180, 200],
+        "every 0.0001 s = 20 steps"
+    );
+    assert_eq!(
+        trajectory_at(&fresh.store(), &key, 200),
+        trajectory_at(&d.store(), &key, 200)
+    );
+    for node in ["after[bend_per_nm=0.002]", "after[bend_per_nm=0.005]"] {
+        let k = key_of(&before, node);
+        assert_eq!(
+            trajectory_at(&fresh.store(), &k, 100),
+            trajectory_at(&d.store(), &k, 100),
+            "{node}"
+        );
+    }
 }
 
 #[test]
@@ -269,10 +350,13 @@ fn bad_studies_exit_2_and_leave_the_store_untouched() {
     let study = d.study(STUDY);
     run_steps(&d.store(), &[study.to_str().unwrap()]);
     let before = snapshot(&d.store());
-    for (name, text) in [
+    // Each bad study, where its error is (line, column) and a fragment of the message.
+    for (name, text, (line, column), fragment) in [
         (
             "unknown key",
             STUDY.replace("duration_s = 0.0005", "duraton_s = 0.0005"),
+            (41, 1),
+            "unknown field `duraton_s`",
         ),
         (
             "cycle",
@@ -280,20 +364,30 @@ fn bad_studies_exit_2_and_leave_the_store_untouched() {
                 "from = \"filament\"\nduration_s",
                 "from = \"after\"\nduration_s",
             ),
+            (25, 6),
+            "cycle",
         ),
-        ("bad value", STUDY.replace("grid = 32", "grid = 31")),
+        (
+            "bad value",
+            STUDY.replace("grid = 32", "grid = 31"),
+            (6, 1),
+            "grid",
+        ),
         (
             "unknown kind",
             STUDY.replace("kind = \"analyze\"", "kind = \"analyse\""),
+            (45, 8),
+            "unknown variant `analyse`",
         ),
     ] {
         let bad = d.study(&text);
         let out = whirl(&d.store(), &["run", bad.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        let at = format!("{}:{line}:{column}: ", bad.display());
         assert!(
-            err.contains("study.toml:") && !err.contains("panicked"),
-            "{name}: {err}"
+            err.contains(&at) && err.contains(fragment) && !err.contains("panicked"),
+            "{name}: {at} in {err}"
         );
     }
     assert!(before == snapshot(&d.store()), "the store is unchanged");

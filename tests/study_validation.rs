@@ -90,56 +90,57 @@ fn every_study_in_studies_validates() {
     assert!(seen >= 1);
 }
 
-/// Each bad file, its expected location and a fragment of its message, side by side.
+/// Each bad file, its expected location (line, column) and a fragment of its message, side by
+/// side.
 #[test]
 fn bad_studies_name_the_line_column_and_fix() {
-    let cases: Vec<(&str, String, usize, &str)> = vec![
+    let cases: Vec<(&str, String, (usize, usize), &str)> = vec![
         (
             "unknown key",
             GOOD.replace("duration_s = 0.001", "duraton_s = 0.001"),
-            16,
+            (16, 1),
             "unknown field `duraton_s`",
         ),
         (
             "wrong type",
             GOOD.replace("duration_s = 0.001", "duration_s = \"long\""),
-            16,
+            (16, 14),
             "invalid type",
         ),
         (
             "unknown kind",
             GOOD.replace("kind = \"perturb\"", "kind = \"perturbb\""),
-            20,
+            (20, 8),
             "unknown variant `perturbb`",
         ),
         (
             "missing parent",
             GOOD.replace("from = \"bent\"", "from = \"bnet\""),
-            27,
+            (27, 8),
             "unknown stage `bnet`",
         ),
         (
             "cycle",
             GOOD.replace("from = \"filament\"", "from = \"after\""),
-            13,
+            (13, 6),
             "cycle",
         ),
         (
             "bad version",
             GOOD.replace("version = 1", "version = 7"),
-            2,
+            (2, 11),
             "version 7 is not supported",
         ),
         (
             "duplicate id",
             GOOD.replace("id = \"bent\"", "id = \"warmup\""),
-            19,
+            (19, 6),
             "used twice",
         ),
         (
             "negative dt",
             GOOD.replace("grid = 32", "grid = 32\ndt_s = -1e-6"),
-            7,
+            (7, 1),
             "dt_s",
         ),
         (
@@ -148,7 +149,7 @@ fn bad_studies_name_the_line_column_and_fix() {
                 "window_s = [0.0, 0.002]",
                 "window_s = [0.0, 0.002]\nbend_per_nm = 1.0",
             ),
-            36,
+            (36, 1),
             "belongs to perturb stages",
         ),
         (
@@ -157,7 +158,7 @@ fn bad_studies_name_the_line_column_and_fix() {
                 "window_s = [0.0, 0.002]",
                 "window_s = [0.0, 0.002]\nend_at_overwhirling = true",
             ),
-            36,
+            (36, 1),
             "belongs to run and bisect stages",
         ),
         (
@@ -166,7 +167,7 @@ fn bad_studies_name_the_line_column_and_fix() {
                 "window_s = [0.0, 0.002]",
                 "window_s = [0.0, 0.002]\ndecide = \"growth_rate\"",
             ),
-            36,
+            (36, 1),
             "belongs to bisect stages",
         ),
         (
@@ -175,43 +176,43 @@ fn bad_studies_name_the_line_column_and_fix() {
                 "window_s = [0.0, 0.002]",
                 "window_s = [0.0, 0.002]\ndecide = \"growth\"",
             ),
-            36,
+            (36, 10),
             "unknown variant `growth`, expected `outcome` or `growth_rate`",
         ),
         (
             "wrong parent kind",
             GOOD.replace("from = \"after\"", "from = \"filament\""),
-            34,
+            (34, 8),
             "cannot start from `filament`",
         ),
         (
             "past the end",
             GOOD.replace("step = 100", "step = 5000"),
-            21,
+            (21, 8),
             "runs only to step 200",
         ),
         (
             "bad window",
             GOOD.replace("window_s = [0.0, 0.002]", "window_s = [0.002, 0.0]"),
-            35,
+            (35, 1),
             "window_s",
         ),
         (
             "bad sweep",
             GOOD.replace("sweep = { bend_per_nm", "sweep = { bend_pre_nm"),
-            22,
+            (22, 9),
             "cannot sweep `bend_pre_nm`",
         ),
         (
             "sample interval not a whole number of steps",
             GOOD.replace("grid = 32", "grid = 32\ndiagnostics_every_s = 1.2345e-4"),
-            7,
+            (7, 1),
             "must be a whole number (at least 1) of steps of dt_s",
         ),
         (
             "no from",
             GOOD.replace("from = \"bent\"\n", ""),
-            25,
+            (25, 6),
             "needs `from`",
         ),
     ];
@@ -222,15 +223,19 @@ fn bad_studies_name_the_line_column_and_fix() {
     let cases = cases.into_iter().chain([(
         "other lattice geometry",
         geometry,
-        11,
+        (11, 11),
         "changes the scene's `lattice`",
     )]);
-    for (name, text, line, fragment) in cases {
+    for (name, text, (line, column), fragment) in cases {
         let e = parse(&text).expect_err(name);
         let msg = e.to_string();
         assert!(msg.starts_with("studies/t.toml:"), "{name}: {msg}");
         assert!(msg.contains(fragment), "{name}: {msg}");
-        assert_eq!(e.line, line, "{name}: {msg}");
+        assert_eq!((e.line, e.column), (line, column), "{name}: {msg}");
+        assert!(
+            msg.starts_with(&format!("studies/t.toml:{line}:{column}: ")),
+            "{name}: {msg}"
+        );
     }
 }
 

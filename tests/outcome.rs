@@ -1,0 +1,113 @@
+//! The outcome criterion (README, "Reproducing the paper"; `stages::OUTCOME_CRITERION`) at its
+//! thresholds: each case a series just inside and just outside one bound, the rest of the
+//! series well inside every other bound, so that moving one threshold (10 degrees, half the
+//! initial bend, 45 degrees, 10 %, a tip height of 0) changes exactly the outcome asserted.
+
+use whirl::stages::{analyze, classify, series_names, Outcome};
+use whirl::store::TimeSeries;
+
+/// A tip well above the motor at every sample.
+const HIGH: f64 = 50.0;
+
+/// Eight samples: `first` then the bend angles `rest` (the last quarter is the last two, the
+/// quarter before the two before them, the last half the last four).
+fn bends(first: f64, rest: [f64; 7]) -> Vec<f64> {
+    std::iter::once(first).chain(rest).collect()
+}
+
+/// Twirling: over the last quarter the bend stays below half its initial value and below 10
+/// degrees.
+#[test]
+fn twirling_at_10_degrees_and_at_half_the_initial_bend() {
+    let h = [HIGH; 8];
+    // A large initial bend (30 degrees): 10 degrees is the bound.
+    let inside = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
+    let outside = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 10.01]);
+    let at = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 10.0, 9.0]);
+    assert_eq!(classify(&h, &inside), Outcome::Twirling);
+    assert_eq!(classify(&h, &outside), Outcome::Undecided);
+    assert_eq!(classify(&h, &at), Outcome::Undecided, "below, not at, 10");
+    // A small one (16 degrees): half of it, 8 degrees, is the bound, not 10.
+    let inside = bends(16.0, [14.0, 12.0, 10.0, 9.0, 8.5, 7.99, 7.99]);
+    let outside = bends(16.0, [14.0, 12.0, 10.0, 9.0, 8.5, 7.99, 8.01]);
+    assert_eq!(classify(&h, &inside), Outcome::Twirling);
+    assert_eq!(classify(&h, &outside), Outcome::Undecided);
+    // The quarter before the last is not looked at.
+    let late = bends(16.0, [14.0, 12.0, 10.0, 9.0, 9.5, 7.0, 7.0]);
+    assert_eq!(classify(&h, &late), Outcome::Twirling);
+}
+
+/// Whirling: over the last half the bend stays above 45 degrees, and the last quarter's mean
+/// is within 10 % of the quarter before's.
+#[test]
+fn whirling_at_45_degrees_and_at_10_percent() {
+    let h = [HIGH; 8];
+    // The quarter before the last has mean 80: the last quarter's mean may be in (72, 88).
+    let steady = |late: f64| bends(130.0, [100.0, 90.0, 90.0, 80.0, 80.0, late, late]);
+    assert_eq!(classify(&h, &steady(87.9)), Outcome::Whirling);
+    assert_eq!(classify(&h, &steady(88.1)), Outcome::Undecided);
+    assert_eq!(classify(&h, &steady(72.1)), Outcome::Whirling);
+    assert_eq!(classify(&h, &steady(71.9)), Outcome::Undecided);
+    // One sample of the last half at 45 degrees: above, not at.
+    let low = |b: f64| bends(130.0, [100.0, 90.0, 90.0, b, 50.0, 47.5, 47.5]);
+    assert_eq!(classify(&h, &low(45.01)), Outcome::Whirling);
+    assert_eq!(classify(&h, &low(44.99)), Outcome::Undecided);
+    // The first half is not looked at.
+    let early = bends(130.0, [30.0, 20.0, 90.0, 80.0, 80.0, 80.0, 80.0]);
+    assert_eq!(classify(&h, &early), Outcome::Whirling);
+}
+
+/// Overwhirling: the tip below the top of the motor part at one sample, whatever the bend; at
+/// the top (height 0) is not below.
+#[test]
+fn overwhirling_below_a_tip_height_of_0() {
+    let steady = bends(130.0, [100.0, 90.0, 90.0, 80.0, 80.0, 80.0, 80.0]);
+    let relaxed = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 5.0, 5.0]);
+    for bend in [&steady, &relaxed] {
+        let mut h = [HIGH; 8];
+        h[2] = 0.0;
+        assert_ne!(classify(&h, bend), Outcome::Overwhirling, "{bend:?}");
+        h[2] = -1e-6;
+        assert_eq!(classify(&h, bend), Outcome::Overwhirling, "{bend:?}");
+    }
+}
+
+/// The stored analysis applies the same criterion to a run's series: the outcome and the
+/// overwhirl time of a series whose tip dips below the motor at one sample, and the twirl of one
+/// that relaxes to just below 10 degrees.
+#[test]
+fn the_analysis_of_a_series_applies_the_criterion() {
+    let series = |bend: &[f64], height: &[f64]| {
+        let names = series_names();
+        let mut ts = TimeSeries::new(names).unwrap();
+        for (i, (&b, &h)) in bend.iter().zip(height).enumerate() {
+            let t = 1e-3 * i as f64;
+            let values: Vec<f64> = names
+                .iter()
+                .map(|&n| match n {
+                    "motor_angle_rad" => 60.0 * t,
+                    "tip_height_nm" => h,
+                    "bend_angle_deg" => b,
+                    "tip_distance_from_axis_nm" => 10.0 * (-2.0 * t).exp(),
+                    _ => 1.0,
+                })
+                .collect();
+            ts.push(i as u64 * 200, t, &values).unwrap();
+        }
+        ts
+    };
+    let relaxed = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
+    let a = analyze(&series(&relaxed, &[HIGH; 8]), [0.0, 1.0]).unwrap();
+    assert_eq!(a.attrs["outcome"], "twirling", "{}", a.attrs);
+    assert_eq!(a.attrs["overwhirl_time_s"], serde_json::Value::Null);
+    // The slopes: 60 rad/s is 9.549 Hz; ln d falls at 2 /s.
+    let freq = a.attrs["motor_frequency_hz"].as_f64().unwrap();
+    assert!((freq - 60.0 / std::f64::consts::TAU).abs() < 1e-9, "{freq}");
+    let sigma = a.attrs["growth_rate_per_s"].as_f64().unwrap();
+    assert!((sigma + 2.0).abs() < 1e-9, "{sigma}");
+    let mut dipped = [HIGH; 8];
+    dipped[5] = -0.5;
+    let a = analyze(&series(&relaxed, &dipped), [0.0, 1.0]).unwrap();
+    assert_eq!(a.attrs["outcome"], "overwhirling", "{}", a.attrs);
+    assert_eq!(a.attrs["overwhirl_time_s"].as_f64(), Some(1e-3 * 5.0));
+}
