@@ -10,7 +10,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 use support::{run_steps, whirl, Dir};
-use whirl::store::{Key, LockOptions, Store};
+use whirl::store::{Key, LockOptions, LockStatus, StaleReason, Store};
 
 /// Steps of the run stage: about 3 s on the tiny scene, long enough to be signalled mid-way.
 const STEPS: u64 = 10_000;
@@ -59,6 +59,19 @@ struct Stopped {
 /// Runs `whirl ARGS`, waits until it prints a progress line on stderr (it is then integrating,
 /// at least a tenth of the way in), sends it `signal`, and waits for it to end.
 fn signalled(args: &[&str], signal: libc::c_int) -> Stopped {
+    signalled_with(args, &[signal])
+}
+
+/// Sends `signal` to process `pid` (a child of this test).
+fn kill(pid: u32, signal: libc::c_int) {
+    // SAFETY: sending a signal to our own child process.
+    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, signal) }, 0);
+}
+
+/// As [`signalled`], with the signals `signals` sent in turn; more than one arrive together:
+/// the process is stopped (SIGSTOP) while they are sent and continued (SIGCONT) after, so
+/// the second is pending before the first has been handled, whatever the machine's load.
+fn signalled_with(args: &[&str], signals: &[libc::c_int]) -> Stopped {
     let mut child = Command::new(env!("CARGO_BIN_EXE_whirl"))
         .args(args)
         .stdout(Stdio::null())
@@ -77,8 +90,15 @@ fn signalled(args: &[&str], signal: libc::c_int) -> Stopped {
             break;
         }
     }
-    // SAFETY: sending a signal to our own child process.
-    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, signal) }, 0);
+    if let [signal] = signals {
+        kill(child.id(), *signal);
+    } else {
+        kill(child.id(), libc::SIGSTOP);
+        for &signal in signals {
+            kill(child.id(), signal);
+        }
+        kill(child.id(), libc::SIGCONT);
+    }
     stderr.read_to_string(&mut seen).unwrap();
     let status = child.wait().unwrap();
     Stopped {
@@ -147,12 +167,8 @@ fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
         study.to_str().unwrap(),
     ];
     let mut steps_seen = vec![0];
-    for signal in [libc::SIGTERM, libc::SIGUSR1] {
-        let name = if signal == libc::SIGTERM {
-            "SIGTERM"
-        } else {
-            "SIGUSR1"
-        };
+    for signal in [libc::SIGTERM, libc::SIGUSR1, libc::SIGINT] {
+        let name = whirl::interrupt::signal_name(signal);
         let stopped = signalled(&args, signal);
         assert_eq!(stopped.code, Some(3), "{name}: {}", stopped.stderr);
         assert!(
@@ -180,6 +196,52 @@ fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
             String::from_utf8_lossy(&verify.stdout)
         );
     }
+    // A second signal before the first has stopped the run: the process exits at once with
+    // 128 + the number of the signal it handled second (the two may be handled on two threads,
+    // in either order), saving nothing more than a checkpoint it had begun; the store stays
+    // consistent and the run resumes from its latest checkpoint.
+    let twice = signalled_with(&args, &[libc::SIGINT, libc::SIGTERM]);
+    assert!(
+        [128 + libc::SIGINT, 128 + libc::SIGTERM].contains(&twice.code.unwrap_or(-1)),
+        "two signals: exit code {:?}: {}",
+        twice.code,
+        twice.stderr
+    );
+    assert!(
+        !twice.stderr.contains("run the same command again"),
+        "no clean stop: {}",
+        twice.stderr
+    );
+    let steps = open(&store).steps().unwrap();
+    assert!(
+        steps == steps_seen
+            || steps[..steps.len() - 1] == steps_seen[..] && *steps.last().unwrap() < STEPS,
+        "at most one more checkpoint, mid-run: {steps:?} after {steps_seen:?}"
+    );
+    steps_seen = steps;
+    let verify = whirl(&store, &["verify"]);
+    assert!(
+        verify.status.success(),
+        "after two signals: {}",
+        String::from_utf8_lossy(&verify.stdout)
+    );
+    // The lock of the process that exited at once may be left behind, held by a dead process:
+    // it is stale, and what follows breaks it as a rerun does.
+    let status = Store::open_existing(&store)
+        .unwrap()
+        .lock_status(&key, LockOptions::default().stale_after)
+        .unwrap();
+    assert!(
+        matches!(
+            status,
+            LockStatus::Free
+                | LockStatus::Stale {
+                    reason: StaleReason::DeadProcess,
+                    ..
+                }
+        ),
+        "{status:?}"
+    );
     let last_stop = *steps_seen.last().unwrap();
     // `whirl plan` says where the run resumes and, from the wall time its checkpoint records,
     // about how long the rest takes.
@@ -206,7 +268,13 @@ fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
     // While a live process holds the run's lock, the plan says it is running there.
     let lock = Store::open_existing(&store)
         .unwrap()
-        .lock(&key, &LockOptions::default())
+        .lock(
+            &key,
+            &LockOptions {
+                break_stale: true,
+                ..LockOptions::default()
+            },
+        )
         .unwrap();
     let running = why();
     assert!(
