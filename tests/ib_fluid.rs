@@ -602,9 +602,12 @@ fn inertia_is_a_small_correction_at_the_paper_parameters() {
 }
 
 /// Mixed precision on a whole run: the tiny scene's filament moved by 40 Stokes steps with f32
-/// transforms stays within 1e-4 of its f64 displacement. The lattice's forces are large and
-/// nearly cancel between neighbouring points; the test checks that rounding the spread force
-/// density to f32 does not swamp the net flow they leave.
+/// transforms differs from its f64 trajectory by 8.1e-8 of its displacement (measured
+/// 2026-12-18), the round-off of f32 transforms. The test asks for 2e-8 to 3e-7, a factor of
+/// about 4 either way for another machine's rounding (another FFT code path): an error in the
+/// f32 path (a lost scale, a wrong rounding) fails it, as does a path that does not round to
+/// f32. The lattice's forces are large and nearly cancel between neighbouring points; rounding
+/// the spread force density to f32 must not swamp the net flow they leave.
 #[test]
 fn f32_transforms_follow_the_f64_trajectory() {
     let run = |precision: Precision| {
@@ -634,5 +637,6 @@ fn f32_transforms_follow_the_f64_trajectory() {
     let difference = norm(&single, &double);
     eprintln!("displacement {moved:.3e} cm, f32 - f64 {difference:.3e} cm");
     assert!(moved > 0.0 && difference > 0.0, "{moved:e} {difference:e}");
-    assert!(difference < 1e-4 * moved, "{:.2e}", difference / moved);
+    let relative = difference / moved;
+    assert!((2e-8..3e-7).contains(&relative), "{relative:.2e}");
 }

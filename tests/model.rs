@@ -144,6 +144,10 @@ fn filament_across_the_periodic_boundary_moves_like_its_image() {
     assert!(worst < 1e-16, "periodic image differs by {worst:e} cm");
 }
 
+/// The hydrodynamic radius of the straight filament of the paper's scene under a spread torque,
+/// as measured (nm).
+const A_EFF_NM: f64 = 15.53;
+
 /// The rotational drag of the IB filament: a torque spread uniformly along the straight filament
 /// (an azimuthal force proportional to the distance from the axis on every point) gives a rigid
 /// rotation rate omega with torque / omega = 4 pi mu a_eff^2 L. The IB filament's hydrodynamic
@@ -214,8 +218,10 @@ fn rigid_rotation_gives_the_hydrodynamic_radius() {
     let length = model.lattice.length();
     let a_eff = (t1 / w1 / (4.0 * std::f64::consts::PI * 0.01 * length)).sqrt();
     let a_nm = a_eff * 1e7;
-    eprintln!("hydrodynamic radius a_eff = {a_nm:.2} nm (outer radius 11.5 nm, h = 7.1875 nm)");
-    assert!(a_nm > 11.5 && a_nm < 25.0, "a_eff = {a_nm} nm");
+    eprintln!("hydrodynamic radius a_eff = {a_nm:.5} nm (outer radius 11.5 nm, h = 7.1875 nm)");
+    // As measured (2026-12-18): 15.53 nm, to 1 % (2 % in the drag, which goes as a_eff^2).
+    // One linear solve, deterministic: the torque-to-rate ratio is reproduced to 1e-9 (above).
+    assert!((a_nm / A_EFF_NM - 1.0).abs() < 0.01, "a_eff = {a_nm} nm");
 }
 
 /// A bent filament with no motor relaxes toward straight, its elastic energy decreasing.
@@ -249,9 +255,11 @@ fn bent_filament_relaxes_with_decreasing_energy() {
     );
 }
 
-/// The stability estimate brackets the real limit: with stiff axis springs (100 S0), a run at
-/// 0.8 of the estimated largest stable dt stays bounded; at 1.25 of it the perturbation grows
-/// until the guard stops the run.
+/// The stability estimate and the real limit: with stiff axis springs (100 S0) the estimated
+/// largest stable dt is 3.5929e-6 s (as measured, to 1 %: 40 and 80 power iterations differ by
+/// 6e-4); a run at 0.98 of it stays bounded and its energy falls, at 1.02 of it the perturbation
+/// grows a thousandfold in 400 steps (the estimate within 2 %, as the README states; measured:
+/// energy ratio 0.62 at 0.99, 5.4e3 at 1.01, 2.8e3 at 1.02, the guard stops the run at 1.03).
 #[test]
 fn stability_estimate_brackets_the_real_limit() {
     let stiff = Scene {
@@ -303,9 +311,14 @@ fn stability_estimate_brackets_the_real_limit() {
         let (links, axis) = model.springs();
         elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap() / e0
     };
-    let below = energy_after(0.8, 400);
-    let above = energy_after(1.25, 400);
-    eprintln!("dt_max = {:e} s; energy ratio after 400 steps: 0.8 dt_max {below:e}, 1.25 dt_max {above:e}", est.max_stable_dt_s);
+    let dt_max = est.max_stable_dt_s;
+    assert!(
+        (dt_max / 3.5929e-6 - 1.0).abs() < 0.01,
+        "dt_max = {dt_max:e} s"
+    );
+    let below = energy_after(0.98, 400);
+    let above = energy_after(1.02, 400);
+    eprintln!("dt_max = {dt_max:e} s; energy ratio after 400 steps: 0.98 dt_max {below:e}, 1.02 dt_max {above:e}");
     assert!(below < 1.0, "stable run grew: {below}");
     assert!(above > 1e3, "unstable run did not grow: {above}");
 }
