@@ -53,6 +53,45 @@ fn moduli_writes_fig8_csv_and_png() {
     );
     let csv = std::fs::read_to_string(dir.join("fig8_bend.csv")).unwrap();
     assert_eq!(csv.lines().count(), 22, "a header and 21 samples");
+    // Each sample beside the fitted parabola E = (modulus / 2) x^2 L_f: one parabola through the
+    // origin (E / x^2 the same at every sample), and within 1 % of the lattice's energy (the
+    // misfit measured: 1e-6 relative for the bend, 0.3 % for the twist at its largest x).
+    for (name, header) in [
+        (
+            "fig8_bend.csv",
+            "curvature_per_cm,energy_erg,fit_energy_erg",
+        ),
+        (
+            "fig8_twist.csv",
+            "twist_density_rad_per_cm,energy_erg,fit_energy_erg",
+        ),
+    ] {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some(header), "{name}");
+        let rows: Vec<[f64; 3]> = lines
+            .map(|l| {
+                let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+                [v[0], v[1], v[2]]
+            })
+            .collect();
+        let curvature = rows.last().map(|r| r[2] / (r[0] * r[0])).unwrap();
+        assert!(curvature > 0.0, "{name}: {rows:?}");
+        for [x, energy, fit] in rows {
+            if x == 0.0 {
+                assert_eq!(fit, 0.0, "{name}");
+                continue;
+            }
+            assert!(
+                (fit / (x * x) / curvature - 1.0).abs() < 1e-12,
+                "{name}: at {x}: {fit}"
+            );
+            assert!(
+                (fit / energy - 1.0).abs() < 0.01,
+                "{name}: at {x}: {fit} vs {energy}"
+            );
+        }
+    }
     let png = std::fs::read(dir.join("fig8_twist.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     std::fs::remove_dir_all(dir).unwrap();
