@@ -56,8 +56,8 @@ fn model_runs_are_bitwise_independent_of_the_thread_count() {
     }
 }
 
-/// The full solve on 1 and 2 threads, and the footprint solve against the full solve on the
-/// footprint's lines: bitwise equal.
+/// The full solve on 1 and 2 threads, and the footprint solve (after a solve of another force
+/// by the same solver) against the full solve on the footprint's lines: bitwise equal.
 #[test]
 fn solves_are_bitwise_independent_of_threads_and_footprint() {
     let h = 460e-7 / 64.0;
@@ -116,6 +116,16 @@ fn solves_are_bitwise_independent_of_threads_and_footprint() {
         }
         if !inertia {
             let mut solver = FluidSolver::with_threads(grid, params, 2).unwrap();
+            // First a solve of a force everywhere, so that the solver's buffers hold values
+            // on every line: none of them may leak into the footprint solve that follows.
+            let dense: [Vec<f64>; 3] = std::array::from_fn(|c| {
+                (0..grid.len())
+                    .map(|i| 1e-3 * ((i * (c + 2)) as f64).sin())
+                    .collect()
+            });
+            let mut scratch: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.len()]);
+            solver.solve(&dense, &mut scratch);
+            assert!(scratch.iter().flatten().any(|&v| v != 0.0));
             let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![f64::NAN; grid.len()]);
             solver.solve_on(&f, &footprint, &mut u);
             let m = grid.m;
