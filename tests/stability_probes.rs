@@ -49,7 +49,7 @@ sweep = { "scene.dt_s" = [{DT}] }
 id = "outcome"
 kind = "analyze"
 from = "axis_10"
-window_s = [0.0, 1.0]
+window_s = [0.0, {DURATION}]
 "#;
 
 fn text(out: &std::process::Output) -> String {
