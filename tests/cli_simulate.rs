@@ -171,8 +171,20 @@ fn bench_prints_both_schemes_and_precisions_against_the_fft_floor() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(text.contains("FFT floor"), "{text}");
-    // Both schemes, each in f64 and with f32 transforms.
-    assert_eq!(text.matches("ms per step").count(), 4, "{text}");
+    // Both schemes, each in f64 and with f32 transforms, then each integrator per simulated
+    // second.
+    assert_eq!(text.matches("ms per step").count(), 6, "{text}");
+    for integrator in ["explicit ", "implicit-tethers "] {
+        assert_eq!(
+            text.lines()
+                .filter(
+                    |l| l.starts_with(integrator) && l.contains(" s per simulated s, a 15 s run ")
+                )
+                .count(),
+            1,
+            "{text}"
+        );
+    }
     assert_eq!(text.matches("3e6 steps").count(), 4, "{text}");
     assert_eq!(text.matches(", f32 transforms: ").count(), 2, "{text}");
 }
