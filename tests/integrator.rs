@@ -2,7 +2,8 @@
 //! limit and up to the lattice's own, converging to the explicit trajectory at first order, and
 //! resumable bit for bit on any thread count.
 
-use whirl::elastic::elastic_energy;
+mod support;
+
 use whirl::integrator::Integrator;
 use whirl::lattice::LatticeParams;
 use whirl::model::{Model, State};
@@ -95,30 +96,13 @@ fn implicit_tethers_are_stable_up_to_the_lattice_limit() {
         implicit.max_stable_dt_s
     );
     let energy_after = |integrator, dt: f64, steps: u64| {
-        let mut model = Model::new(&Scene {
-            dt_s: dt,
-            ..stiff(integrator)
-        })
-        .unwrap();
-        let mut s = model.initial_state();
-        let mut x = 0x9e3779b97f4a7c15u64;
-        for p in s.positions.iter_mut() {
-            for c in p.iter_mut() {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                *c += 1e-9 * ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
-            }
-        }
-        let (links, axis) = model.springs();
-        let e0 = elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap();
-        for _ in 0..steps {
-            if model.step(&mut s).is_err() {
-                return f64::INFINITY;
-            }
-        }
-        let (links, axis) = model.springs();
-        elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap() / e0
+        support::perturbed_energy_growth(
+            &Scene {
+                dt_s: dt,
+                ..stiff(integrator)
+            },
+            steps,
+        )
     };
     let dt = implicit.max_stable_dt_s;
     let below = energy_after(Integrator::ImplicitTethers, 0.8 * dt, 400);

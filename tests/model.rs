@@ -1,6 +1,8 @@
 //! The assembled IB model on small scenes: the scheme switches, shift invariance, the rotational
 //! drag of the filament, relaxation of a bend, and the stability estimate against reality.
 
+mod support;
+
 use whirl::diagnostics;
 use whirl::elastic::elastic_energy;
 use whirl::fluid::{FluidParams, FluidSolver};
@@ -281,35 +283,14 @@ fn stability_estimate_brackets_the_real_limit() {
         "{:?}",
         est.stiffest
     );
-    let perturbed = |model: &Model| {
-        let mut s = model.initial_state();
-        let mut x = 0x9e3779b97f4a7c15u64;
-        for p in s.positions.iter_mut() {
-            for c in p.iter_mut() {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                *c += 1e-9 * ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
-            }
-        }
-        s
-    };
     let energy_after = |factor: f64, steps: u64| {
-        let mut model = Model::new(&Scene {
-            dt_s: factor * est.max_stable_dt_s,
-            ..stiff.clone()
-        })
-        .unwrap();
-        let mut s = perturbed(&model);
-        let (links, axis) = model.springs();
-        let e0 = elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap();
-        for _ in 0..steps {
-            if model.step(&mut s).is_err() {
-                return f64::INFINITY;
-            }
-        }
-        let (links, axis) = model.springs();
-        elastic_energy(model.spring_law(), links, axis, &s.positions).unwrap() / e0
+        support::perturbed_energy_growth(
+            &Scene {
+                dt_s: factor * est.max_stable_dt_s,
+                ..stiff.clone()
+            },
+            steps,
+        )
     };
     let dt_max = est.max_stable_dt_s;
     assert!(

@@ -189,3 +189,33 @@ pub fn record_skip(what: &str, why: &str, skip: Skip) {
         writeln!(f, "{kind}: {what}: {why}").unwrap();
     }
 }
+
+/// The elastic energy after `steps` steps of `scene` from its initial state with every
+/// coordinate moved by a deterministic pseudo-random amount in [-0.5, 0.5) nm, over the energy
+/// before: below 1 where the step is stable, large where it is not; infinite if the guard
+/// stops the run. The stability tests' measure of growth.
+pub fn perturbed_energy_growth(scene: &Scene, steps: u64) -> f64 {
+    use whirl::elastic::elastic_energy;
+    let mut model = whirl::model::Model::new(scene).unwrap();
+    let mut s = model.initial_state();
+    let mut x = 0x9e3779b97f4a7c15u64;
+    for p in s.positions.iter_mut() {
+        for c in p.iter_mut() {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            *c += 1e-9 * ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
+        }
+    }
+    let energy = |model: &whirl::model::Model, positions: &[[f64; 3]]| {
+        let (links, axis) = model.springs();
+        elastic_energy(model.spring_law(), links, axis, positions).unwrap()
+    };
+    let e0 = energy(&model, &s.positions);
+    for _ in 0..steps {
+        if model.step(&mut s).is_err() {
+            return f64::INFINITY;
+        }
+    }
+    energy(&model, &s.positions) / e0
+}
