@@ -1,48 +1,56 @@
 //! The time integrators of the IB step, and the implicit treatment of the motor's axis springs.
 //!
-//! At the paper's Reynolds number a step is forward Euler on dX/dt = M F(X) (M = J L^-1 S the
-//! IB mobility), stable while dt < 2 / lambda_max(M K) ([`crate::stability`]). In the paper's
+//! At the paper's Reynolds number a step is forward Euler on dX/dt = f(X) = M F(X) (M = J L^-1 S
+//! the IB mobility), stable while dt < 2 / lambda_max(M K) ([`crate::stability`]). In the paper's
 //! scene the fastest mode is the collective motion of the inner motor points on their stiff
 //! axis springs (10 S0): it caps dt at 1.3e-5 s, while the lattice alone allows 1.5e-4 s.
 //!
-//! [`Integrator::ImplicitTethers`] takes the axis springs' force at the end of the step,
-//! linearised (backward Euler on the tethers, explicit for everything else). With the explicit
-//! displacement w = dt U^n of the tethered points (U^n the interpolated velocity of the step),
-//! the tethers' force changes by dF = -K_t (w + d_T) over the step, and every point moves by the
-//! extra d = dt M dF. Restricted to the tethered points T this is
+//! The other integrators are Rosenbrock methods with the approximate Jacobian W = -M K_t of the
+//! axis springs alone (K_t their Hessian): each stage solves, for the stage velocity k (cm/s)
+//! from an explicit velocity r (the interpolated U of a fluid solve with every force),
 //!
 //! ```text
-//! (I + dt M_TT K_t) d_T = -dt M_TT K_t w,
+//! (I + h M K_t) k = r,      h = gamma dt,
 //! ```
 //!
-//! a 3 |T| system coupled through the fluid (a point-local fix would miss that coupling). An
-//! axis spring of stiffness k_j at its rest length (as built) has the Hessian k_j e_j e_j^T, e_j
-//! the unit radial vector, so K_t = B D B^T with B the |T| radial columns and D = diag(k_j).
-//! The Woodbury identity then gives the radial force corrections s (dyne) from a |T| x |T|
-//! system, and the displacement of every near point P from them:
+//! a 3 |T| system coupled through the fluid on the tethered points T (a point-local fix would
+//! miss that coupling). An axis spring of stiffness k_j at its rest length (as built) has the
+//! Hessian k_j e_j e_j^T, e_j the unit radial vector, so K_t = B D B^T with B the |T| radial
+//! columns and D = diag(k_j). The Woodbury identity gives k from a |T| x |T| system; k differs
+//! from r only on the near points P:
 //!
 //! ```text
-//! (D^-1 + dt B^T M_TT B) s = B^T w,      d_P = -dt M_PT B s.
+//! S = D^-1 + h B^T M_TT B,      k_P = r_P - h M_PT B S^-1 B^T r_T.
 //! ```
+//!
+//! - `implicit-tethers`, the linearly implicit Euler step (h = dt): X^{n+1} = X^n + dt k with
+//!   (I + dt M K_t) k = U(X^n). First order.
+//! - `ros2`, the two-stage Rosenbrock-W method ROS2 (Verwer, Spee, Blom and Hundsdorfer, SIAM
+//!   J. Sci. Comput. 20, 1999, eq. 2.1; h = [`ROS2_GAMMA`] dt):
+//!   (I + h M K_t) k1 = U(X^n), (I + h M K_t) k2 = U(X^n + dt k1) - 2 k1,
+//!   X^{n+1} = X^n + dt (3/2 k1 + 1/2 k2). It is second order for any W, so the approximations
+//!   in W below cost stability margin, not order. Where W vanishes (the lattice, the markers)
+//!   it is Heun's method: forward Euler's real-axis limit, and for a rotation at angle theta
+//!   per step a growth 1 + theta^4/8 per step instead of forward Euler's 1 + theta^2/2, the
+//!   spiral-out that makes the first-order drift of the filament at large dt.
 //!
 //! M_PT B is measured by |T| Stokes solves of a unit radial force at each tethered point, and
-//! S = D^-1 + dt B^T M_TT B is inverted, at a reference configuration. The motor part turns
-//! about its axis while its points stay on their tethers, so a step rotates each near point's
-//! w and d into and out of the reference by that point's own turn about the axis:
-//! M(R X) = R M(X) R^T up to the grid's anisotropy, which only perturbs the implicit correction
-//! (the forces themselves are exact). The motor's torque also twists the motor part, which
-//! changes the mobility between its points: when a near point has turned by more than
+//! S is inverted, at a reference configuration. The motor part turns about its axis while its
+//! points stay on their tethers, so a stage rotates each near point's r and correction into and
+//! out of the reference by that point's own turn about the axis at X^n:
+//! M(R X) = R M(X) R^T up to the grid's anisotropy, which only perturbs W (the forces
+//! themselves are exact). The motor's torque also twists the motor part, which changes the
+//! mobility between its points: when a near point has turned by more than
 //! [`REFRESH_TWIST_RAD`] relative to the near points' mean since the reference, the next step
 //! measures the mobility anew at the current configuration, which the state keeps
 //! ([`crate::model::State::tether_reference`]) so that a resumed run repeats it. P is the motor
 //! part and the points within [`NEAR_RADIUS_H`] mesh widths of a tethered point; farther points
-//! miss the correction's far field, which is of order dt dF = O(dt^2) per step on a smooth
-//! solution.
+//! miss W's far field.
 //!
-//! The result is first order in dt, like the explicit scheme, and its largest stable dt is the
-//! lattice's own, 2 / lambda_max(M K_links) (the stability estimate leaves the axis springs out
-//! for it). The Stokes mobility is used also with inertia: its memory rho h^2 / (mu dt) is below
-//! 1e-5 at the paper's dt and smaller at larger ones. The guide: docs/integrators.md.
+//! The largest stable dt of both is the lattice's own, 2 / lambda_max(M K_links) (the stability
+//! estimate leaves the axis springs out for them). `implicit-tethers` uses the Stokes mobility
+//! also with inertia: its memory rho h^2 / (mu dt) is below 1e-5 at the paper's dt and smaller
+//! at larger ones; `ros2` needs a steady Stokes scene. The guide: docs/integrators.md.
 
 use serde::{Deserialize, Serialize};
 
@@ -52,8 +60,8 @@ use crate::ib::{Footprint, Grid, Stencils};
 use crate::lattice::AxisSpring;
 
 /// The time integrator of a run: a scene field, `integrator = "explicit"` (the default, the
-/// paper's scheme bit for bit, left out of the scene's JSON so existing keys stay valid) or
-/// `"implicit-tethers"`.
+/// paper's scheme bit for bit, left out of the scene's JSON so existing keys stay valid),
+/// `"implicit-tethers"` or `"ros2"`.
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
 )]
@@ -63,21 +71,31 @@ pub enum Integrator {
     #[default]
     #[serde(rename = "explicit")]
     Explicit,
-    /// The axis springs backward Euler (linearised, through the fluid), the lattice and the
-    /// motor explicit: stable up to the lattice's own limit, about 1.5e-4 s in the paper's scene.
+    /// The axis springs linearly implicit (one Rosenbrock stage through the fluid), the lattice
+    /// and the motor forward Euler: first order, stable up to the lattice's own limit, about
+    /// 1.5e-4 s in the paper's scene.
     #[serde(rename = "implicit-tethers")]
     ImplicitTethers,
+    /// The two-stage Rosenbrock-W method ROS2 with the axis springs in W: second order, two
+    /// Stokes solves a step, stable up to the lattice's own limit. Steady Stokes scenes only.
+    #[serde(rename = "ros2")]
+    Ros2,
 }
 
 impl Integrator {
     /// Every integrator, in the order `--help` lists them.
-    pub const ALL: [Integrator; 2] = [Integrator::Explicit, Integrator::ImplicitTethers];
+    pub const ALL: [Integrator; 3] = [
+        Integrator::Explicit,
+        Integrator::ImplicitTethers,
+        Integrator::Ros2,
+    ];
 
     /// The name in a scene file and on the command line.
     pub fn name(&self) -> &'static str {
         match self {
             Integrator::Explicit => "explicit",
             Integrator::ImplicitTethers => "implicit-tethers",
+            Integrator::Ros2 => "ros2",
         }
     }
 
@@ -90,7 +108,7 @@ impl Integrator {
                 ParamError::new(
                     "integrator",
                     name,
-                    "must be \"explicit\" or \"implicit-tethers\"",
+                    "must be \"explicit\", \"implicit-tethers\" or \"ros2\"",
                 )
             })
     }
@@ -103,13 +121,35 @@ impl Integrator {
     /// True if the axis springs are integrated implicitly, so the stability estimate leaves
     /// them out.
     pub fn tethers_implicit(&self) -> bool {
-        *self == Integrator::ImplicitTethers
+        *self != Integrator::Explicit
+    }
+
+    /// The dt (s) of the paper's scene that `whirl bench` times this integrator at: the
+    /// paper's 5e-6 s for the explicit scheme, and for the implicit ones a fraction of the
+    /// lattice's stability limit there (1.509e-4 s): two thirds for implicit-tethers, five
+    /// sixths for ROS2, whose Table 2 cases at this dt are in docs/results/ros2.md.
+    pub fn paper_scene_dt_s(&self) -> f64 {
+        match self {
+            Integrator::Explicit => 5e-6,
+            Integrator::ImplicitTethers => 1e-4,
+            Integrator::Ros2 => 1.25e-4,
+        }
+    }
+
+    /// The implicit step h (s) of the tethers' linear system (I + h M K_t) k = r at time step
+    /// `dt`: gamma dt, with gamma = 1 for the linearly implicit Euler step and
+    /// [`ROS2_GAMMA`] for ROS2.
+    pub fn implicit_step(&self, dt: f64) -> f64 {
+        match self {
+            Integrator::Ros2 => ROS2_GAMMA * dt,
+            Integrator::Explicit | Integrator::ImplicitTethers => dt,
+        }
     }
 }
 
-/// The dt (s) that `whirl bench` times the implicit integrator at, and that the full studies
-/// use with it: two thirds of the lattice's stability limit in the paper's scene (1.509e-4 s).
-pub const IMPLICIT_TETHERS_DT_S: f64 = 1e-4;
+/// ROS2's gamma = 1 + 1/sqrt(2): with the exact Jacobian the method is then L-stable (Verwer,
+/// Spee, Blom and Hundsdorfer, SIAM J. Sci. Comput. 20, 1999, eq. 2.2).
+pub const ROS2_GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 
 /// The implicit correction's mobility is measured anew when a near point has turned about the
 /// axis by more than this (rad) relative to the near points' mean turn since the configuration
@@ -127,8 +167,6 @@ pub const NEAR_RADIUS_H: f64 = 4.0;
 pub struct TetherSolve {
     /// The motor axis (x, y) in the box (cm).
     axis: [f64; 2],
-    /// dt (s).
-    dt: f64,
     /// The positions it was measured at (cm).
     measured_at: Vec<[f64; 3]>,
     /// The near points P that the correction moves.
@@ -142,26 +180,26 @@ pub struct TetherSolve {
     radial: Vec<[f64; 3]>,
     /// Each near point's rotation (cos, sin) about the axis since the reference.
     rotation: Vec<[f64; 2]>,
-    /// S^-1 = (D^-1 + dt B^T M_TT B)^-1, |T| x |T| row-major (dyne/cm).
+    /// S^-1 = (D^-1 + h B^T M_TT B)^-1, |T| x |T| row-major (dyne/cm).
     s_inverse: Vec<f64>,
-    /// -dt M_PT B, (3 |P|) x |T| row-major (cm per dyne): the displacement of the near points
-    /// per unit radial force correction.
+    /// -h M_PT B, (3 |P|) x |T| row-major (cm per dyne): the near points' correction of k per
+    /// unit of S^-1 B^T r.
     response: Vec<f64>,
-    /// B^T R^T w (cm), one per tethered point.
+    /// B^T R^T r (cm/s), one per tethered point.
     radial_scratch: Vec<f64>,
-    /// The radial force corrections s (dyne), one per tethered point.
+    /// S^-1 B^T R^T r (dyne/s), one per tethered point.
     forces: Vec<f64>,
 }
 
 impl TetherSolve {
     /// Measures the mobility of the tethered points in the reference configuration
-    /// `positions` (the straight motor part as placed in the box) with |T| Stokes solves on
-    /// `threads` threads, and factors the tethers' system for `dt` (s).
+    /// `positions` with |T| Stokes solves on `threads` threads, and factors the tethers' system
+    /// for the implicit step h = `implicit_step` (s).
     pub fn new(
         grid: Grid,
         viscosity_poise: f64,
         threads: usize,
-        dt: f64,
+        implicit_step: f64,
         axis: [f64; 2],
         axis_springs: &[AxisSpring],
         positions: &[[f64; 3]],
@@ -235,7 +273,7 @@ impl TetherSolve {
                 }
             }
         }
-        // S = D^-1 + dt B^T M_TT B.
+        // S = D^-1 + h B^T M_TT B.
         let tether_rows: Vec<usize> = tethered
             .iter()
             .map(|k| near.iter().position(|q| q == k).expect("T is in P"))
@@ -244,7 +282,7 @@ impl TetherSolve {
         for (i, (&p, e)) in tether_rows.iter().zip(&radial).enumerate() {
             for j in 0..nt {
                 let along: f64 = (0..3).map(|c| e[c] * mobility[(3 * p + c) * nt + j]).sum();
-                s[i * nt + j] = dt * along;
+                s[i * nt + j] = implicit_step * along;
             }
             s[i * nt + i] += 1.0 / axis_springs[i].stiffness;
         }
@@ -255,10 +293,9 @@ impl TetherSolve {
                 "the tethers' implicit system is singular (axis springs of zero stiffness?)",
             )
         })?;
-        let response = mobility.iter().map(|m| -dt * m).collect();
+        let response = mobility.iter().map(|m| -implicit_step * m).collect();
         Ok(TetherSolve {
             axis,
-            dt,
             rotation: vec![[1.0, 0.0]; near.len()],
             measured_at: positions.to_vec(),
             near,
@@ -298,14 +335,10 @@ impl TetherSolve {
         relative.map(|t| (t - mean).abs()).fold(0.0, f64::max)
     }
 
-    /// Adds the implicit correction d_P to `new_positions` (cm), from the points' positions
-    /// X^n (cm) and their interpolated velocities U^n (cm/s) of the explicit step.
-    pub fn correct(
-        &mut self,
-        positions: &[[f64; 3]],
-        velocities: &[[f64; 3]],
-        new_positions: &mut [[f64; 3]],
-    ) {
+    /// Solves (I + h M K_t) k = r in place (module docs): `velocities` holds the explicit
+    /// stage velocities r (cm/s) on entry and k on return; each near point's frame is its turn
+    /// about the axis at `positions` (cm), X^n for every stage of a step.
+    pub fn solve(&mut self, positions: &[[f64; 3]], velocities: &mut [[f64; 3]]) {
         // Each near point's rotation about the axis since the reference, as (cos, sin).
         for ((r, &k), r0) in self
             .rotation
@@ -320,7 +353,7 @@ impl TetherSolve {
             let len = x.hypot(y);
             *r = [(r0[0] * x + r0[1] * y) / len, (r0[0] * y - r0[1] * x) / len];
         }
-        // B^T w with w = dt U_T, each w_j in its point's reference frame.
+        // B^T r, each r_j in its point's reference frame.
         for ((b, &row), e) in self
             .radial_scratch
             .iter_mut()
@@ -328,11 +361,11 @@ impl TetherSolve {
             .zip(&self.radial)
         {
             let [cos, sin] = self.rotation[row];
-            let w = velocities[self.near[row]].map(|c| self.dt * c);
-            let w0 = [cos * w[0] + sin * w[1], -sin * w[0] + cos * w[1], w[2]];
-            *b = e[0] * w0[0] + e[1] * w0[1] + e[2] * w0[2];
+            let r = velocities[self.near[row]];
+            let r0 = [cos * r[0] + sin * r[1], -sin * r[0] + cos * r[1], r[2]];
+            *b = e[0] * r0[0] + e[1] * r0[1] + e[2] * r0[2];
         }
-        // s = S^-1 B^T w.
+        // S^-1 B^T r.
         let nt = self.tether_rows.len();
         for (i, f) in self.forces.iter_mut().enumerate() {
             let row = &self.s_inverse[i * nt..(i + 1) * nt];
@@ -342,17 +375,18 @@ impl TetherSolve {
                 .map(|(a, b)| a * b)
                 .sum();
         }
-        // d_P = -dt M_PT B s, each d_p turned from its point's reference frame.
+        // k_P = r_P - h M_PT B S^-1 B^T r, each correction turned from its point's reference
+        // frame.
         for (p, (&k, &[cos, sin])) in self.near.iter().zip(&self.rotation).enumerate() {
             let mut d0 = [0.0; 3];
             for (c, d) in d0.iter_mut().enumerate() {
                 let row = &self.response[(3 * p + c) * nt..(3 * p + c + 1) * nt];
                 *d = row.iter().zip(&self.forces).map(|(a, b)| a * b).sum();
             }
-            let x = &mut new_positions[k];
-            x[0] += cos * d0[0] - sin * d0[1];
-            x[1] += sin * d0[0] + cos * d0[1];
-            x[2] += d0[2];
+            let v = &mut velocities[k];
+            v[0] += cos * d0[0] - sin * d0[1];
+            v[1] += sin * d0[0] + cos * d0[1];
+            v[2] += d0[2];
         }
     }
 }
@@ -405,7 +439,7 @@ mod tests {
         }
         let e = Integrator::from_name("rk4").unwrap_err().to_string();
         assert!(
-            e.contains("explicit") && e.contains("implicit-tethers"),
+            e.contains("explicit") && e.contains("implicit-tethers") && e.contains("ros2"),
             "{e}"
         );
     }

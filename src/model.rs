@@ -153,8 +153,18 @@ pub struct Model {
     /// u^{n+1}; swapped into the state when a step with inertia is accepted. In Stokes scenes
     /// it is valid on `footprint` only.
     velocity_scratch: [Vec<f64>; 3],
-    /// The implicit correction of the axis springs, with [`Integrator::ImplicitTethers`].
+    /// The straight lattice as placed in the box (cm): where the tethers' mobility is measured
+    /// until the state holds another reference.
+    straight_positions: Vec<[f64; 3]>,
+    /// The implicit solve of the axis springs with the implicit integrators, measured at the
+    /// first step that needs it.
     tethers: Option<TetherSolve>,
+    /// ROS2's first stage velocity k1 of the points (cm/s).
+    first_stage: Vec<[f64; 3]>,
+    /// ROS2's first stage velocity of the markers (cm/s).
+    marker_first_stage: Vec<[f64; 3]>,
+    /// ROS2's second stage marker positions X_m^n + dt V1 (cm).
+    marker_stage: Vec<[f64; 3]>,
     /// Energy and largest point speed of the last step.
     last: StepSummary,
 }
@@ -214,26 +224,11 @@ impl Model {
             .iter()
             .map(|l| 0.5 * l.stiffness * (0.5 * l.rest_length).powi(2))
             .sum();
-        let tethers = match scene.integrator {
-            Integrator::Explicit => None,
-            Integrator::ImplicitTethers if axis_springs.is_empty() => None,
-            Integrator::ImplicitTethers => {
-                let reference: Vec<[f64; 3]> = lattice
-                    .positions
-                    .iter()
-                    .map(|p| [p[0] + axis[0], p[1] + axis[1], p[2] + base_z])
-                    .collect();
-                Some(TetherSolve::new(
-                    grid,
-                    scene.viscosity_poise,
-                    threads,
-                    scene.dt_s,
-                    axis,
-                    &axis_springs,
-                    &reference,
-                )?)
-            }
-        };
+        let straight_positions = lattice
+            .positions
+            .iter()
+            .map(|p| [p[0] + axis[0], p[1] + axis[1], p[2] + base_z])
+            .collect();
         let n = lattice.point_count();
         let markers = scene.markers.as_ref().map_or(0, |m| m.around * m.along);
         let field = || {
@@ -264,7 +259,11 @@ impl Model {
             footprint: Footprint::empty(&grid),
             velocity_scratch: field(),
             lattice,
-            tethers,
+            straight_positions,
+            tethers: None,
+            first_stage: vec![[0.0; 3]; n],
+            marker_first_stage: vec![[0.0; 3]; markers],
+            marker_stage: vec![[0.0; 3]; markers],
             last: StepSummary::default(),
         })
     }
@@ -449,43 +448,22 @@ impl Model {
         Ok(out)
     }
 
-    /// One time step of the IB method (section 4), from step n to n + 1:
-    ///
-    /// 1. compute the elastic force F_e^n (4.4) from X^n and add the motor force F_mot^n (4.7)
-    ///    to obtain F^n (4.8);
-    /// 2. spread F^n to the grid: f^n = sum_k F_k^n delta_h(x - X_k^n) (4.9);
-    /// 3. solve (4.11)-(4.12) for u^{n+1} (steady Stokes when the scene has no inertia);
-    /// 4. interpolate u^{n+1} at X^n and move the points: X^{n+1} = X^n + dt J u^{n+1} (4.13);
-    ///    fluid markers move the same way.
-    ///
-    /// The guard checks the new state before it is accepted: on a non-finite value, a point
-    /// moving more than the scene's fraction of h, the fluid moving more than [`MAX_CFL`] h
-    /// (with advection), runaway energy, or a spring outside its law's
-    /// domain, the step fails and `state` is left at step n. (With inertia, `state.velocity` is
-    /// u^{n+1} only when the step succeeds.)
-    pub fn step(&mut self, state: &mut State) -> Result<(), StepError> {
-        let fail = |tripped: Tripped| StepError {
-            step: state.step,
-            time: state.time,
-            tripped,
-        };
-        // 1. forces, 2. spread
-        let energy = self
-            .spread_total_force(&state.positions)
-            .map_err(|e| fail(e.into()))?;
-        if energy > self.energy_limit || !energy.is_finite() {
-            return Err(fail(Tripped::RunawayEnergy {
-                energy,
-                limit: self.energy_limit,
-            }));
-        }
-        if let Some(markers) = &state.markers {
+    /// The fluid solve of one stage: spreads F (4.8) at `positions` (4.9), solves (4.11)-(4.12)
+    /// for u^{n+1} from the state's `velocity` u^n (steady Stokes when it has none, computed
+    /// only on the z lines the point and marker stencils read), and interpolates it at the
+    /// points into `point_velocity` and at `markers` into `marker_velocity` (4.13). Returns
+    /// the elastic energy at `positions` (erg).
+    fn stage_velocity(
+        &mut self,
+        positions: &[[f64; 3]],
+        markers: Option<&[[f64; 3]]>,
+        velocity: Option<&[Vec<f64>; 3]>,
+    ) -> Result<f64, SpringError> {
+        let energy = self.spread_total_force(positions)?;
+        if let Some(markers) = markers {
             self.marker_stencils.update(markers);
         }
-        // 3. fluid solve: u^n -> u^{n+1} into scratch; with inertia the state's own field is
-        //    replaced only after the guard passes. The Stokes step needs u^{n+1} only on the
-        //    z lines that the point and marker stencils read.
-        match &state.velocity {
+        match velocity {
             Some(u) => self.fluid.solve_into(
                 &self.force_field,
                 Some(&self.spread_footprint),
@@ -494,7 +472,7 @@ impl Model {
             ),
             None => {
                 self.footprint.copy_from(&self.spread_footprint);
-                if state.markers.is_some() {
+                if markers.is_some() {
                     self.marker_stencils.add_to_footprint(&mut self.footprint);
                 }
                 self.footprint.finish();
@@ -505,23 +483,148 @@ impl Model {
                 );
             }
         }
-        // 4. interpolate and move
         self.stencils.interpolate_on(
             self.fluid.pool(),
             &self.velocity_scratch,
             &mut self.point_velocity,
         );
+        if markers.is_some() {
+            self.marker_stencils.interpolate_on(
+                self.fluid.pool(),
+                &self.velocity_scratch,
+                &mut self.marker_velocity,
+            );
+        }
+        Ok(energy)
+    }
+
+    /// Makes [`Model::tethers`] the solve measured at `reference` (the straight lattice when
+    /// `None`), measuring it if the one held was measured elsewhere; nothing for the explicit
+    /// integrator or a scene without axis springs.
+    fn prepare_tethers(&mut self, reference: Option<&[[f64; 3]]>) -> Result<(), Tripped> {
+        if !self.scene.integrator.tethers_implicit() || self.axis_springs.is_empty() {
+            return Ok(());
+        }
+        let at = reference.unwrap_or(&self.straight_positions);
+        if self.tethers.as_ref().is_some_and(|t| t.measured_at(at)) {
+            return Ok(());
+        }
+        let solve = TetherSolve::new(
+            self.grid,
+            self.scene.viscosity_poise,
+            self.fluid.threads(),
+            self.scene.integrator.implicit_step(self.scene.dt_s),
+            self.axis,
+            &self.axis_springs,
+            at,
+        )
+        .map_err(|e| Tripped::Tethers(e.to_string()))?;
+        self.tethers = Some(solve);
+        Ok(())
+    }
+
+    /// One time step of the IB method (section 4), from step n to n + 1:
+    ///
+    /// 1. compute the elastic force F_e^n (4.4) from X^n and add the motor force F_mot^n (4.7)
+    ///    to obtain F^n (4.8);
+    /// 2. spread F^n to the grid: f^n = sum_k F_k^n delta_h(x - X_k^n) (4.9);
+    /// 3. solve (4.11)-(4.12) for u^{n+1} (steady Stokes when the scene has no inertia);
+    /// 4. interpolate u^{n+1} at X^n and move the points: X^{n+1} = X^n + dt J u^{n+1} (4.13);
+    ///    fluid markers move the same way.
+    ///
+    /// That is the explicit integrator; the implicit ones replace the interpolated velocity by
+    /// the stage velocities of [`crate::integrator`] (ROS2 with a second solve at
+    /// X^n + dt k1). The guard checks the new state before it is accepted: on a non-finite
+    /// value, a point moving more than the scene's fraction of h, the fluid moving more than
+    /// [`MAX_CFL`] h (with advection), runaway energy, or a spring outside its law's domain,
+    /// the step fails and `state` is left at step n. (With inertia, `state.velocity` is
+    /// u^{n+1} only when the step succeeds.)
+    pub fn step(&mut self, state: &mut State) -> Result<(), StepError> {
+        let fail = |tripped: Tripped| StepError {
+            step: state.step,
+            time: state.time,
+            tripped,
+        };
+        // The implicit integrators use the mobility measured at the state's reference
+        // configuration, so that a resumed run repeats it.
+        self.prepare_tethers(state.tether_reference.as_deref())
+            .map_err(fail)?;
+        let energy = self
+            .stage_velocity(
+                &state.positions,
+                state.markers.as_deref(),
+                state.velocity.as_ref(),
+            )
+            .map_err(|e| fail(e.into()))?;
+        if energy > self.energy_limit || !energy.is_finite() {
+            return Err(fail(Tripped::RunawayEnergy {
+                energy,
+                limit: self.energy_limit,
+            }));
+        }
         let dt = self.scene.dt_s;
+        if let Some(tethers) = &mut self.tethers {
+            tethers.solve(&state.positions, &mut self.point_velocity);
+        }
+        if self.scene.integrator == Integrator::Ros2 {
+            // ROS2's second stage at X^n + dt k1, then the points' step velocity
+            // 3/2 k1 + 1/2 k2 with (I + h M K_t) k2 = U(X^n + dt k1) - 2 k1.
+            std::mem::swap(&mut self.first_stage, &mut self.point_velocity);
+            std::mem::swap(&mut self.marker_first_stage, &mut self.marker_velocity);
+            advance(
+                &state.positions,
+                &self.first_stage,
+                dt,
+                &mut self.new_positions,
+            );
+            if let Some(markers) = &state.markers {
+                advance(
+                    markers,
+                    &self.marker_first_stage,
+                    dt,
+                    &mut self.marker_stage,
+                );
+            }
+            let stage = std::mem::take(&mut self.new_positions);
+            let marker_stage = std::mem::take(&mut self.marker_stage);
+            let second = self.stage_velocity(
+                &stage,
+                state.markers.as_ref().map(|_| marker_stage.as_slice()),
+                None,
+            );
+            self.new_positions = stage;
+            self.marker_stage = marker_stage;
+            second.map_err(|e| fail(e.into()))?;
+            for (u, k1) in self.point_velocity.iter_mut().zip(&self.first_stage) {
+                *u = [u[0] - 2.0 * k1[0], u[1] - 2.0 * k1[1], u[2] - 2.0 * k1[2]];
+            }
+            if let Some(tethers) = &mut self.tethers {
+                tethers.solve(&state.positions, &mut self.point_velocity);
+            }
+            for (u, k1) in self.point_velocity.iter_mut().zip(&self.first_stage) {
+                *u = [
+                    1.5 * k1[0] + 0.5 * u[0],
+                    1.5 * k1[1] + 0.5 * u[1],
+                    1.5 * k1[2] + 0.5 * u[2],
+                ];
+            }
+            // The markers, where W vanishes, take Heun's step (V1 + V2) / 2.
+            for (v, v1) in self
+                .marker_velocity
+                .iter_mut()
+                .zip(&self.marker_first_stage)
+            {
+                *v = [
+                    0.5 * (v1[0] + v[0]),
+                    0.5 * (v1[1] + v[1]),
+                    0.5 * (v1[2] + v[2]),
+                ];
+            }
+        }
+        // Move the points with their step velocity, checking each.
         let limit_h = self.scene.max_step_fraction_of_h;
-        let mut max_speed = 0.0f64;
         let mut worst = (0usize, 0.0f64);
-        for (k, ((x, u), new)) in state
-            .positions
-            .iter()
-            .zip(&self.point_velocity)
-            .zip(&mut self.new_positions)
-            .enumerate()
-        {
+        for (k, u) in self.point_velocity.iter().enumerate() {
             let speed = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
             if !speed.is_finite() {
                 return Err(fail(Tripped::NonFinite { point: k }));
@@ -529,46 +632,13 @@ impl Model {
             if speed > worst.1 {
                 worst = (k, speed);
             }
-            max_speed = max_speed.max(speed);
-            *new = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
         }
-        if let Some(tethers) = &mut self.tethers {
-            // The correction uses the mobility measured at the state's reference configuration
-            // (measured anew if another one was built last), so that a resumed run repeats it.
-            if let Some(reference) = &state.tether_reference {
-                if !tethers.measured_at(reference) {
-                    *tethers = TetherSolve::new(
-                        self.grid,
-                        self.scene.viscosity_poise,
-                        self.fluid.threads(),
-                        dt,
-                        self.axis,
-                        &self.axis_springs,
-                        reference,
-                    )
-                    .map_err(|e| fail(Tripped::Tethers(e.to_string())))?;
-                }
-            }
-            // The tethered points and their neighbours move by the implicit correction too, so
-            // the guard and the summary take every point's speed from its displacement.
-            tethers.correct(
-                &state.positions,
-                &self.point_velocity,
-                &mut self.new_positions,
-            );
-            worst = (0, 0.0);
-            for (k, (x, new)) in state.positions.iter().zip(&self.new_positions).enumerate() {
-                let d = [new[0] - x[0], new[1] - x[1], new[2] - x[2]];
-                let speed = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() / dt;
-                if !speed.is_finite() {
-                    return Err(fail(Tripped::NonFinite { point: k }));
-                }
-                if speed > worst.1 {
-                    worst = (k, speed);
-                }
-            }
-            max_speed = worst.1;
-        }
+        advance(
+            &state.positions,
+            &self.point_velocity,
+            dt,
+            &mut self.new_positions,
+        );
         let moved_h = worst.1 * dt / self.grid.h;
         if moved_h > limit_h {
             return Err(fail(Tripped::FastPoint {
@@ -593,11 +663,6 @@ impl Model {
             }
         }
         if let Some(markers) = &mut state.markers {
-            self.marker_stencils.interpolate_on(
-                self.fluid.pool(),
-                &self.velocity_scratch,
-                &mut self.marker_velocity,
-            );
             for (x, u) in markers.iter_mut().zip(&self.marker_velocity) {
                 *x = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
             }
@@ -617,9 +682,16 @@ impl Model {
         state.time = state.step as f64 * dt;
         self.last = StepSummary {
             elastic_energy: energy,
-            max_speed,
+            max_speed: worst.1,
         };
         Ok(())
+    }
+}
+
+/// X + dt U into `out`, point by point (cm).
+fn advance(positions: &[[f64; 3]], velocities: &[[f64; 3]], dt: f64, out: &mut [[f64; 3]]) {
+    for ((x, u), new) in positions.iter().zip(velocities).zip(out) {
+        *new = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
     }
 }
 

@@ -72,10 +72,11 @@ pub struct Scene {
     /// out of the scene's JSON when "f64", so the keys of f64 runs do not change.
     #[serde(skip_serializing_if = "Precision::is_double")]
     pub transform_precision: Precision,
-    /// The time integrator: "explicit" (default, the paper's scheme) or "implicit-tethers"
-    /// (the motor's axis springs backward Euler through the fluid, so dt is limited by the
-    /// lattice alone: see [`crate::integrator`]). Left out of the scene's JSON when
-    /// "explicit", so the keys of explicit runs do not change.
+    /// The time integrator: "explicit" (default, the paper's scheme), "implicit-tethers" (the
+    /// motor's axis springs linearly implicit through the fluid, so dt is limited by the
+    /// lattice alone) or "ros2" (the same, second order, steady Stokes only): see
+    /// [`crate::integrator`]. Left out of the scene's JSON when "explicit", so the keys of
+    /// explicit runs do not change.
     #[serde(skip_serializing_if = "Integrator::is_explicit")]
     pub integrator: Integrator,
     /// The guard stops a run when a point moves more than this fraction of h in one step.
@@ -175,6 +176,13 @@ impl Scene {
                 "advection",
                 true,
                 "requires inertia = true (advection is part of the inertial term of (4.11))",
+            ));
+        }
+        if self.integrator == Integrator::Ros2 && self.inertia {
+            return Err(ParamError::new(
+                "integrator",
+                "ros2",
+                "needs a steady Stokes scene (inertia = false): with inertia the fluid velocity is part of the state, which the two-stage step does not advance; use \"implicit-tethers\" with inertia",
             ));
         }
         self.lattice.validate()?;

@@ -173,8 +173,8 @@ fn bench_prints_both_schemes_and_precisions_against_the_fft_floor() {
     assert!(text.contains("FFT floor"), "{text}");
     // Both schemes, each in f64 and with f32 transforms, then each integrator per simulated
     // second.
-    assert_eq!(text.matches("ms per step").count(), 6, "{text}");
-    for integrator in ["explicit ", "implicit-tethers "] {
+    assert_eq!(text.matches("ms per step").count(), 7, "{text}");
+    for integrator in ["explicit ", "implicit-tethers ", "ros2 "] {
         assert_eq!(
             text.lines()
                 .filter(

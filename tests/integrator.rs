@@ -1,6 +1,6 @@
-//! The implicit axis springs (`integrator = "implicit-tethers"`): stable far beyond the explicit
-//! limit and up to the lattice's own, converging to the explicit trajectory at first order, and
-//! resumable bit for bit on any thread count.
+//! The implicit axis springs (`integrator = "implicit-tethers"` and `"ros2"`): stable far beyond
+//! the explicit limit and up to the lattice's own, converging to the explicit trajectory at
+//! first and second order, and resumable bit for bit on any thread count.
 
 mod support;
 
@@ -55,9 +55,12 @@ fn run_for(scene: &Scene, dt: f64, duration: f64) -> Result<State, u64> {
     Ok(state)
 }
 
-/// With axis springs of 100 S0 the explicit limit is set by them; the implicit integrator's
-/// estimate leaves them out and is many times larger, and it is the real limit of the implicit
-/// step: a perturbed filament relaxes at 0.8 times it and blows up at 1.25 times it, while the
+/// The integrators with implicit axis springs.
+const IMPLICIT: [Integrator; 2] = [Integrator::ImplicitTethers, Integrator::Ros2];
+
+/// With axis springs of 100 S0 the explicit limit is set by them; the implicit integrators'
+/// estimate leaves them out and is many times larger, and it is the real limit of both implicit
+/// steps: a perturbed filament relaxes at 0.8 times it and blows up at 1.25 times it, while the
 /// explicit step blows up at the same 0.8.
 #[test]
 fn implicit_tethers_are_stable_up_to_the_lattice_limit() {
@@ -105,61 +108,103 @@ fn implicit_tethers_are_stable_up_to_the_lattice_limit() {
         )
     };
     let dt = implicit.max_stable_dt_s;
-    let below = energy_after(Integrator::ImplicitTethers, 0.8 * dt, 400);
-    let above = energy_after(Integrator::ImplicitTethers, 1.25 * dt, 400);
+    assert_eq!(estimate(Integrator::Ros2).max_stable_dt_s, dt);
+    for integrator in IMPLICIT {
+        let below = energy_after(integrator, 0.8 * dt, 400);
+        let above = energy_after(integrator, 1.25 * dt, 400);
+        eprintln!("{} dt_max = {dt:e} s (explicit {:e} s); energy ratio after 400 steps: 0.8 dt_max {below:e}, 1.25 dt_max {above:e}", integrator.name(), explicit.max_stable_dt_s);
+        assert!(
+            below < 1.0,
+            "{} grew below its limit: {below}",
+            integrator.name()
+        );
+        assert!(
+            above > 1e3,
+            "{} did not grow above its limit: {above}",
+            integrator.name()
+        );
+    }
     let explicit_below = energy_after(Integrator::Explicit, 0.8 * dt, 400);
-    eprintln!("implicit dt_max = {dt:e} s (explicit {:e} s); energy ratio after 400 steps: 0.8 dt_max {below:e}, 1.25 dt_max {above:e}, explicit at 0.8 dt_max {explicit_below:e}", explicit.max_stable_dt_s);
-    assert!(
-        below < 1.0,
-        "the implicit step grew below its limit: {below}"
-    );
-    assert!(
-        above > 1e3,
-        "the implicit step did not grow above its limit: {above}"
-    );
     assert!(
         explicit_below > 1e3,
         "the explicit step did not blow up: {explicit_below}"
     );
 }
 
-/// The implicit step is a first-order scheme for the same equations: its distance from a
-/// fine explicit reference halves with dt (observed order within 0.7 to 1.4) and is a small
-/// fraction of the distance the points travel.
+/// Both implicit steps solve the same equations as the explicit one. implicit-tethers is first
+/// order: its distance from a fine explicit reference halves with dt (observed order within 0.7
+/// to 1.4) and is a small fraction of the distance the points travel. ROS2 is second order:
+/// on 1 S0 tethers the distances between its runs at dt, dt/2 and dt/4 fall by about 4
+/// (observed order within 1.6 to 2.4; on the 10 S0 tethers, whose stiffness the approximate W
+/// leaves partly explicit, the order is reduced to about 1.3 at these dt), and at dt = 1e-4 s
+/// it is at most half as far from the reference as implicit-tethers.
 #[test]
-fn implicit_tethers_converge_to_the_explicit_trajectory() {
+fn implicit_steps_converge_to_the_explicit_trajectory() {
     let duration = 0.008;
     let reference = run_for(&small_scene(Integrator::Explicit), 2.5e-6, duration).unwrap();
     let start = Model::new(&small_scene(Integrator::Explicit))
         .unwrap()
         .initial_state();
     let travel = max_distance(&reference.positions, &start.positions);
-    let error = |dt| {
-        let state = run_for(&small_scene(Integrator::ImplicitTethers), dt, duration).unwrap();
+    let error = |integrator, dt| {
+        let state = run_for(&small_scene(integrator), dt, duration).unwrap();
         max_distance(&state.positions, &reference.positions)
     };
-    let (coarse, fine) = (error(1e-4), error(5e-5));
+    let (coarse, fine) = (
+        error(Integrator::ImplicitTethers, 1e-4),
+        error(Integrator::ImplicitTethers, 5e-5),
+    );
     let order = (coarse / fine).log2();
+    let ros2_error = error(Integrator::Ros2, 1e-4);
+    let soft = Scene {
+        lattice: LatticeParams {
+            axis_stiffness_per_s0: 1.0,
+            ..small_scene(Integrator::Ros2).lattice
+        },
+        ..small_scene(Integrator::Ros2)
+    };
+    let ros2: Vec<State> = [2.5e-5, 1.25e-5, 6.25e-6]
+        .iter()
+        .map(|&dt| run_for(&soft, dt, duration).unwrap())
+        .collect();
+    let (step_1, step_2) = (
+        max_distance(&ros2[0].positions, &ros2[1].positions),
+        max_distance(&ros2[1].positions, &ros2[2].positions),
+    );
+    let ros2_order = (step_1 / step_2).log2();
     eprintln!(
-        "travel {travel:e} cm; error at dt 1e-4 s {coarse:e} cm, at 5e-5 s {fine:e} cm; order {order:.3}"
+        "travel {travel:e} cm; implicit-tethers error at dt 1e-4 s {coarse:e} cm, at 5e-5 s {fine:e} cm, order {order:.3}; ros2 error at 1e-4 s {ros2_error:e} cm; ros2 on 1 S0 tethers: differences {step_1:e}, {step_2:e} cm, order {ros2_order:.3}"
     );
     assert!((0.7..1.4).contains(&order), "observed order {order}");
     assert!(
         coarse < 0.05 * travel,
         "error {coarse:e} of travel {travel:e}"
     );
+    assert!(
+        (1.6..2.4).contains(&ros2_order),
+        "ros2 observed order {ros2_order}"
+    );
+    assert!(
+        ros2_error < 0.5 * coarse,
+        "ros2 error {ros2_error:e} against implicit-tethers {coarse:e} at 1e-4 s"
+    );
 }
 
-/// The implicit step's only memory is the state's tether reference (the configuration its
+/// The implicit steps' only memory is the state's tether reference (the configuration their
 /// mobility was last measured at): a run continued through a checkpoint by a new model (as a
 /// resume builds one) on another thread count equals the straight run, bit for bit, after the
 /// motor part has twisted enough for the mobility to be measured anew.
 #[test]
-fn implicit_tethers_resume_bitwise_on_any_thread_count() {
-    let scene = Scene {
-        dt_s: 1e-4,
-        ..small_scene(Integrator::ImplicitTethers)
-    };
+fn implicit_steps_resume_bitwise_on_any_thread_count() {
+    for integrator in IMPLICIT {
+        resumes_bitwise(Scene {
+            dt_s: 1e-4,
+            ..small_scene(integrator)
+        });
+    }
+}
+
+fn resumes_bitwise(scene: Scene) {
     let steps = 300;
     let straight = {
         let mut model = Model::with_threads(&scene, 1).unwrap();
@@ -203,7 +248,70 @@ fn implicit_tethers_resume_bitwise_on_any_thread_count() {
             .collect()
     };
     assert!(straight.tether_reference.is_some());
-    assert_eq!(bits(&straight), bits(&resumed));
+    assert_eq!(
+        bits(&straight),
+        bits(&resumed),
+        "{}",
+        scene.integrator.name()
+    );
     let start = Model::new(&scene).unwrap().initial_state();
     assert!(max_distance(&straight.positions, &start.positions) > 1e-8);
+}
+
+/// ROS2 advances the points only: a scene with inertia (whose fluid velocity is part of the
+/// state) is refused with the field and the fix named.
+#[test]
+fn ros2_refuses_a_scene_with_inertia() {
+    let scene = Scene {
+        inertia: true,
+        ..small_scene(Integrator::Ros2)
+    };
+    let e = scene.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("integrator") && e.contains("inertia = false") && e.contains("implicit-tethers"),
+        "{e}"
+    );
+    assert!(Model::new(&scene).is_err());
+}
+
+/// ROS2 moves the fluid markers by Heun's step in the same flow as the points: after 8 ms their
+/// distance from an explicit dt = 2.5e-6 s reference is below that of implicit-tethers' forward
+/// Euler at the same dt = 1e-4 s (0.76 of it; the markers feel the stiff tethers' force, which
+/// W leaves out of their rows, so their order is reduced to about 1.2), and small against how
+/// far they moved.
+#[test]
+fn ros2_moves_markers_with_the_flow() {
+    let with_markers = |integrator| Scene {
+        markers: Some(whirl::scene::MarkerParams {
+            radius_nm: 20.0,
+            around: 4,
+            along: 3,
+        }),
+        ..small_scene(integrator)
+    };
+    let duration = 0.008;
+    let markers = |integrator, dt| {
+        run_for(&with_markers(integrator), dt, duration)
+            .unwrap()
+            .markers
+            .unwrap()
+    };
+    let reference = markers(Integrator::Explicit, 2.5e-6);
+    let start = Model::new(&with_markers(Integrator::Explicit))
+        .unwrap()
+        .initial_state()
+        .markers
+        .unwrap();
+    let travel = max_distance(&reference, &start);
+    let euler = max_distance(&markers(Integrator::ImplicitTethers, 1e-4), &reference);
+    let ros2 = max_distance(&markers(Integrator::Ros2, 1e-4), &reference);
+    eprintln!("marker travel {travel:e} cm; error at 1e-4 s: implicit-tethers {euler:e} cm, ros2 {ros2:e} cm");
+    assert!(
+        ros2 < 0.85 * euler,
+        "ros2 {ros2:e}, implicit-tethers {euler:e}"
+    );
+    assert!(
+        euler < 0.05 * travel,
+        "implicit-tethers {euler:e} of {travel:e}"
+    );
 }

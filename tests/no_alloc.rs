@@ -12,6 +12,7 @@ mod support;
 
 use whirl::fluid::{FluidSolver, Precision};
 use whirl::ib::{Grid, Stencils};
+use whirl::integrator::Integrator;
 use whirl::model::Model;
 use whirl::scene::Scene;
 
@@ -133,23 +134,33 @@ fn transfer_and_solve_allocate_nothing() {
     }
 }
 
-/// A whole model step (forces, spreading, fluid solve, interpolation, markers, guard).
+/// A whole model step (forces, spreading, fluid solve, interpolation, markers, guard), with
+/// every integrator a scheme allows; the first step (which measures the implicit tethers'
+/// mobility) is set-up.
 fn model_step_allocates_nothing() {
     for (inertia, advection) in support::SCHEMES {
         for precision in [Precision::Double, Precision::Single] {
-            let scene = Scene {
-                transform_precision: precision,
-                ..support::tiny_scene(inertia, advection)
-            };
-            let mut model = Model::with_threads(&scene, THREADS).unwrap();
-            let mut state = model.initial_state();
-            model.step(&mut state).unwrap();
-            let windows = allocations_per_window(|| model.step(&mut state).unwrap());
-            assert_eq!(
-                windows, [0; 5],
-                "inertia {inertia}, advection {advection}, {precision:?}"
-            );
-            assert_eq!(state.step, 16);
+            for integrator in Integrator::ALL {
+                let scene = Scene {
+                    transform_precision: precision,
+                    integrator,
+                    ..support::tiny_scene(inertia, advection)
+                };
+                if integrator == Integrator::Ros2 && inertia {
+                    continue; // refused by Scene::validate (tests/integrator.rs)
+                }
+                let mut model = Model::with_threads(&scene, THREADS).unwrap();
+                let mut state = model.initial_state();
+                model.step(&mut state).unwrap();
+                let windows = allocations_per_window(|| model.step(&mut state).unwrap());
+                assert_eq!(
+                    windows,
+                    [0; 5],
+                    "inertia {inertia}, advection {advection}, {precision:?}, {}",
+                    integrator.name()
+                );
+                assert_eq!(state.step, 16);
+            }
         }
     }
 }

@@ -289,6 +289,9 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
             "motor_implicit",
             "outcome_implicit",
             "relax_implicit",
+            "motor_ros2",
+            "outcome_ros2",
+            "relax_ros2",
         ] {
             assert!(!s.nodes_of(stage).is_empty(), "{name}: `{stage}`");
         }
@@ -299,6 +302,8 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
             ("relax_grid", true),
             ("motor_implicit", false),
             ("relax_implicit", false),
+            ("motor_ros2", false),
+            ("relax_ros2", false),
         ] {
             let nodes: Vec<&study::Node> = s.nodes_of(stage).iter().map(|&i| &s.nodes[i]).collect();
             assert!(nodes.len() >= 3, "{name}: `{stage}` has at least 3 rungs");
@@ -363,6 +368,7 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
             .map(|k| ("explicit", k))
             .into_iter()
             .chain([10.0, 25.0, 100.0].map(|k| ("implicit-tethers", k)))
+            .chain([10.0, 25.0, 100.0].map(|k| ("ros2", k)))
             .collect();
         assert_eq!(stiffness, expect, "{name}");
     }

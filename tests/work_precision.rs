@@ -123,6 +123,28 @@ from = "filament"
 scene = { initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0, integrator = "implicit-tethers" }
 duration_s = 0.002
 sweep = { "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }
+
+[[stage]]
+id = "motor_ros2"
+kind = "run"
+from = "filament"
+scene = { initial_bend_per_nm = 8.6e-4, integrator = "ros2" }
+duration_s = 0.002
+sweep = { "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }
+
+[[stage]]
+id = "outcome_ros2"
+kind = "analyze"
+from = "motor_ros2"
+window_s = [0.00095, 0.00205]
+
+[[stage]]
+id = "relax_ros2"
+kind = "run"
+from = "filament"
+scene = { initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0, integrator = "ros2" }
+duration_s = 0.002
+sweep = { "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }
 "#;
 
 fn text(out: &std::process::Output) -> String {
@@ -235,6 +257,24 @@ fn a_dt_ladder_in_stokes_converges_at_first_order_and_the_report_shows_it() {
         );
     }
 
+    // The second-order ladder: the same rungs, at the coarsest about a quarter of the
+    // first-order ladder's error (its frequency errors there are already at the level of the
+    // explicit reference's own first-order error, about 1e-4).
+    let ros2 = found.iter().find(|l| l.name == "ros2 dt").unwrap();
+    for (quantity, m, first) in [
+        ("frequency", &ros2.frequency, &implicit.frequency),
+        ("tip", &ros2.tip, &implicit.tip),
+    ] {
+        let sizes: Vec<f64> = m.rungs.iter().map(|r| r.step_size).collect();
+        assert_eq!(sizes, vec![5e-5, 2.5e-5, 1.25e-5, 2.5e-6], "{quantity}");
+        let (e, e1) = (&m.conv.error, &first.conv.error);
+        eprintln!("ros2 {quantity}: errors {e:?}, relative {:?}", m.relative);
+        assert!(
+            e[0] < 0.3 * e1[0] && e[3] == 0.0,
+            "ros2 {quantity}: errors {e:?} against implicit-tethers {e1:?}"
+        );
+    }
+
     let grid = found.iter().find(|l| l.name == "grid").unwrap();
     let hs: Vec<f64> = grid.frequency.rungs.iter().map(|r| r.step_size).collect();
     assert_eq!(hs, vec![230.0 / 24.0, 230.0 / 32.0, 230.0 / 40.0]);
@@ -252,13 +292,15 @@ fn a_dt_ladder_in_stokes_converges_at_first_order_and_the_report_shows_it() {
     assert_eq!(rows.len(), 4, "{md}");
     assert!(rows[3].contains("reference") && rows[0].contains("m = 32, dt = 2e-5 s"));
     assert_eq!(md.lines().filter(|l| l.starts_with("| grid |")).count(), 3);
-    assert_eq!(
-        md.lines()
-            .filter(|l| l.starts_with("| implicit-tethers dt | m = 32, dt = "))
-            .count(),
-        4,
-        "{md}"
-    );
+    for ladder in ["implicit-tethers dt", "ros2 dt"] {
+        assert_eq!(
+            md.lines()
+                .filter(|l| l.starts_with(&format!("| {ladder} | m = 32, dt = ")))
+                .count(),
+            4,
+            "{md}"
+        );
+    }
     assert!(
         !md.contains("Missing:")
             && md.contains("Recommended settings")

@@ -135,22 +135,19 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
     }
     println!();
     println!("integrators (Stokes, f64): wall time per simulated second, and a 15 s run");
-    for (integrator, dt) in [
-        (Integrator::Explicit, 5e-6),
-        (
-            Integrator::ImplicitTethers,
-            crate::integrator::IMPLICIT_TETHERS_DT_S,
-        ),
-    ] {
+    for integrator in Integrator::ALL {
+        let dt = integrator.paper_scene_dt_s();
         let scene = Scene {
             integrator,
             dt_s: dt,
             ..stokes.clone()
         };
+        // The set-up includes the first step, which measures the tethers' mobility.
         let setup = Instant::now();
         let mut model = Model::with_threads(&scene, threads)?;
-        let setup_s = setup.elapsed().as_secs_f64();
         let mut state = model.initial_state();
+        model.step(&mut state)?;
+        let setup_s = setup.elapsed().as_secs_f64();
         let mut failed = None;
         let step = median_ms(n, || {
             if let Err(e) = model.step(&mut state) {
@@ -162,7 +159,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         }
         let per_second = step * 1e-3 / dt;
         println!(
-            "{:<17} dt {dt:.3e} s: {step:.3} ms per step, {per_second:.1} s per simulated s, a 15 s run {:.1} min (model set-up {setup_s:.2} s)",
+            "{:<17} dt {dt:.3e} s: {step:.3} ms per step, {per_second:.1} s per simulated s, a 15 s run {:.1} min (model set-up and first step {setup_s:.2} s)",
             integrator.name(),
             15.0 * per_second / 60.0
         );

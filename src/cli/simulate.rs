@@ -39,10 +39,13 @@ pub struct SimulateArgs {
     /// Steady Stokes each step (no inertia, no advection).
     #[arg(long)]
     stokes: bool,
-    /// The time integrator: "explicit" (the paper's scheme) or "implicit-tethers" (the motor's
+    /// The time integrator: "explicit" (the paper's scheme), "implicit-tethers" (the motor's
     /// axis springs implicit, so dt may reach the lattice's own stability limit, about 1.5e-4 s
-    /// in the paper's scene against 1.3e-5 s).
-    #[arg(long, value_name = "NAME", value_parser = ["explicit", "implicit-tethers"])]
+    /// in the paper's scene against 1.3e-5 s) or "ros2" (the same, second order; needs
+    /// --stokes).
+    #[arg(long, value_name = "NAME", value_parser = clap::builder::PossibleValuesParser::new(
+        crate::integrator::Integrator::ALL.map(|i| i.name())
+    ))]
     integrator: Option<String>,
     /// Steps between diagnostic samples (in place of the scene's diagnostics_every_s).
     #[arg(long)]

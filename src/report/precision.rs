@@ -27,7 +27,8 @@
 //! dt-ladder rungs of the same setting), and optionally `motor_implicit`, `outcome_implicit`
 //! and `relax_implicit` (a dt ladder of the implicit-tethers integrator, swept over
 //! `scene.dt_s`, whose reference is the explicit dt ladder's: its errors are against the
-//! paper's scheme refined). Nothing is computed here but differences, norms and orders of
+//! paper's scheme refined), and the same for the ROS2 integrator, `motor_ros2`, `outcome_ros2`
+//! and `relax_ros2`. Nothing is computed here but differences, norms and orders of
 //! stored values.
 
 use super::{Report, StudyView};
@@ -53,7 +54,7 @@ struct Ladder {
     reference: Option<&'static str>,
 }
 
-const LADDERS: [Ladder; 3] = [
+const LADDERS: [Ladder; 4] = [
     Ladder {
         name: "dt",
         outcome: "outcome_dt",
@@ -72,6 +73,13 @@ const LADDERS: [Ladder; 3] = [
         name: "implicit-tethers dt",
         outcome: "outcome_implicit",
         relax: "relax_implicit",
+        grid: false,
+        reference: Some("dt"),
+    },
+    Ladder {
+        name: "ros2 dt",
+        outcome: "outcome_ros2",
+        relax: "relax_ros2",
         grid: false,
         reference: Some("dt"),
     },
