@@ -16,8 +16,8 @@
 //! a 3 |T| system coupled through the fluid on the tethered points T (a point-local fix would
 //! miss that coupling). An axis spring of stiffness k_j at its rest length (as built) has the
 //! Hessian k_j e_j e_j^T, e_j the unit radial vector, so K_t = B D B^T with B the |T| radial
-//! columns and D = diag(k_j). The Woodbury identity gives k from a |T| x |T| system; k differs
-//! from r only on the near points P:
+//! columns and D = diag(k_j). The Woodbury identity gives k from a |T| x |T| system, with P
+//! every lattice point:
 //!
 //! ```text
 //! S = D^-1 + h B^T M_TT B,      k_P = r_P - h M_PT B S^-1 B^T r_T.
@@ -29,23 +29,26 @@
 //!   J. Sci. Comput. 20, 1999, eq. 2.1; h = [`ROS2_GAMMA`] dt):
 //!   (I + h M K_t) k1 = U(X^n), (I + h M K_t) k2 = U(X^n + dt k1) - 2 k1,
 //!   X^{n+1} = X^n + dt (3/2 k1 + 1/2 k2). It is second order for any W, so the approximations
-//!   in W below cost stability margin, not order. Where W vanishes (the lattice, the markers)
-//!   it is Heun's method: forward Euler's real-axis limit, and for a rotation at angle theta
-//!   per step a growth 1 + theta^4/8 per step instead of forward Euler's 1 + theta^2/2, the
-//!   spiral-out that makes the first-order drift of the filament at large dt.
+//!   in W below cost stability margin, not order, as long as the stiffness is in W: the rows
+//!   of W span every lattice point, since the far points feel the stiff tethers through the
+//!   fluid, while the fluid markers, which W leaves out, show a reduced order.
+//!   On the lattice's own links (which W leaves out) it is Heun's method: forward Euler's
+//!   real-axis limit, and for a rotation at angle theta per step a growth 1 + theta^4/8 per
+//!   step instead of forward Euler's 1 + theta^2/2, the spiral-out that makes the
+//!   first-order drift of the filament at large dt.
 //!
 //! M_PT B is measured by |T| Stokes solves of a unit radial force at each tethered point, and
 //! S is inverted, at a reference configuration. The motor part turns about its axis while its
-//! points stay on their tethers, so a stage rotates each near point's r and correction into and
-//! out of the reference by that point's own turn about the axis at X^n:
+//! points stay on their tethers, so a stage rotates each turning point's r and correction into
+//! and out of the reference by that point's own turn about the axis at X^n, and every other
+//! point's by the tethered points' mean turn:
 //! M(R X) = R M(X) R^T up to the grid's anisotropy, which only perturbs W (the forces
 //! themselves are exact). The motor's torque also twists the motor part, which changes the
-//! mobility between its points: when a near point has turned by more than
-//! [`REFRESH_TWIST_RAD`] relative to the near points' mean since the reference, the next step
+//! mobility between its points: when a turning point (the motor part and the points within
+//! [`NEAR_RADIUS_H`] mesh widths of a tethered point) has turned by more than
+//! [`REFRESH_TWIST_RAD`] relative to the turning points' mean since the reference, the next step
 //! measures the mobility anew at the current configuration, which the state keeps
-//! ([`crate::model::State::tether_reference`]) so that a resumed run repeats it. P is the motor
-//! part and the points within [`NEAR_RADIUS_H`] mesh widths of a tethered point; farther points
-//! miss W's far field.
+//! ([`crate::model::State::tether_reference`]) so that a resumed run repeats it.
 //!
 //! The largest stable dt of both is the lattice's own, 2 / lambda_max(M K_links) (the stability
 //! estimate leaves the axis springs out for them). `implicit-tethers` uses the Stokes mobility
@@ -151,15 +154,15 @@ impl Integrator {
 /// Spee, Blom and Hundsdorfer, SIAM J. Sci. Comput. 20, 1999, eq. 2.2).
 pub const ROS2_GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 
-/// The implicit correction's mobility is measured anew when a near point has turned about the
-/// axis by more than this (rad) relative to the near points' mean turn since the configuration
-/// it was measured at: the twist of the motor part changes the mobility between its points,
-/// while a turn of the whole part is followed by rotating with each point.
+/// The implicit correction's mobility is measured anew when a turning point has turned about
+/// the axis by more than this (rad) relative to the turning points' mean turn since the
+/// configuration it was measured at: the twist of the motor part changes the mobility between
+/// its points, while a turn of the whole part is followed by rotating with each point.
 pub const REFRESH_TWIST_RAD: f64 = 0.1;
 
-/// Points within this many mesh widths of a tethered point get the implicit correction's
-/// displacement (beside the whole motor part): the 4-point kernels of two points interact
-/// directly within 4 h, beyond it only through the fluid's far field.
+/// The turning points are the motor part and the points within this many mesh widths of a
+/// tethered point: the 4-point kernels of two points interact directly within 4 h, beyond it
+/// only through the fluid's far field, which the tethered points' mean turn carries well enough.
 pub const NEAR_RADIUS_H: f64 = 4.0;
 
 /// The implicit correction of the axis springs for one scene and dt (module docs).
@@ -169,21 +172,24 @@ pub struct TetherSolve {
     axis: [f64; 2],
     /// The positions it was measured at (cm).
     measured_at: Vec<[f64; 3]>,
-    /// The near points P that the correction moves.
-    near: Vec<usize>,
+    /// The turning points: each turns W's rows by its own turn about the axis, and their
+    /// relative turn decides when to measure anew ([`NEAR_RADIUS_H`]).
+    turning: Vec<usize>,
     /// Their unit directions from the axis in the reference configuration (x, y).
     reference: Vec<[f64; 2]>,
-    /// Where each tethered (inner motor) point is in `near`.
-    tether_rows: Vec<usize>,
+    /// Whether each point is a turning point; the others turn with the tethered points' mean.
+    is_turning: Vec<bool>,
+    /// The tethered (inner motor) points.
+    tethered: Vec<usize>,
     /// The tethered points' unit radial vectors e_j in the reference configuration: the
     /// columns of B.
     radial: Vec<[f64; 3]>,
-    /// Each near point's rotation (cos, sin) about the axis since the reference.
+    /// Each point's rotation (cos, sin) about the axis since the reference.
     rotation: Vec<[f64; 2]>,
     /// S^-1 = (D^-1 + h B^T M_TT B)^-1, |T| x |T| row-major (dyne/cm).
     s_inverse: Vec<f64>,
-    /// -h M_PT B, (3 |P|) x |T| row-major (cm per dyne): the near points' correction of k per
-    /// unit of S^-1 B^T r.
+    /// -h M_PT B over every point P, (3 |P|) x |T| row-major (cm per dyne): each point's
+    /// correction of k per unit of S^-1 B^T r.
     response: Vec<f64>,
     /// B^T R^T r (cm/s), one per tethered point.
     radial_scratch: Vec<f64>,
@@ -219,15 +225,16 @@ impl TetherSolve {
             .map(|&k| positions[k][2])
             .fold(f64::NEG_INFINITY, f64::max);
         let reach = NEAR_RADIUS_H * grid.h;
-        let near: Vec<usize> = (0..positions.len())
-            .filter(|&k| {
+        let is_turning: Vec<bool> = (0..positions.len())
+            .map(|k| {
                 positions[k][2] <= motor_top
                     || tethered
                         .iter()
                         .any(|&j| crate::lattice::distance(positions[k], positions[j]) <= reach)
             })
             .collect();
-        let reference = near
+        let turning: Vec<usize> = (0..positions.len()).filter(|&k| is_turning[k]).collect();
+        let reference = turning
             .iter()
             .map(|&k| {
                 let (x, y) = (positions[k][0] - axis[0], positions[k][1] - axis[1]);
@@ -236,7 +243,7 @@ impl TetherSolve {
             })
             .collect();
         // The mobility columns M_PT e_j: a unit radial force at tethered point j, spread, solved
-        // on the near points' columns, interpolated at the near points.
+        // on the points' columns, interpolated at every point.
         let mut stokes = FluidSolver::with_threads(
             grid,
             FluidParams {
@@ -249,37 +256,32 @@ impl TetherSolve {
             },
             threads,
         )?;
-        let near_positions: Vec<[f64; 3]> = near.iter().map(|&k| positions[k]).collect();
-        let mut near_stencils = Stencils::new(grid);
-        near_stencils.update(&near_positions);
+        let mut stencils = Stencils::new(grid);
+        stencils.update(positions);
         let mut footprint = Footprint::empty(&grid);
-        near_stencils.add_to_footprint(&mut footprint);
+        stencils.add_to_footprint(&mut footprint);
         footprint.finish();
         let field = || std::array::from_fn::<Vec<f64>, 3, _>(|_| vec![0.0; grid.len()]);
         let (mut force, mut velocity) = (field(), field());
         let mut one = Stencils::new(grid);
-        let mut at_near = vec![[0.0; 3]; near.len()];
-        let (nt, np) = (tethered.len(), near.len());
+        let mut at_points = vec![[0.0; 3]; positions.len()];
+        let (nt, np) = (tethered.len(), positions.len());
         let mut mobility = vec![0.0; 3 * np * nt];
         for (j, (&k, e)) in tethered.iter().zip(&radial).enumerate() {
             one.update(&[positions[k]]);
             one.spread_add(&[*e], &mut force);
             stokes.solve_on(&force, &footprint, &mut velocity);
-            near_stencils.interpolate(&velocity, &mut at_near);
+            stencils.interpolate(&velocity, &mut at_points);
             footprint.zero(&mut force);
-            for (p, u) in at_near.iter().enumerate() {
+            for (p, u) in at_points.iter().enumerate() {
                 for c in 0..3 {
                     mobility[(3 * p + c) * nt + j] = u[c];
                 }
             }
         }
         // S = D^-1 + h B^T M_TT B.
-        let tether_rows: Vec<usize> = tethered
-            .iter()
-            .map(|k| near.iter().position(|q| q == k).expect("T is in P"))
-            .collect();
         let mut s = vec![0.0; nt * nt];
-        for (i, (&p, e)) in tether_rows.iter().zip(&radial).enumerate() {
+        for (i, (&p, e)) in tethered.iter().zip(&radial).enumerate() {
             for j in 0..nt {
                 let along: f64 = (0..3).map(|c| e[c] * mobility[(3 * p + c) * nt + j]).sum();
                 s[i * nt + j] = implicit_step * along;
@@ -296,11 +298,12 @@ impl TetherSolve {
         let response = mobility.iter().map(|m| -implicit_step * m).collect();
         Ok(TetherSolve {
             axis,
-            rotation: vec![[1.0, 0.0]; near.len()],
+            rotation: vec![[1.0, 0.0]; np],
             measured_at: positions.to_vec(),
-            near,
+            turning,
             reference,
-            tether_rows,
+            is_turning,
+            tethered,
             radial,
             s_inverse,
             response,
@@ -314,8 +317,8 @@ impl TetherSolve {
         self.measured_at == positions
     }
 
-    /// The largest turn about the axis (rad) of a near point at `positions`, relative to the
-    /// near points' mean turn, since the configuration this solve was measured at.
+    /// The largest turn about the axis (rad) of a turning point at `positions`, relative to
+    /// the turning points' mean turn, since the configuration this solve was measured at.
     pub fn twist_since(&self, positions: &[[f64; 3]]) -> f64 {
         let turn = |k: usize, r0: &[f64; 2]| {
             let (x, y) = (
@@ -324,49 +327,58 @@ impl TetherSolve {
             );
             (r0[0] * y - r0[1] * x).atan2(r0[0] * x + r0[1] * y)
         };
-        // Turns relative to the first near point's, wrapped into (-pi, pi]: free of the wrap of
-        // the whole part's turn.
-        let first = turn(self.near[0], &self.reference[0]);
-        let relative = self.near.iter().zip(&self.reference).map(|(&k, r0)| {
+        // Turns relative to the first turning point's, wrapped into (-pi, pi]: free of the
+        // wrap of the whole part's turn.
+        let first = turn(self.turning[0], &self.reference[0]);
+        let relative = self.turning.iter().zip(&self.reference).map(|(&k, r0)| {
             let d = turn(k, r0) - first;
             d.sin().atan2(d.cos())
         });
-        let mean = relative.clone().sum::<f64>() / self.near.len() as f64;
+        let mean = relative.clone().sum::<f64>() / self.turning.len() as f64;
         relative.map(|t| (t - mean).abs()).fold(0.0, f64::max)
     }
 
     /// Solves (I + h M K_t) k = r in place (module docs): `velocities` holds the explicit
-    /// stage velocities r (cm/s) on entry and k on return; each near point's frame is its turn
-    /// about the axis at `positions` (cm), X^n for every stage of a step.
+    /// stage velocities r (cm/s) of every point on entry and k on return. Each turning point's
+    /// frame is its own turn about the axis at `positions` (cm), every other point's the
+    /// tethered points' mean turn; X^n for every stage of a step.
     pub fn solve(&mut self, positions: &[[f64; 3]], velocities: &mut [[f64; 3]]) {
-        // Each near point's rotation about the axis since the reference, as (cos, sin).
-        for ((r, &k), r0) in self
-            .rotation
-            .iter_mut()
-            .zip(&self.near)
-            .zip(&self.reference)
-        {
+        // Each turning point's rotation about the axis since the reference, as (cos, sin).
+        for (&k, r0) in self.turning.iter().zip(&self.reference) {
             let (x, y) = (
                 positions[k][0] - self.axis[0],
                 positions[k][1] - self.axis[1],
             );
             let len = x.hypot(y);
-            *r = [(r0[0] * x + r0[1] * y) / len, (r0[0] * y - r0[1] * x) / len];
+            self.rotation[k] = [(r0[0] * x + r0[1] * y) / len, (r0[0] * y - r0[1] * x) / len];
+        }
+        // The other points turn with the tethered points' mean.
+        let (mut cos, mut sin) = (0.0, 0.0);
+        for &k in &self.tethered {
+            cos += self.rotation[k][0];
+            sin += self.rotation[k][1];
+        }
+        let len = f64::hypot(cos, sin);
+        let mean = [cos / len, sin / len];
+        for (r, &turning) in self.rotation.iter_mut().zip(&self.is_turning) {
+            if !turning {
+                *r = mean;
+            }
         }
         // B^T r, each r_j in its point's reference frame.
-        for ((b, &row), e) in self
+        for ((b, &k), e) in self
             .radial_scratch
             .iter_mut()
-            .zip(&self.tether_rows)
+            .zip(&self.tethered)
             .zip(&self.radial)
         {
-            let [cos, sin] = self.rotation[row];
-            let r = velocities[self.near[row]];
+            let [cos, sin] = self.rotation[k];
+            let r = velocities[k];
             let r0 = [cos * r[0] + sin * r[1], -sin * r[0] + cos * r[1], r[2]];
             *b = e[0] * r0[0] + e[1] * r0[1] + e[2] * r0[2];
         }
         // S^-1 B^T r.
-        let nt = self.tether_rows.len();
+        let nt = self.tethered.len();
         for (i, f) in self.forces.iter_mut().enumerate() {
             let row = &self.s_inverse[i * nt..(i + 1) * nt];
             *f = row
@@ -375,15 +387,13 @@ impl TetherSolve {
                 .map(|(a, b)| a * b)
                 .sum();
         }
-        // k_P = r_P - h M_PT B S^-1 B^T r, each correction turned from its point's reference
-        // frame.
-        for (p, (&k, &[cos, sin])) in self.near.iter().zip(&self.rotation).enumerate() {
+        // k = r - h M B S^-1 B^T r, each correction turned from its point's reference frame.
+        for (p, (v, &[cos, sin])) in velocities.iter_mut().zip(&self.rotation).enumerate() {
             let mut d0 = [0.0; 3];
             for (c, d) in d0.iter_mut().enumerate() {
                 let row = &self.response[(3 * p + c) * nt..(3 * p + c + 1) * nt];
                 *d = row.iter().zip(&self.forces).map(|(a, b)| a * b).sum();
             }
-            let v = &mut velocities[k];
             v[0] += cos * d0[0] - sin * d0[1];
             v[1] += sin * d0[0] + cos * d0[1];
             v[2] += d0[2];

@@ -135,9 +135,9 @@ fn implicit_tethers_are_stable_up_to_the_lattice_limit() {
 /// order: its distance from a fine explicit reference halves with dt (observed order within 0.7
 /// to 1.4) and is a small fraction of the distance the points travel. ROS2 is second order:
 /// on 1 S0 tethers the distances between its runs at dt, dt/2 and dt/4 fall by about 4
-/// (observed order within 1.6 to 2.4; on the 10 S0 tethers, whose stiffness the approximate W
-/// leaves partly explicit, the order is reduced to about 1.3 at these dt), and at dt = 1e-4 s
-/// it is at most half as far from the reference as implicit-tethers.
+/// (observed order within 1.6 to 2.4; on the stiffer 10 S0 tethers about 1.5 at these dt), and
+/// at dt = 1e-4 s it is at most a tenth as far from the reference as implicit-tethers (about
+/// 0.03: at the reference's own error).
 #[test]
 fn implicit_steps_converge_to_the_explicit_trajectory() {
     let duration = 0.008;
@@ -185,7 +185,7 @@ fn implicit_steps_converge_to_the_explicit_trajectory() {
         "ros2 observed order {ros2_order}"
     );
     assert!(
-        ros2_error < 0.5 * coarse,
+        ros2_error < 0.1 * coarse,
         "ros2 error {ros2_error:e} against implicit-tethers {coarse:e} at 1e-4 s"
     );
 }
