@@ -257,23 +257,31 @@ fn a_dt_ladder_in_stokes_converges_at_first_order_and_the_report_shows_it() {
         );
     }
 
-    // The second-order ladder: the same rungs, at the coarsest about a quarter of the
-    // first-order ladder's error (its frequency errors there are already at the level of the
-    // explicit reference's own first-order error, about 1e-4).
+    // The second-order ladder: the same rungs. Its frequency at the coarsest rung is about a
+    // quarter of the first-order ladder's error (already at the level of the explicit
+    // reference's own first-order error, about 1e-4); the tip of the relaxing filament (a
+    // transient of the stiff lattice modes, which W leaves out) converges faster than first
+    // order: its error falls by more than 4.5 over the two halvings (the first-order ladder's
+    // by about 3.4).
     let ros2 = found.iter().find(|l| l.name == "ros2 dt").unwrap();
-    for (quantity, m, first) in [
-        ("frequency", &ros2.frequency, &implicit.frequency),
-        ("tip", &ros2.tip, &implicit.tip),
-    ] {
+    for (quantity, m) in [("frequency", &ros2.frequency), ("tip", &ros2.tip)] {
         let sizes: Vec<f64> = m.rungs.iter().map(|r| r.step_size).collect();
         assert_eq!(sizes, vec![5e-5, 2.5e-5, 1.25e-5, 2.5e-6], "{quantity}");
-        let (e, e1) = (&m.conv.error, &first.conv.error);
-        eprintln!("ros2 {quantity}: errors {e:?}, relative {:?}", m.relative);
-        assert!(
-            e[0] < 0.3 * e1[0] && e[3] == 0.0,
-            "ros2 {quantity}: errors {e:?} against implicit-tethers {e1:?}"
+        eprintln!(
+            "ros2 {quantity}: errors {:?}, relative {:?}",
+            m.conv.error, m.relative
         );
     }
+    let (f, f1) = (&ros2.frequency.conv.error, &implicit.frequency.conv.error);
+    assert!(
+        f[0] < 0.3 * f1[0] && f[3] == 0.0,
+        "ros2 frequency: errors {f:?} against implicit-tethers {f1:?}"
+    );
+    let tip = &ros2.tip.conv.error;
+    assert!(
+        tip[0] > tip[1] && tip[1] > tip[2] && tip[0] > 4.5 * tip[2] && tip[3] == 0.0,
+        "ros2 tip: errors {tip:?}"
+    );
 
     let grid = found.iter().find(|l| l.name == "grid").unwrap();
     let hs: Vec<f64> = grid.frequency.rungs.iter().map(|r| r.step_size).collect();
