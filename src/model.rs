@@ -163,7 +163,7 @@ pub struct Model {
     first_stage: Vec<[f64; 3]>,
     /// ROS2's first stage velocity of the markers (cm/s).
     marker_first_stage: Vec<[f64; 3]>,
-    /// ROS2's second stage marker positions X_m^n + dt V1 (cm).
+    /// Marker positions being built: ROS2's second stage X_m^n + dt V1, then X_m^{n+1} (cm).
     marker_stage: Vec<[f64; 3]>,
     /// Energy and largest point speed of the last step.
     last: StepSummary,
@@ -663,9 +663,8 @@ impl Model {
             }
         }
         if let Some(markers) = &mut state.markers {
-            for (x, u) in markers.iter_mut().zip(&self.marker_velocity) {
-                *x = [x[0] + dt * u[0], x[1] + dt * u[1], x[2] + dt * u[2]];
-            }
+            advance(markers, &self.marker_velocity, dt, &mut self.marker_stage);
+            std::mem::swap(markers, &mut self.marker_stage);
         }
         // Accept the step; the next one measures the tethers' mobility anew where the motor
         // part has twisted away from the configuration it was measured at.
