@@ -102,50 +102,37 @@ from = "filament"
 scene = { initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0, transform_precision = "f32" }
 duration_s = 0.002
 
-[[stage]]
-id = "motor_implicit"
-kind = "run"
-from = "filament"
-scene = { initial_bend_per_nm = 8.6e-4, integrator = "implicit-tethers" }
-duration_s = 0.002
-sweep = { "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }
-
-[[stage]]
-id = "outcome_implicit"
-kind = "analyze"
-from = "motor_implicit"
-window_s = [0.00095, 0.00205]
-
-[[stage]]
-id = "relax_implicit"
-kind = "run"
-from = "filament"
-scene = { initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0, integrator = "implicit-tethers" }
-duration_s = 0.002
-sweep = { "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }
-
-[[stage]]
-id = "motor_ros2"
-kind = "run"
-from = "filament"
-scene = { initial_bend_per_nm = 8.6e-4, integrator = "ros2" }
-duration_s = 0.002
-sweep = { "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }
-
-[[stage]]
-id = "outcome_ros2"
-kind = "analyze"
-from = "motor_ros2"
-window_s = [0.00095, 0.00205]
-
-[[stage]]
-id = "relax_ros2"
-kind = "run"
-from = "filament"
-scene = { initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0, integrator = "ros2" }
-duration_s = 0.002
-sweep = { "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }
 "#;
+
+/// The dt ladder of an implicit integrator `integrator`, its stages `motor_ID`, `outcome_ID`
+/// and `relax_ID`: the same rungs for each.
+fn implicit_ladder(id: &str, integrator: &str) -> String {
+    format!(
+        r#"
+[[stage]]
+id = "motor_{id}"
+kind = "run"
+from = "filament"
+scene = {{ initial_bend_per_nm = 8.6e-4, integrator = "{integrator}" }}
+duration_s = 0.002
+sweep = {{ "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }}
+
+[[stage]]
+id = "outcome_{id}"
+kind = "analyze"
+from = "motor_{id}"
+window_s = [0.00095, 0.00205]
+
+[[stage]]
+id = "relax_{id}"
+kind = "run"
+from = "filament"
+scene = {{ initial_bend_per_nm = 5e-3, motor_force_dyne = 0.0, integrator = "{integrator}" }}
+duration_s = 0.002
+sweep = {{ "scene.dt_s" = [5e-5, 2.5e-5, 1.25e-5] }}
+"#
+    )
+}
 
 fn text(out: &std::process::Output) -> String {
     format!(
@@ -171,7 +158,13 @@ fn measured(store: &Path, study: &Path) -> Vec<LadderResult> {
 #[test]
 fn a_dt_ladder_in_stokes_converges_at_first_order_and_the_report_shows_it() {
     let d = Dir::new("precision-ladders");
-    let study = d.study(LADDERS);
+    let ladders = [
+        LADDERS.to_string(),
+        implicit_ladder("implicit", "implicit-tethers"),
+        implicit_ladder("ros2", "ros2"),
+    ]
+    .concat();
+    let study = d.study(&ladders);
     let store = d.store();
     let study_arg = study.to_str().unwrap();
 
