@@ -38,17 +38,15 @@
 //!   first-order drift of the filament at large dt.
 //!
 //! M_PT B is measured by |T| Stokes solves of a unit radial force at each tethered point, and
-//! S is inverted, at a reference configuration. The motor part turns about its axis while its
-//! points stay on their tethers, so a stage rotates each turning point's r and correction into
-//! and out of the reference by that point's own turn about the axis at X^n, and every other
-//! point's by the tethered points' mean turn:
-//! M(R X) = R M(X) R^T up to the grid's anisotropy, which only perturbs W (the forces
-//! themselves are exact). The motor's torque also twists the motor part, which changes the
-//! mobility between its points: when a turning point (the motor part and the points within
-//! [`NEAR_RADIUS_H`] mesh widths of a tethered point) has turned by more than
-//! [`REFRESH_TWIST_RAD`] relative to the turning points' mean since the reference, the next step
-//! measures the mobility anew at the current configuration, which the state keeps
-//! ([`crate::model::State::tether_reference`]) so that a resumed run repeats it.
+//! S is inverted, once per run, at the straight lattice (the reference). The motor part turns
+//! about its axis while its points stay on their tethers, so a stage rotates each turning
+//! point's r and correction into and out of the reference by that point's own turn about the
+//! axis at X^n (the turning points: the motor part and the points within [`NEAR_RADIUS_H`] mesh
+//! widths of a tethered point), and every other point's by the tethered points' mean turn:
+//! M(R X) = R M(X) R^T up to the grid's anisotropy. The twist and the bend of the filament
+//! change M from the reference's; like the anisotropy, that perturbs W only (the forces are
+//! exact), which costs ROS2 neither order nor, at the tethers' stiffness, stability, and needs
+//! no state: a resumed run repeats the same W.
 //!
 //! The largest stable dt of both is the lattice's own, 2 / lambda_max(M K_links) (the stability
 //! estimate leaves the axis springs out for them). `implicit-tethers` uses the Stokes mobility
@@ -116,6 +114,16 @@ impl Integrator {
             })
     }
 
+    /// The revision of this integrator's numerics, in the keys of its runs (the explicit
+    /// scheme's keys carry none and follow the solver version alone): bumped when its results
+    /// change, so that a store does not reuse runs of an earlier revision.
+    pub fn revision(&self) -> u32 {
+        match self {
+            Integrator::Explicit => 0,
+            Integrator::ImplicitTethers | Integrator::Ros2 => 2,
+        }
+    }
+
     /// True for the default, which scene JSON leaves out.
     pub fn is_explicit(&self) -> bool {
         *self == Integrator::Explicit
@@ -154,12 +162,6 @@ impl Integrator {
 /// Spee, Blom and Hundsdorfer, SIAM J. Sci. Comput. 20, 1999, eq. 2.2).
 pub const ROS2_GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 
-/// The implicit correction's mobility is measured anew when a turning point has turned about
-/// the axis by more than this (rad) relative to the turning points' mean turn since the
-/// configuration it was measured at: the twist of the motor part changes the mobility between
-/// its points, while a turn of the whole part is followed by rotating with each point.
-pub const REFRESH_TWIST_RAD: f64 = 0.1;
-
 /// The turning points are the motor part and the points within this many mesh widths of a
 /// tethered point: the 4-point kernels of two points interact directly within 4 h, beyond it
 /// only through the fluid's far field, which the tethered points' mean turn carries well enough.
@@ -170,10 +172,8 @@ pub const NEAR_RADIUS_H: f64 = 4.0;
 pub struct TetherSolve {
     /// The motor axis (x, y) in the box (cm).
     axis: [f64; 2],
-    /// The positions it was measured at (cm).
-    measured_at: Vec<[f64; 3]>,
-    /// The turning points: each turns W's rows by its own turn about the axis, and their
-    /// relative turn decides when to measure anew ([`NEAR_RADIUS_H`]).
+    /// The turning points: each turns W's rows by its own turn about the axis
+    /// ([`NEAR_RADIUS_H`]).
     turning: Vec<usize>,
     /// Their unit directions from the axis in the reference configuration (x, y).
     reference: Vec<[f64; 2]>,
@@ -299,7 +299,6 @@ impl TetherSolve {
         Ok(TetherSolve {
             axis,
             rotation: vec![[1.0, 0.0]; np],
-            measured_at: positions.to_vec(),
             turning,
             reference,
             is_turning,
@@ -310,32 +309,6 @@ impl TetherSolve {
             radial_scratch: vec![0.0; nt],
             forces: vec![0.0; nt],
         })
-    }
-
-    /// True if this solve was measured at `positions`.
-    pub fn measured_at(&self, positions: &[[f64; 3]]) -> bool {
-        self.measured_at == positions
-    }
-
-    /// The largest turn about the axis (rad) of a turning point at `positions`, relative to
-    /// the turning points' mean turn, since the configuration this solve was measured at.
-    pub fn twist_since(&self, positions: &[[f64; 3]]) -> f64 {
-        let turn = |k: usize, r0: &[f64; 2]| {
-            let (x, y) = (
-                positions[k][0] - self.axis[0],
-                positions[k][1] - self.axis[1],
-            );
-            (r0[0] * y - r0[1] * x).atan2(r0[0] * x + r0[1] * y)
-        };
-        // Turns relative to the first turning point's, wrapped into (-pi, pi]: free of the
-        // wrap of the whole part's turn.
-        let first = turn(self.turning[0], &self.reference[0]);
-        let relative = self.turning.iter().zip(&self.reference).map(|(&k, r0)| {
-            let d = turn(k, r0) - first;
-            d.sin().atan2(d.cos())
-        });
-        let mean = relative.clone().sum::<f64>() / self.turning.len() as f64;
-        relative.map(|t| (t - mean).abs()).fold(0.0, f64::max)
     }
 
     /// Solves (I + h M K_t) k = r in place (module docs): `velocities` holds the explicit

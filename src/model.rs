@@ -32,10 +32,6 @@ pub struct State {
     pub motor_angle: f64,
     /// The unwrapped azimuth of the tip about the motor axis (rad), for unwrapping the next.
     pub tip_azimuth: f64,
-    /// With the implicit-tethers integrator: the positions (cm) at which the tethers' mobility
-    /// was last measured, once the motor part has twisted away from its initial configuration
-    /// ([`crate::integrator`]); `None`: the initial configuration.
-    pub tether_reference: Option<Vec<[f64; 3]>>,
 }
 
 /// The guard's limit on the advective CFL number max |u| dt / h of the fluid (with advection):
@@ -84,7 +80,7 @@ pub enum Tripped {
     /// A spring left the domain of its law.
     #[error(transparent)]
     Spring(#[from] SpringError),
-    /// The implicit tethers' system could not be set up at the state's reference.
+    /// The implicit tethers' system could not be set up at the straight lattice.
     #[error("the implicit tethers' mobility could not be measured: {0}")]
     Tethers(String),
 }
@@ -153,8 +149,7 @@ pub struct Model {
     /// u^{n+1}; swapped into the state when a step with inertia is accepted. In Stokes scenes
     /// it is valid on `footprint` only.
     velocity_scratch: [Vec<f64>; 3],
-    /// The straight lattice as placed in the box (cm): where the tethers' mobility is measured
-    /// until the state holds another reference.
+    /// The straight lattice as placed in the box (cm): where the tethers' mobility is measured.
     straight_positions: Vec<[f64; 3]>,
     /// The implicit solve of the axis springs with the implicit integrators, measured at the
     /// first step that needs it.
@@ -319,7 +314,6 @@ impl Model {
             markers,
             motor_angle: 0.0,
             tip_azimuth: 0.0,
-            tether_reference: None,
         }
     }
 
@@ -498,15 +492,13 @@ impl Model {
         Ok(energy)
     }
 
-    /// Makes [`Model::tethers`] the solve measured at `reference` (the straight lattice when
-    /// `None`), measuring it if the one held was measured elsewhere; nothing for the explicit
-    /// integrator or a scene without axis springs.
-    fn prepare_tethers(&mut self, reference: Option<&[[f64; 3]]>) -> Result<(), Tripped> {
-        if !self.scene.integrator.tethers_implicit() || self.axis_springs.is_empty() {
-            return Ok(());
-        }
-        let at = reference.unwrap_or(&self.straight_positions);
-        if self.tethers.as_ref().is_some_and(|t| t.measured_at(at)) {
+    /// Measures [`Model::tethers`] at the straight lattice if it is not yet; nothing for the
+    /// explicit integrator or a scene without axis springs.
+    fn prepare_tethers(&mut self) -> Result<(), Tripped> {
+        if !self.scene.integrator.tethers_implicit()
+            || self.axis_springs.is_empty()
+            || self.tethers.is_some()
+        {
             return Ok(());
         }
         let solve = TetherSolve::new(
@@ -516,7 +508,7 @@ impl Model {
             self.scene.integrator.implicit_step(self.scene.dt_s),
             self.axis,
             &self.axis_springs,
-            at,
+            &self.straight_positions,
         )
         .map_err(|e| Tripped::Tethers(e.to_string()))?;
         self.tethers = Some(solve);
@@ -545,10 +537,7 @@ impl Model {
             time: state.time,
             tripped,
         };
-        // The implicit integrators use the mobility measured at the state's reference
-        // configuration, so that a resumed run repeats it.
-        self.prepare_tethers(state.tether_reference.as_deref())
-            .map_err(fail)?;
+        self.prepare_tethers().map_err(fail)?;
         let energy = self
             .stage_velocity(
                 &state.positions,
@@ -666,13 +655,7 @@ impl Model {
             advance(markers, &self.marker_velocity, dt, &mut self.marker_stage);
             std::mem::swap(markers, &mut self.marker_stage);
         }
-        // Accept the step; the next one measures the tethers' mobility anew where the motor
-        // part has twisted away from the configuration it was measured at.
-        if let Some(tethers) = &self.tethers {
-            if tethers.twist_since(&self.new_positions) > crate::integrator::REFRESH_TWIST_RAD {
-                state.tether_reference = Some(self.new_positions.clone());
-            }
-        }
+        // Accept the step.
         std::mem::swap(&mut state.positions, &mut self.new_positions);
         if let Some(u) = &mut state.velocity {
             std::mem::swap(u, &mut self.velocity_scratch);

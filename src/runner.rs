@@ -643,7 +643,11 @@ fn key_of(value: serde_json::Value) -> Result<Key, Error> {
 /// The key of a run trajectory of `scene` from the state with content digest `initial`: the same
 /// for a run stage and a bisect probe, so they share trajectories.
 fn run_key(scene: &Scene, initial: Option<&str>) -> Result<Key, Error> {
-    key_of(json!({"kind": "run", "scene": key_scene(scene), "initial": initial}))
+    let mut fields = json!({"kind": "run", "scene": key_scene(scene), "initial": initial});
+    if !scene.integrator.is_explicit() {
+        fields["integrator_revision"] = scene.integrator.revision().into();
+    }
+    key_of(fields)
 }
 
 /// The step a run heading for `target` on the trajectory `key` ends at: `target`, or, when it

@@ -309,9 +309,6 @@ pub fn state_to_checkpoint(state: &State, attrs: &StateAttrs) -> Checkpoint {
     if let Some(m) = &state.markers {
         cp = cp.with("markers", ArrayData::vec3(m));
     }
-    if let Some(r) = &state.tether_reference {
-        cp = cp.with("tether_reference", ArrayData::vec3(r));
-    }
     cp
 }
 
@@ -369,19 +366,6 @@ pub fn checkpoint_to_state(
             ))
         }
     };
-    let tether_reference = match cp.array("tether_reference") {
-        None => None,
-        Some(a) => Some(
-            a.to_vec3()
-                .filter(|r| r.len() == positions.len())
-                .ok_or_else(|| {
-                    bad(format!(
-                        "`tether_reference` is not an array of shape [{}, 3]",
-                        positions.len()
-                    ))
-                })?,
-        ),
-    };
     Ok(State {
         step,
         time: scalars[0],
@@ -390,7 +374,6 @@ pub fn checkpoint_to_state(
         markers,
         motor_angle: scalars[1],
         tip_azimuth: scalars[2],
-        tether_reference,
     })
 }
 

@@ -172,8 +172,8 @@ fn bench_prints_both_schemes_and_precisions_against_the_fft_floor() {
     );
     assert!(text.contains("FFT floor"), "{text}");
     // Both schemes, each in f64 and with f32 transforms, then each integrator per simulated
-    // second.
-    assert_eq!(text.matches("ms per step").count(), 7, "{text}");
+    // second from two bends.
+    assert_eq!(text.matches("ms per step").count(), 10, "{text}");
     for integrator in ["explicit ", "implicit-tethers ", "ros2 "] {
         assert_eq!(
             text.lines()
@@ -181,7 +181,7 @@ fn bench_prints_both_schemes_and_precisions_against_the_fft_floor() {
                     |l| l.starts_with(integrator) && l.contains(" s per simulated s, a 15 s run ")
                 )
                 .count(),
-            1,
+            2,
             "{text}"
         );
     }

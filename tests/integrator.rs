@@ -190,10 +190,9 @@ fn implicit_steps_converge_to_the_explicit_trajectory() {
     );
 }
 
-/// The implicit steps' only memory is the state's tether reference (the configuration their
-/// mobility was last measured at): a run continued through a checkpoint by a new model (as a
-/// resume builds one) on another thread count equals the straight run, bit for bit, after the
-/// motor part has twisted enough for the mobility to be measured anew.
+/// The implicit steps keep no memory beyond the state (their mobility is measured at the
+/// straight lattice by each new model): a run continued through a checkpoint by a new model
+/// (as a resume builds one) on another thread count equals the straight run, bit for bit.
 #[test]
 fn implicit_steps_resume_bitwise_on_any_thread_count() {
     for integrator in IMPLICIT {
@@ -217,17 +216,9 @@ fn resumes_bitwise(scene: Scene) {
     let resumed = {
         let mut model = Model::with_threads(&scene, 2).unwrap();
         let mut state = model.initial_state();
-        while state.tether_reference.is_none() {
+        for _ in 0..steps / 2 {
             model.step(&mut state).unwrap();
         }
-        let refreshed_at = state.step;
-        for _ in 0..7 {
-            model.step(&mut state).unwrap();
-        }
-        assert!(
-            refreshed_at + 7 < steps,
-            "the reference was first renewed at step {refreshed_at}"
-        );
         let cp = stages::state_to_checkpoint(
             &state,
             &stages::StateAttrs::new("test", &scene, &state, 0.0),
@@ -239,15 +230,8 @@ fn resumes_bitwise(scene: Scene) {
         }
         state
     };
-    let bits = |s: &State| -> Vec<u64> {
-        s.positions
-            .iter()
-            .chain(s.tether_reference.iter().flatten())
-            .flatten()
-            .map(|x| x.to_bits())
-            .collect()
-    };
-    assert!(straight.tether_reference.is_some());
+    let bits =
+        |s: &State| -> Vec<u64> { s.positions.iter().flatten().map(|x| x.to_bits()).collect() };
     assert_eq!(
         bits(&straight),
         bits(&resumed),

@@ -2,8 +2,9 @@
 //! median step time, a breakdown by phase, the ratio to a full FFT round trip (the "FFT floor":
 //! 3 forward and 3 inverse real 3-D transforms of the grid), steps per second, and the time a
 //! paper-length run of 3e6 steps would take; then, for each integrator at its dt, the wall time
-//! per simulated second and the projected time of a 15 s run. Medians, because machines are
-//! noisy.
+//! per simulated second and the projected time of a 15 s run, from the start's slight bend and
+//! from a strong one (the Stokes step's footprint grows as the filament bends). Medians,
+//! because machines are noisy.
 
 use std::time::Instant;
 
@@ -134,12 +135,16 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         );
     }
     println!();
-    println!("integrators (Stokes, f64): wall time per simulated second, and a 15 s run");
-    for integrator in Integrator::ALL {
+    println!("integrators (Stokes, f64): wall time per simulated second, and a 15 s run, from the start's bend and from an overwhirl's (tip 85 degrees off the axis: a larger footprint)");
+    for (integrator, (shape, bend_per_nm)) in Integrator::ALL
+        .into_iter()
+        .flat_map(|i| [(i, ("start", 8.6e-4)), (i, ("overwhirl", 7.4e-3))])
+    {
         let dt = integrator.paper_scene_dt_s();
         let scene = Scene {
             integrator,
             dt_s: dt,
+            initial_bend_per_nm: bend_per_nm,
             ..stokes.clone()
         };
         // The set-up includes the first step, which measures the tethers' mobility.
@@ -159,7 +164,7 @@ pub fn run(args: BenchArgs) -> Result<(), Error> {
         }
         let per_second = step * 1e-3 / dt;
         println!(
-            "{:<17} dt {dt:.3e} s: {step:.3} ms per step, {per_second:.1} s per simulated s, a 15 s run {:.1} min (model set-up and first step {setup_s:.2} s)",
+            "{:<17} {shape:<9} dt {dt:.3e} s: {step:.3} ms per step, {per_second:.1} s per simulated s, a 15 s run {:.1} min (model set-up and first step {setup_s:.2} s)",
             integrator.name(),
             15.0 * per_second / 60.0
         );
