@@ -260,7 +260,7 @@ fn bent_filament_relaxes_with_decreasing_energy() {
 /// The stability estimate and the real limit: with stiff axis springs (100 S0) the estimated
 /// largest stable dt is 3.5929e-6 s (as measured, to 1 %: 40 and 80 power iterations differ by
 /// 6e-4); a run at 0.98 of it stays bounded and its energy falls, at 1.02 of it the perturbation
-/// grows a thousandfold in 400 steps (the estimate within 2 %, as the README states; measured:
+/// grows a thousandfold in 400 steps (the estimate within 2 %, as docs/results/stability.md states; measured:
 /// energy ratio 0.62 at 0.99, 5.4e3 at 1.01, 2.8e3 at 1.02, the guard stops the run at 1.03).
 #[test]
 fn stability_estimate_brackets_the_real_limit() {

@@ -1,4 +1,4 @@
-//! The outcome criterion (README, "Reproducing the paper"; `stages::OUTCOME_CRITERION`) at its
+//! The outcome criterion (docs/reproduction.md; `stages::OUTCOME_CRITERION`) at its
 //! thresholds: each case a series just inside and just outside one bound, the rest of the
 //! series well inside every other bound, so that moving one threshold (10 degrees, half the
 //! initial bend, 45 degrees, 10 %, a tip height of 0) changes exactly the outcome asserted.

@@ -392,7 +392,7 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
 /// bend stays near straight (in the small steady whirl a straight start also grows into) while
 /// the large one settles into a steady large-amplitude whirl (the `whirling` outcome). Two end
 /// states at one force from two initial bends, with a steady whirl where the paper saw
-/// overwhirling (longer filaments overwhirl: README, "Reproducing the paper").
+/// overwhirling (longer filaments overwhirl: docs/results/explicit-runs.md).
 #[test]
 fn bistability_quick_one_warmup_small_bend_stays_straight_large_bend_whirls_steadily() {
     let dir = Dir::new("bistability-quick");
@@ -507,7 +507,7 @@ fn nonlinear_quick_the_exp_law_delays_overwhirling() {
 
 /// Pumping quick (c = 7e-12 dyne, just past onset): the markers on six rings around the
 /// filament are carried along its axis while the bend grows, and the analysis measures the mean
-/// flow (src/flow.rs). What is asserted is what we measured (README, "Reproducing the paper"):
+/// flow (src/flow.rs). What is asserted is what we measured (docs/results/explicit-runs.md):
 /// in a band around the whirling free part (25 to 90 nm from the axis) the fluid flows toward
 /// the free end (the paper's Fig. 12), while the markers, 30 nm from the axis, drift the other
 /// way beside the free end: the rings beside the

@@ -1,5 +1,5 @@
 //! The flagellum lattice of the paper's section 3, reconstructed from the structure of the E. coli
-//! flagellar filament (see `../shared/notes/physics.md`, section 1).
+//! flagellar filament (docs/model.md).
 //!
 //! - Subunit n = 0..N-1 sits at angle theta_n = n * 4 pi / 11 and height z_n = n * rise on two
 //!   concentric layers (outer radius 11.5 nm, inner radius 4.45 nm). Subunits n and n + 11 lie on
