@@ -8,7 +8,7 @@ trajectory (or only the one whose key starts with KEY), loads the last checkpoin
 time series as numpy arrays and prints them with their units. With --json, prints one JSON object
 instead (what tests/export.rs compares with `whirl show --json`).
 
-The layout (README, "Studies, keys and the store"):
+The layout (docs/studies.md):
   STORE/store.json                             {"whirl_store_format": 2}
   STORE/entries/<key>/                         a Zarr v3 group; attrs["whirl"]["kind"] is
                                                "result" or "trajectory"
