@@ -122,16 +122,7 @@ pub fn sample(model: &Model, state: &mut State) -> Sample {
         .to_degrees();
     let (dx, dy) = (tip[0] - axis[0], tip[1] - axis[1]);
     state.tip_azimuth = unwrap_angle(state.tip_azimuth, dy.atan2(dx));
-    let c = model.scene.motor_force_dyne;
-    let torque: f64 = model
-        .lattice
-        .motor_points
-        .iter()
-        .map(|&k| {
-            let p = state.positions[k as usize];
-            c * (p[0] - axis[0]).hypot(p[1] - axis[1])
-        })
-        .sum();
+    let torque = model.motor_torque(&state.positions);
     let last = model.last_step();
     Sample {
         step: state.step,

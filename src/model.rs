@@ -382,19 +382,57 @@ impl Model {
         Ok(energy)
     }
 
-    /// The motor force (2.2), (4.7): c T_mot on every outer motor point, T_mot the unit azimuthal
-    /// tangent z x r / |r| at the point's current position r relative to the axis. The filament
-    /// turns counterclockwise seen from its free end (section 3). Net force zero; torque
-    /// c R_out (number of motor points) about the axis.
-    fn add_motor_force(&self, positions: &[[f64; 3]], forces: &mut [[f64; 3]]) {
+    /// Calls `apply(k, [f_x, f_y])` with the motor force (2.2), (4.7) (dyne) on each of the N
+    /// outer motor points k at `positions`: c (T_k - T_mean), T_k the unit azimuthal tangent
+    /// z x r / |r| at point k's position r relative to the axis and T_mean the mean of the N
+    /// tangents. The filament turns counterclockwise seen from its free end (section 3). The
+    /// motor is a couple: its net force is zero by construction, where c T_k alone would leave
+    /// c T of one subunit over whenever N is not a whole number of turns of the 11
+    /// protofilaments (the paper's motor part, N = 100 = 9 x 11 + 1, would push its base
+    /// sideways with a force c). The torque about the axis is then c R_out (N - 1/N), 1/N^2
+    /// below c T_k's.
+    fn for_each_motor_force(&self, positions: &[[f64; 3]], mut apply: impl FnMut(usize, [f64; 2])) {
         let c = self.scene.motor_force_dyne;
-        for &k in &self.lattice.motor_points {
+        let tangent = |k: u32| {
             let p = positions[k as usize];
             let (rx, ry) = (p[0] - self.axis[0], p[1] - self.axis[1]);
             let r = rx.hypot(ry);
-            forces[k as usize][0] -= c * ry / r;
-            forces[k as usize][1] += c * rx / r;
+            [-ry / r, rx / r]
+        };
+        let points = &self.lattice.motor_points;
+        let mut mean = [0.0; 2];
+        for &k in points {
+            let t = tangent(k);
+            mean = [mean[0] + t[0], mean[1] + t[1]];
         }
+        let n = points.len() as f64;
+        let mean = [mean[0] / n, mean[1] / n];
+        for &k in points {
+            let t = tangent(k);
+            apply(k as usize, [c * (t[0] - mean[0]), c * (t[1] - mean[1])]);
+        }
+    }
+
+    /// Adds the motor force ([`Model::for_each_motor_force`]) to `forces` (dyne per point).
+    pub fn add_motor_force(&self, positions: &[[f64; 3]], forces: &mut [[f64; 3]]) {
+        self.for_each_motor_force(positions, |k, f| {
+            forces[k][0] += f[0];
+            forces[k][1] += f[1];
+        });
+    }
+
+    /// The motor's torque about its axis at `positions` (dyne cm): the z component of
+    /// sum_k (X_k - axis) x F_mot,k.
+    pub fn motor_torque(&self, positions: &[[f64; 3]]) -> f64 {
+        let mut torque = 0.0;
+        self.for_each_motor_force(positions, |k, f| {
+            let (rx, ry) = (
+                positions[k][0] - self.axis[0],
+                positions[k][1] - self.axis[1],
+            );
+            torque += rx * f[1] - ry * f[0];
+        });
+        torque
     }
 
     /// Steps 1 and 2 of [`Model::step`]: the total force F^n (4.8) at `positions` into the force

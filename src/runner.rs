@@ -56,7 +56,7 @@ pub const STABILITY_ITERATIONS: usize = 40;
 /// The key format version: bumped when what goes into keys changes.
 pub const KEY_VERSION: u32 = 1;
 /// The solver format version: bumped when the numerics change, so old results are not reused.
-pub const SOLVER_VERSION: u32 = 1;
+pub const SOLVER_VERSION: u32 = 2;
 
 /// What the runner is doing, for progress display.
 #[derive(Debug, Clone, PartialEq)]

@@ -402,3 +402,65 @@ fn velocity_at_the_points_is_the_velocity_the_step_moves_them_with() {
     );
     assert_eq!(u, expected.to_vec());
 }
+
+/// The magnitude of the motor's net force at `positions` (dyne), and the force on each point.
+fn net_motor_force(model: &Model, positions: &[[f64; 3]]) -> (f64, Vec<[f64; 3]>) {
+    let mut forces = vec![[0.0; 3]; positions.len()];
+    model.add_motor_force(positions, &mut forces);
+    let sum = forces
+        .iter()
+        .fold([0.0; 3], |a, f| [a[0] + f[0], a[1] + f[1], a[2] + f[2]]);
+    (sum[0].hypot(sum[1]).hypot(sum[2]), forces)
+}
+
+/// The motor is a couple (2.2), (4.7): its net force vanishes to round-off whether or not the
+/// motor part is a whole number of turns of the 11 protofilaments (the paper's 100 subunits are
+/// 9 turns and one subunit), at the straight lattice and after the filament has turned and
+/// bent; its torque about the axis is c R_out (N - |S|^2 / N), with S = sum_n e^(i theta_n) the
+/// subunits' leftover phase (|S| = 1 for N = 100, 0 for N = 99).
+#[test]
+fn the_motor_is_a_couple_without_net_force() {
+    let c = 2.3e-12;
+    for motor_subunits in [100usize, 99, 24] {
+        let scene = Scene {
+            grid: 32,
+            lattice: LatticeParams {
+                motor_subunits,
+                ..Default::default()
+            },
+            motor_force_dyne: c,
+            initial_bend_per_nm: 2e-3,
+            dt_s: 1e-5,
+            ..Scene::default()
+        };
+        let mut model = Model::new(&scene).unwrap();
+        let mut state = model.initial_state();
+        let (straight, forces) = net_motor_force(&model, &state.positions);
+        let per_point = forces.iter().map(|f| f[0].hypot(f[1])).fold(0.0, f64::max);
+        assert!(
+            per_point > 0.9 * c,
+            "N = {motor_subunits}: the motor pushes ({per_point:e} dyne)"
+        );
+        assert!(
+            straight < 1e-12 * c * motor_subunits as f64,
+            "N = {motor_subunits}: net motor force {straight:e} dyne at the straight lattice"
+        );
+        let (s_re, s_im) = (0..motor_subunits).fold((0.0f64, 0.0f64), |(a, b), k| {
+            let theta = k as f64 * 4.0 * std::f64::consts::PI / 11.0;
+            (a + theta.cos(), b + theta.sin())
+        });
+        let big_n = motor_subunits as f64;
+        let expected = c * 11.5e-7 * (big_n - (s_re * s_re + s_im * s_im) / big_n);
+        let torque = model.motor_torque(&state.positions);
+        assert!(
+            (torque / expected - 1.0).abs() < 1e-9,
+            "N = {motor_subunits}: torque {torque:e} against {expected:e} dyne cm"
+        );
+        run(&mut model, &mut state, 200);
+        let (moved, _) = net_motor_force(&model, &state.positions);
+        assert!(
+            moved < 1e-12 * c * big_n,
+            "N = {motor_subunits}: net motor force {moved:e} dyne after 200 steps"
+        );
+    }
+}

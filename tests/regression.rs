@@ -1,7 +1,7 @@
 //! Regression values of quick runs, through the binary as a study runs them: the motor frequency
 //! and the bend's growth rate of a relaxing and of a growing bend on the small filament (32^3,
 //! a 56 nm filament, steady Stokes, 2000 steps each). What is pinned is what was measured
-//! (2026-12-18, this commit's physics), to 1 % relative: the values' reproducibility, measured
+//! (2026-12-21, with the motor a couple: zero net force), to 1 % relative: the values' reproducibility, measured
 //! on the same runs, is 1e-7 relative between f32 and f64 transforms and 1e-14 when the whole
 //! scene is moved by whole grid cells, while a 3 % change in the motor force or the viscosity
 //! moves the frequencies by about 3 %. A value that leaves its tolerance is a change in the
@@ -92,45 +92,45 @@ fn a_relaxing_and_a_growing_bend_keep_their_frequencies_and_growth_rates() {
         assert_eq!(a["outcome"], "undecided", "{a}");
     }
     // While the bend relaxes, the motor turns at a frequency proportional to its force (Stokes):
-    // 100 times the force, 106.8 times the frequency (the growing bend's whirl drags less).
+    // 100 times the force, 106.9 times the frequency (the growing bend's whirl drags less).
     pinned(
         "motor frequency at 1e-12 dyne (Hz)",
         num(&relaxing, "motor_frequency_hz"),
-        1.908547,
+        1.899343,
     );
     pinned(
         "motor frequency at 1e-10 dyne (Hz)",
         num(&growing, "motor_frequency_hz"),
-        203.8239,
+        203.0894,
     );
     // The bend's growth rate over the window, and its halves (both of its sign: the window
     // fixes it).
     pinned(
         "growth rate at 1e-12 dyne (/s)",
         num(&relaxing, "growth_rate_per_s"),
-        -2.965320,
+        -2.966373,
     );
     pinned(
         "growth rate at 1e-10 dyne (/s)",
         num(&growing, "growth_rate_per_s"),
-        20.43816,
+        24.22583,
     );
     let halves = |a: &Value| [0, 1].map(|k| a["growth_rate_halves_per_s"][k].as_f64().unwrap());
     let [r0, r1] = halves(&relaxing);
-    pinned("first half's rate at 1e-12 dyne (/s)", r0, -1.343061);
-    pinned("second half's rate at 1e-12 dyne (/s)", r1, -4.363329);
+    pinned("first half's rate at 1e-12 dyne (/s)", r0, -1.345752);
+    pinned("second half's rate at 1e-12 dyne (/s)", r1, -4.364033);
     let [g0, g1] = halves(&growing);
-    pinned("first half's rate at 1e-10 dyne (/s)", g0, 6.338006);
-    pinned("second half's rate at 1e-10 dyne (/s)", g1, 42.26612);
+    pinned("first half's rate at 1e-10 dyne (/s)", g0, 0.9221168);
+    pinned("second half's rate at 1e-10 dyne (/s)", g1, 48.83769);
     // The bends at the end.
     pinned(
         "final bend at 1e-12 dyne (deg)",
         num(&relaxing, "final_bend_angle_deg"),
-        9.075731,
+        9.078353,
     );
     pinned(
         "largest bend at 1e-10 dyne (deg)",
         num(&growing, "max_bend_angle_deg"),
-        13.34356,
+        13.11445,
     );
 }

@@ -192,7 +192,10 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
         scene.motor_force_dyne,
         scene.initial_bend_per_nm,
         steps,
-        steps as f64 * scene.dt_s
+        // Shown to 10 significant digits, without the round-off of steps x dt.
+        format!("{:.9e}", steps as f64 * scene.dt_s)
+            .parse::<f64>()
+            .expect("a formatted number")
     );
     println!(
         "stability: largest stable dt {:.3e} s (lambda_max {:.3e} /s); dt is {:.0} % of it; stiffest: {}",
