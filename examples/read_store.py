@@ -5,8 +5,9 @@
 STORE defaults to ./whirl-store. Lists every entry (its key, its kind, and for a run trajectory
 the study node that wrote it, its checkpoint steps and its time-series length); then, for each
 trajectory (or only the one whose key starts with KEY), loads the last checkpoint and the whole
-time series as numpy arrays and prints them with their units. With --json, prints one JSON object
-instead (what tests/export.rs compares with `whirl show --json`).
+time series as numpy arrays and prints them with their units, and who wrote each (the
+provenance: whirl's version and source commit, host, threads, command line, date). With --json,
+prints one JSON object instead (what tests/export.rs compares with `whirl show --json`).
 
 The layout (README, "Studies, keys and the store"):
   STORE/store.json                             {"whirl_store_format": 2}
@@ -98,6 +99,35 @@ def load_series(run):
     return {c: np.concatenate([p[c][...] for p in parts]) for c in columns}
 
 
+def provenance(group):
+    """Who wrote a group (attrs["whirl"]["provenance"]): whirl's version, its source commit and
+    whether the tree was modified ("clean", "modified", "unknown"), the host, the solver threads,
+    the command line and the date (UTC); None for a group of a whirl before it recorded this."""
+    return group.attrs.get("whirl", {}).get("provenance")
+
+
+def builds(run):
+    """The whirl builds (version, commit, tree) that wrote a trajectory's checkpoints, sorted:
+    more than one when the run was resumed by another build."""
+    if "checkpoints" not in run:
+        return []
+    found = set()
+    for name in run["checkpoints"].group_keys():
+        p = provenance(run["checkpoints"][name])
+        found.add(None if p is None else (p["version"], p["commit"], p["tree"]))
+    return sorted(found, key=lambda b: ("",) if b is None else b)
+
+
+def written_by(p):
+    """One line of a provenance record."""
+    if p is None:
+        return "not recorded (a whirl before provenance)"
+    return (
+        f"whirl {p['version']}, commit {p['commit'][:12]} ({p['tree']}), on {p['host']} at "
+        f"{p['date']}, {p['threads']} threads: {' '.join(p['command'])}"
+    )
+
+
 def describe(store, only=None):
     """Everything this script reads, as plain Python values."""
     out = {"store": store, "entries": []}
@@ -119,7 +149,9 @@ def describe(store, only=None):
                     "first_point_nm": (x[0] / 1e-7).tolist(),
                     "last_point_nm": (x[-1] / 1e-7).tolist(),
                     "markers": int(arrays["markers"].shape[0]) if "markers" in arrays else 0,
+                    "provenance": attrs["whirl"].get("provenance"),
                 }
+                e["builds"] = [None if b is None else list(b) for b in builds(g)]
                 series = load_series(g)
                 e["series"] = {
                     "rows": int(len(series.get("step", []))),
@@ -138,6 +170,7 @@ def describe(store, only=None):
         elif kind == "result":
             e["attributes"] = sorted(k for k in g.attrs.keys() if k not in ("whirl", "digests"))
             e["arrays"] = {name: list(a.shape) for name, a in g.arrays()}
+            e["provenance"] = provenance(g)
         out["entries"].append(e)
     return out
 
@@ -162,6 +195,8 @@ def main():
         else:
             line += f"  attributes {', '.join(e.get('attributes', []))}"
         print(line)
+        if "provenance" in e:
+            print(f"    written by {written_by(e['provenance'])}")
     for e in d["entries"]:
         if "last_checkpoint" not in e:
             continue
@@ -172,6 +207,9 @@ def main():
             f"{tuple(c['positions_shape'])} in {c['positions_unit']}; first point "
             f"{np.round(c['first_point_nm'], 3).tolist()} nm; {c['markers']} markers"
         )
+        print(f"  written by {written_by(c['provenance'])}")
+        if len(e["builds"]) > 1:
+            print(f"  WARNING: its checkpoints come from {len(e['builds'])} builds: {e['builds']}")
         print(f"  time series: {s['rows']} samples up to step {s['last_step']}; last sample:")
         for name, col in s["columns"].items():
             print(f"    {name:<28} {col['last']:.6g} {col['unit']}")

@@ -239,7 +239,7 @@ impl StateAttrs {
     }
 }
 
-/// The store's tag of every group: its format, kind and attribute digest.
+/// The store's tag of every group: its format, kind, provenance and attribute digest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct GroupTag {
@@ -247,6 +247,9 @@ pub struct GroupTag {
     pub format: u32,
     /// `checkpoint`, `result`, `series-segment`, `trajectory`, ...
     pub kind: String,
+    /// Who wrote the group: the build and the invocation (absent in groups of a whirl before it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<crate::store::Provenance>,
     /// blake3 (hex) of `whirl-attributes-v1\n` and the canonical JSON of the group's whole
     /// attributes object without this member: every attribute value is covered.
     pub attributes_blake3: String,
@@ -268,7 +271,7 @@ pub struct DigestRecord {
 /// describes (generated from this type; a test reads a real checkpoint back through it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct CheckpointAttributes {
-    /// The group's format and kind.
+    /// The group's format, kind, provenance and attribute digest.
     pub whirl: GroupTag,
     /// One digest record per array: `positions`, `step`, `scalars`, and `velocity` / `markers`
     /// where the scene has them.

@@ -344,6 +344,10 @@ fn the_python_example_reads_what_whirl_show_reports() {
             assert_eq!(c["positions_unit"], "cm");
             assert_eq!(c["positions_shape"], json!([x.len(), 3]));
             assert_eq!(c["markers"], 8);
+            // Who wrote it: the record `whirl show` reports, this build.
+            assert_eq!(c["provenance"], b["provenance"], "{}", b["node"]);
+            assert_eq!(c["provenance"]["commit"], whirl::store::provenance::COMMIT);
+            assert_eq!(e["builds"].as_array().map(Vec::len), Some(1), "{e}");
             for (got, want) in [
                 (&c["first_point_nm"], x[0]),
                 (&c["last_point_nm"], x[x.len() - 1]),
@@ -362,6 +366,10 @@ fn the_python_example_reads_what_whirl_show_reports() {
         .unwrap();
     let text = ok(&out);
     assert!(text.contains("spin[motor_force_dyne=3e-12]") && text.contains("motor frequency"));
+    assert!(
+        text.contains(&format!("written by whirl {}", env!("CARGO_PKG_VERSION"))),
+        "{text}"
+    );
 }
 
 #[test]

@@ -109,6 +109,14 @@ fn the_report_reads_its_numbers_from_the_store_and_computes_nothing() {
     let row = table2_row(&md);
     assert_eq!(row[3], format!("{frequency:.4}"), "{row:?}");
     assert_eq!(row[5], outcome, "{row:?}");
+    // The build that computed it, not flagged: there is only one.
+    let this = whirl::store::provenance::COMMIT;
+    assert!(
+        md.contains("### Provenance")
+            && md.contains(&format!("commit {}", this.get(..12).unwrap_or(this)))
+            && !md.contains("different builds"),
+        "{md}"
+    );
 
     // In a copy of the store, the analysis rewritten through the store (so that its digests
     // are those of what it now holds) with another frequency and outcome: the report shows them.
@@ -146,4 +154,63 @@ fn the_report_reads_its_numbers_from_the_store_and_computes_nothing() {
         "{md}"
     );
     assert!(matches!(s.load_result(&key).unwrap(), Lookup::Missing));
+}
+
+#[test]
+fn a_study_resumed_by_another_build_is_flagged_with_both_builds() {
+    let d = Dir::new("report-builds");
+    // The same study stopped halfway (the run's key does not depend on its length: the longer
+    // run resumes the shorter one's trajectory).
+    let half = d.0.join("half.toml");
+    std::fs::write(
+        &half,
+        STUDY
+            .replace("duration_s = 0.002", "duration_s = 0.001")
+            .replace("window_s = [0.0, 0.002]", "window_s = [0.0, 0.001]"),
+    )
+    .unwrap();
+    let study = d.study(STUDY);
+    let store = d.store();
+    assert_eq!(run_steps(&store, &[half.to_str().unwrap()]), 200);
+    // As an older build would have written it.
+    let older = "abcdef0123456789".repeat(3)[..40].to_string();
+    let s = Store::open_existing(&store).unwrap();
+    for key in s.keys().unwrap() {
+        for (dir, _) in s.provenance(&key).unwrap() {
+            support::rewrite_provenance(&dir, &|p| {
+                p.insert("commit".into(), json!(older));
+                p.insert("date".into(), json!("2020-01-01T00:00:00Z"));
+            });
+        }
+    }
+    assert!(whirl(&store, &["verify"]).status.success());
+    // This build resumes the run (200 more steps) and analyses it.
+    assert_eq!(run_steps(&store, &[study.to_str().unwrap()]), 200);
+    let md = report(&store, &study, &d.0.join("report"));
+    let this = whirl::store::provenance::COMMIT;
+    assert!(
+        md.contains("**Warning: this study's results come from 2 different builds of whirl.**"),
+        "{md}"
+    );
+    for commit in [&older[..12], this.get(..12).unwrap_or(this)] {
+        assert!(md.contains(&format!("commit {commit}")), "{commit}: {md}");
+    }
+    // `whirl show` names the build of the last checkpoint and both builds of the run.
+    let shown = whirl(
+        &store,
+        &["show", study.to_str().unwrap(), "twirl", "--json"],
+    );
+    assert!(shown.status.success());
+    let shown: Value = serde_json::from_slice(&shown.stdout).unwrap();
+    let p = &shown[0]["provenance"];
+    assert_eq!(p["commit"], this, "{p}");
+    assert!(matches!(p["threads"].as_u64(), Some(1 | 2)), "{p}");
+    assert_eq!(p["command"][1], "--store", "{p}");
+    let builds: Vec<&str> = shown[0]["builds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["build"]["commit"].as_str().unwrap())
+        .collect();
+    assert_eq!(builds, [older.as_str(), this], "{}", shown[0]["builds"]);
 }

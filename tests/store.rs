@@ -237,8 +237,12 @@ fn written_bytes_are_stable_and_plain_zarr_v3() {
     store.write_checkpoint(&a, &sample()).unwrap();
     store.write_checkpoint(&b, &sample()).unwrap();
     let mut files = chunk_files(&a);
-    files.push(a.join("zarr.json"));
     files.push(a.join("positions/zarr.json"));
+    // The group metadata differs only in the provenance's date (the two writes may straddle a
+    // second) and the attribute digest covering it.
+    let group_meta =
+        |dir: &Path| support::comparable_group_meta(&fs::read(dir.join("zarr.json")).unwrap());
+    assert_eq!(group_meta(&a), group_meta(&b));
     for f in files {
         let rel = f.strip_prefix(&a).unwrap();
         assert_eq!(
@@ -1148,6 +1152,187 @@ fn a_store_of_the_format_before_attribute_digests_is_refused_with_what_to_do() {
         let msg = e.to_string();
         assert!(msg.contains("format 1") && msg.contains("--store"), "{msg}");
     }
+}
+
+// ---------------------------------------------------------------- provenance
+
+/// The commit of every group of the entry of `key`, by folder relative to the entry (`/` for its
+/// root), sorted.
+fn commits(store: &Store, key: &Key) -> Vec<(String, String)> {
+    let root = store.entry_dir(key);
+    let mut out: Vec<(String, String)> = store
+        .provenance(key)
+        .unwrap()
+        .into_iter()
+        .map(|(dir, p)| {
+            let rel = dir.strip_prefix(&root).unwrap().display().to_string();
+            let p = p.unwrap_or_else(|| panic!("{}: no provenance", dir.display()));
+            (format!("/{rel}"), p.commit)
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn every_group_records_the_build_and_process_that_wrote_it() {
+    let (_t, store) = store();
+    let key = Key::of(&json!({"traj": "provenance"})).unwrap();
+    let traj = store.trajectory(&key);
+    let l = lock(&store, &key);
+    run(&traj, &l, None, 20);
+    let result = Key::of(&json!({"result": "provenance"})).unwrap();
+    store.write_result(&result, &sample()).unwrap();
+    let mut groups = store.provenance(&key).unwrap();
+    // The root, checkpoints/, series/, the checkpoints at 0, 10, 20 and their segments.
+    assert_eq!(groups.len(), 9, "{groups:?}");
+    groups.extend(store.provenance(&result).unwrap());
+    assert_eq!(groups.len(), 10);
+    let args: Vec<String> = std::env::args().collect();
+    for (dir, p) in &groups {
+        let p = p
+            .as_ref()
+            .unwrap_or_else(|| panic!("{}: no provenance", dir.display()));
+        assert_eq!(p.version, env!("CARGO_PKG_VERSION"), "{}", dir.display());
+        assert_eq!(p.commit, whirl::store::provenance::COMMIT);
+        assert_eq!(p.tree, whirl::store::provenance::TREE);
+        assert_eq!(p.command, args);
+        assert_eq!(p.threads, None, "a library caller declares no threads");
+        assert!(!p.host.is_empty());
+        let d = p.date.as_bytes();
+        assert!(
+            p.date.len() == 20 && p.date.starts_with("20") && d[10] == b'T' && d[19] == b'Z',
+            "{}",
+            p.date
+        );
+    }
+    // Covered by the attribute digest: an edited provenance is damage, found by read and verify.
+    let c10 = traj.checkpoint_dir(10).unwrap();
+    let saved = fs::read(c10.join("zarr.json")).unwrap();
+    edit_group_attrs(&c10, |a| {
+        a["whirl"]["provenance"]["commit"] = json!("0".repeat(40));
+    });
+    let e = whirl::store::checkpoint::read_header(&c10).unwrap_err();
+    assert_eq!(e.exit_code(), 2, "{e}");
+    assert!(matches!(traj.load(10), Err(StoreError::Corrupt(_))));
+    assert!(store.verify().unwrap().damaged().any(|d| d.path == c10));
+    fs::write(c10.join("zarr.json"), saved).unwrap();
+    // Outside the content digest: the same arrays written by another build have the same one.
+    let cp = traj.load(10).unwrap();
+    support::rewrite_provenance(&c10, &|p| {
+        p.insert("commit".into(), json!("1".repeat(40)));
+    });
+    assert!(store.verify().unwrap().is_clean());
+    assert_eq!(traj.load(10).unwrap().content_digest(), cp.content_digest());
+    assert_eq!(traj.load(10).unwrap(), cp);
+}
+
+#[test]
+fn a_run_resumed_by_another_build_keeps_the_provenance_of_each_group() {
+    let (_t, store) = store();
+    let key = Key::of(&json!({"traj": "two builds"})).unwrap();
+    let traj = store.trajectory(&key);
+    let l = lock(&store, &key);
+    run(&traj, &l, None, 20);
+    // As an older build would have written them.
+    let older = "0123456789abcdef".repeat(3)[..40].to_string();
+    for (dir, _) in store.provenance(&key).unwrap() {
+        support::rewrite_provenance(&dir, &|p| {
+            p.insert("commit".into(), json!(older));
+            p.insert("date".into(), json!("2020-01-01T00:00:00Z"));
+        });
+    }
+    assert!(store.verify().unwrap().is_clean());
+    // This build resumes it from step 20 and runs it to 40.
+    let resume = traj.resume(&l, 40).unwrap();
+    assert_eq!(resume.from.map(|(s, _)| s), Some(20));
+    assert!(resume.removed.is_empty() && resume.damaged.is_empty());
+    run(&traj, &l, Some(20), 40);
+    let this = whirl::store::provenance::COMMIT.to_string();
+    let mut want: Vec<(String, String)> = [
+        "/",
+        "/checkpoints",
+        "/checkpoints/000000000000",
+        "/checkpoints/000000000010",
+        "/checkpoints/000000000020",
+        "/series",
+        "/series/000000000000",
+        "/series/000000000010",
+        "/series/000000000020",
+    ]
+    .iter()
+    .map(|g| (g.to_string(), older.clone()))
+    .collect();
+    for g in [
+        "/checkpoints/000000000030",
+        "/checkpoints/000000000040",
+        "/series/000000000030",
+        "/series/000000000040",
+    ] {
+        want.push((g.to_string(), this.clone()));
+    }
+    want.sort();
+    let got = commits(&store, &key);
+    assert_eq!(got, want);
+    // The tally names both builds, the older first.
+    let records: Vec<_> = store
+        .provenance(&key)
+        .unwrap()
+        .into_iter()
+        .map(|(_, p)| p)
+        .collect();
+    let tally = whirl::store::provenance::tally(&records);
+    let builds: Vec<(String, usize)> = tally
+        .iter()
+        .map(|t| (t.build.as_ref().unwrap().commit.clone(), t.groups))
+        .collect();
+    assert_eq!(builds, [(older, 9), (this, 4)]);
+}
+
+#[test]
+fn the_recorded_commit_is_that_of_the_checkout_built() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .current_dir(root)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let top = git(&["rev-parse", "--show-toplevel"]).map(PathBuf::from);
+    let checkout = top.is_some_and(|t| t.canonicalize().ok() == root.canonicalize().ok());
+    let (commit, tree) = (
+        whirl::store::provenance::COMMIT,
+        whirl::store::provenance::TREE,
+    );
+    if !checkout {
+        // Built from a tarball, or without git: nothing is claimed.
+        assert_eq!((commit, tree), ("unknown", "unknown"));
+        return;
+    }
+    // The build script reruns when HEAD moves, so the test binary was built from HEAD.
+    assert_eq!(Some(commit.to_string()), git(&["rev-parse", "HEAD"]));
+    let status = git(&[
+        "status",
+        "--porcelain",
+        "--",
+        "src",
+        "build.rs",
+        "Cargo.toml",
+        "Cargo.lock",
+    ])
+    .unwrap();
+    assert_eq!(
+        tree,
+        if status.is_empty() {
+            "clean"
+        } else {
+            "modified"
+        },
+        "{status}"
+    );
 }
 
 // ---------------------------------------------------------------- leftovers and gc

@@ -625,8 +625,9 @@ fn checkpoints_match_the_committed_layout_schema() {
 }
 
 /// Every file under `store`'s `entries/`, by path relative to the store, with its bytes; a
-/// checkpoint's `zarr.json` as its attributes without the wall and CPU seconds spent (which a
-/// recomputation measures anew) and the attribute digest that covers them.
+/// group's `zarr.json` without the date and command line of its provenance (which a rewrite
+/// records anew), a checkpoint's also without the wall and CPU seconds spent (which a
+/// recomputation measures anew), and without the attribute digest that covers them.
 fn entries_snapshot(store: &Path) -> Vec<(String, Vec<u8>)> {
     snapshot(&store.join("entries"))
         .into_iter()
@@ -637,19 +638,18 @@ fn entries_snapshot(store: &Path) -> Vec<(String, Vec<u8>)> {
                 .to_string_lossy()
                 .into_owned();
             let parts: Vec<&str> = rel.split('/').collect();
-            let checkpoint_meta =
-                parts.len() == 5 && parts[2] == "checkpoints" && parts[4] == "zarr.json";
-            if !checkpoint_meta {
+            let group_meta = rel.ends_with("zarr.json")
+                && serde_json::from_slice::<serde_json::Value>(&bytes).unwrap()["node_type"]
+                    == "group";
+            if !group_meta {
                 return (rel, bytes);
             }
-            let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
-            let attrs = v["attributes"].as_object_mut().unwrap();
-            attrs.remove("wall_s");
-            attrs.remove("cpu_s");
-            attrs["whirl"]
-                .as_object_mut()
-                .unwrap()
-                .remove("attributes_blake3");
+            let mut v = support::comparable_group_meta(&bytes);
+            if parts.len() == 5 && parts[2] == "checkpoints" {
+                let attrs = v["attributes"].as_object_mut().unwrap();
+                attrs.remove("wall_s");
+                attrs.remove("cpu_s");
+            }
             (rel, serde_json::to_vec(&v).unwrap())
         })
         .collect()

@@ -183,6 +183,7 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
     };
     let mut runner = Runner::new(&store, &mut on_event);
     runner.threads = args.threads.get();
+    crate::store::provenance::set_threads(runner.threads);
     runner.share = args.share;
     runner.run(&study, &targets)?;
     let mut stops = String::new();
@@ -337,6 +338,8 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
                         .collect();
                     v["steps"] = steps.into();
                     v["digest"] = traj.load(steps)?.content_digest().into();
+                    v["provenance"] = provenance_of(&traj.checkpoint_dir(steps)?)?;
+                    v["builds"] = builds_of(&store, &key)?;
                     v["checkpoints"] = serde_json::json!(traj.steps()?);
                     v["last_sample"] = serde_json::Value::Object(last);
                     v["path"] = traj.dir().display().to_string().into();
@@ -350,6 +353,8 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
                             o.remove("whirl");
                         }
                         v["result"] = attrs;
+                        v["provenance"] = provenance_of(&store.entry_dir(&key))?;
+                        v["builds"] = builds_of(&store, &key)?;
                         v["path"] = store.entry_dir(&key).display().to_string().into();
                     }
                 }
@@ -368,6 +373,21 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
         }
     }
     Ok(())
+}
+
+/// The provenance record of the group at `dir` (`null` for a group of a whirl before it), for
+/// `whirl show`.
+fn provenance_of(dir: &Path) -> Result<serde_json::Value, Error> {
+    let header = crate::store::checkpoint::read_header(dir)?;
+    Ok(serde_json::to_value(header.provenance).expect("serialises"))
+}
+
+/// The builds that wrote the groups of the entry of `key` ([`crate::store::provenance::tally`]),
+/// for `whirl show`: more than one when a run was resumed by another build.
+fn builds_of(store: &Store, key: &crate::store::Key) -> Result<serde_json::Value, Error> {
+    let records: Vec<_> = store.provenance(key)?.into_iter().map(|(_, p)| p).collect();
+    let tally = crate::store::provenance::tally(&records);
+    Ok(serde_json::to_value(tally).expect("serialises"))
 }
 
 /// `whirl report` arguments.

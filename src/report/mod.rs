@@ -3,7 +3,8 @@
 //! the store is reported as missing, with the command that computes it. Every number comes from
 //! the store, except the paper's own values ([`paper`]), which are labelled as the paper's.
 //!
-//! Every study gets a table of its runs (steps, simulated time, wall time); a study whose file
+//! Every study gets a table of its runs (steps, simulated time, wall time) and one of the whirl
+//! builds that computed its results, flagged when there is more than one; a study whose file
 //! names a section (`report = "table2"`, ...) also gets that section ([`ReportKind`]). The figures
 //! of a study go to a subfolder named after it ([`Report::study`]).
 
@@ -348,6 +349,7 @@ pub fn write(store: &Store, studies: &[Study], out: &Path) -> Result<PathBuf, Er
             section(kind, &view, &mut report)?;
         }
         runs_table(&view, &mut report)?;
+        provenance_table(&view, &mut report)?;
     }
     report.finish()
 }
@@ -446,5 +448,66 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             &rows,
         );
     }
+    Ok(())
+}
+
+/// The entries a study's numbers come from: every node done or stopped by the guard, and the runs
+/// of its bisections' probes.
+fn result_keys(view: &StudyView) -> Result<std::collections::BTreeSet<Key>, Error> {
+    let mut keys = std::collections::BTreeSet::new();
+    for (i, node) in view.study.nodes.iter().enumerate() {
+        keys.extend(view.run_key(i));
+        if let Task::Bisect(_) = node.task {
+            let Some(result) = view.bisection(i)? else {
+                continue;
+            };
+            for p in result["probes"].as_array().into_iter().flatten() {
+                keys.extend(p["run_key"].as_str().and_then(|k| k.parse::<Key>().ok()));
+            }
+        }
+    }
+    Ok(keys)
+}
+
+/// The table of the whirl builds that wrote the groups of a study's results (version, commit,
+/// whether the tree was modified; how many groups, when), with a warning when there is more than
+/// one: numbers of different code side by side, which a change of the numerics that forgot to
+/// bump `SOLVER_VERSION` would make wrong to compare.
+fn provenance_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
+    let mut records = Vec::new();
+    for key in result_keys(view)? {
+        records.extend(view.store.provenance(&key)?.into_iter().map(|(_, p)| p));
+    }
+    let tally = crate::store::provenance::tally(&records);
+    if tally.is_empty() {
+        return Ok(());
+    }
+    report.heading(3, "Provenance");
+    if tally.len() > 1 {
+        report.paragraph(&format!(
+            "**Warning: this study's results come from {} different builds of whirl.** A resumed run or a reused result was computed by other code than the rest; if the numerics changed between them without a new `SOLVER_VERSION`, the numbers below mix two solvers. Recompute the study into a new store (`whirl --store NEW run {}`) to have it from one build.",
+            tally.len(),
+            view.study.path.display()
+        ));
+    }
+    let rows: Vec<Vec<String>> = tally
+        .iter()
+        .map(|t| {
+            vec![
+                t.build
+                    .as_ref()
+                    .map_or("not recorded (a whirl before provenance)".into(), |b| {
+                        b.to_string()
+                    }),
+                t.groups.to_string(),
+                t.first.clone().unwrap_or_default(),
+                t.last.clone().unwrap_or_default(),
+            ]
+        })
+        .collect();
+    report.table(
+        &["build", "groups written", "first (UTC)", "last (UTC)"],
+        &rows,
+    );
     Ok(())
 }

@@ -12,11 +12,13 @@
 //!
 //! The group attributes are the caller's JSON object plus two reserved members:
 //!
-//! - `"whirl": {"format": 2, "kind": "<kind>", "attributes_blake3": "<hex>"}`: the format
-//!   version, what the group is (`checkpoint`, `result`, `series-segment`, `trajectory`, ...),
-//!   and the digest of every attribute value: blake3 of `whirl-attributes-v1\n` followed by the
-//!   canonical JSON ([`super::key`]) of the whole attributes object without
-//!   `whirl.attributes_blake3` itself (so the caller's values, the kind and the `digests` below);
+//! - `"whirl": {"format": 2, "kind": "<kind>", "provenance": {...}, "attributes_blake3": "<hex>"}`:
+//!   the format version, what the group is (`checkpoint`, `result`, `series-segment`,
+//!   `trajectory`, ...), who wrote it ([`Provenance`]: whirl's version, source commit, host,
+//!   threads, command line, date; absent in groups of a whirl before it), and the digest of every
+//!   attribute value: blake3 of `whirl-attributes-v1\n` followed by the canonical JSON
+//!   ([`super::key`]) of the whole attributes object without `whirl.attributes_blake3` itself (so
+//!   the caller's values, the kind, the provenance and the `digests` below);
 //! - `"digests": {"<array>": {"blake3": "<hex>", "dtype": "float64", "shape": [n, 3]}, ...}`:
 //!   for every array, blake3 of its raw little-endian element bytes in C order (what
 //!   `numpy.ascontiguousarray(a).astype('<f8').tobytes()` gives), its data type and shape.
@@ -47,6 +49,7 @@ use zarrs::filesystem::FilesystemStore;
 
 use super::error::{io_err, Damage, Problem, StoreError};
 use super::key::canonical_json_value;
+use super::provenance::Provenance;
 
 /// The group format version written in the `whirl` attribute. 2: the attributes are covered by
 /// `whirl.attributes_blake3`.
@@ -57,6 +60,9 @@ pub const ATTRIBUTES_PREFIX: &str = "whirl-attributes-v1\n";
 
 /// The member of the `whirl` attribute holding the attribute digest.
 const ATTRIBUTES_DIGEST: &str = "attributes_blake3";
+
+/// The member of the `whirl` attribute holding the writer's [`Provenance`].
+const PROVENANCE: &str = "provenance";
 
 /// Attribute names reserved by the store (the caller's attributes may not use them).
 pub const RESERVED_ATTRS: [&str; 2] = ["whirl", "digests"];
@@ -595,19 +601,22 @@ fn attributes_digest(attrs: &Map<String, Value>) -> String {
     h.finalize().to_hex().to_string()
 }
 
-/// Writes a Zarr v3 group `zarr.json` with these attributes into `dir` (not atomic), adding the
-/// attribute digest to their `whirl` member (an object, [`group_tag`]).
+/// Writes a Zarr v3 group `zarr.json` with these attributes into `dir` (not atomic), adding to
+/// their `whirl` member (an object, [`group_tag`]) this process's [`Provenance`] and then the
+/// attribute digest, which covers it.
 pub fn write_plain_group(dir: &Path, mut attrs: Map<String, Value>) -> Result<(), StoreError> {
+    let Some(Value::Object(tag)) = attrs.get_mut("whirl") else {
+        return Err(StoreError::BadInput(
+            "a group's attributes need a `whirl` object".into(),
+        ));
+    };
+    tag.insert(
+        PROVENANCE.into(),
+        serde_json::to_value(Provenance::current()).unwrap_or(Value::Null),
+    );
     let digest = attributes_digest(&attrs);
-    match attrs.get_mut("whirl") {
-        Some(Value::Object(tag)) => {
-            tag.insert(ATTRIBUTES_DIGEST.into(), Value::String(digest));
-        }
-        _ => {
-            return Err(StoreError::BadInput(
-                "a group's attributes need a `whirl` object".into(),
-            ))
-        }
+    if let Some(Value::Object(tag)) = attrs.get_mut("whirl") {
+        tag.insert(ATTRIBUTES_DIGEST.into(), Value::String(digest));
     }
     fs::create_dir_all(dir).map_err(io_err("cannot create folder", dir))?;
     let store = Arc::new(FilesystemStore::new(dir).map_err(|e| StoreError::zarr(dir, e))?);
@@ -625,6 +634,9 @@ pub struct GroupHeader {
     pub kind: String,
     /// The `digests` attribute, if present and well formed.
     pub digests: Option<BTreeMap<String, ArrayDigest>>,
+    /// Who wrote the group (`whirl.provenance`); `None` for a group of a whirl before it, or one
+    /// whose record this build cannot read (a later whirl's).
+    pub provenance: Option<Provenance>,
     /// The caller's attributes (everything but the reserved names).
     pub attrs: Map<String, Value>,
 }
@@ -688,6 +700,9 @@ pub fn read_header(dir: &Path) -> Result<GroupHeader, StoreError> {
         }
     }
     let whirl = attrs.remove("whirl").unwrap_or_default();
+    let provenance = whirl
+        .get(PROVENANCE)
+        .and_then(|p| serde_json::from_value(p.clone()).ok());
     let kind = whirl
         .get("kind")
         .and_then(Value::as_str)
@@ -702,6 +717,7 @@ pub fn read_header(dir: &Path) -> Result<GroupHeader, StoreError> {
     Ok(GroupHeader {
         kind,
         digests,
+        provenance,
         attrs,
     })
 }

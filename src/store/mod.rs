@@ -27,6 +27,8 @@
 //! [`checkpoint`]: plain Zarr v3, one chunk per array, little-endian bytes plus crc32c, a blake3
 //! digest of each array's bytes in the group attributes, and a blake3 digest of all the group's
 //! attribute values. Steps are zero-padded to 12 digits so that folder order is step order.
+//! Every group also records who wrote it ([`provenance`]: whirl's version and source commit, the
+//! host, threads, command line and date), covered by the attribute digest and outside every key.
 //!
 //! # Guarantees
 //!
@@ -44,6 +46,7 @@ pub mod error;
 pub mod fsio;
 pub mod key;
 pub mod lock;
+pub mod provenance;
 pub mod series;
 pub mod trajectory;
 
@@ -61,6 +64,7 @@ pub use error::{Damage, Problem, StoreError};
 pub use fsio::{Committed, Replace};
 pub use key::{canonical_json, canonical_json_value, Key};
 pub use lock::{LockInfo, LockOptions, LockStatus, StaleReason, StoreLock};
+pub use provenance::{Build, Provenance};
 pub use series::TimeSeries;
 pub use trajectory::{Latest, Resume, Trajectory};
 
@@ -509,6 +513,31 @@ impl Store {
             Err(StoreError::Corrupt(d)) => Ok(Lookup::Damaged(*d)),
             Err(e) => Err(e),
         }
+    }
+
+    /// Who wrote each group of the entry of `key`, by folder: its root and, for a trajectory, its
+    /// `checkpoints/` and `series/` groups, every checkpoint and every segment (`None`: a group of
+    /// a whirl before provenance). Reads group metadata only, verifying each group's attribute
+    /// digest; damaged groups are left out (`whirl verify` names them). Empty if the entry is
+    /// absent.
+    pub fn provenance(&self, key: &Key) -> Result<Vec<(PathBuf, Option<Provenance>)>, StoreError> {
+        let root = self.entry_dir(key);
+        let mut dirs = vec![root.clone()];
+        if matches!(self.entry_kind(key)?, Some(EntryKind::Trajectory)) {
+            for sub in ["checkpoints", "series"] {
+                dirs.push(root.join(sub));
+                dirs.extend(fsio::subdirs(&root.join(sub))?.into_iter().map(|(_, d)| d));
+            }
+        }
+        let mut out = Vec::new();
+        for dir in dirs {
+            match checkpoint::read_header(&dir) {
+                Ok(h) => out.push((dir, h.provenance)),
+                Err(StoreError::Corrupt(_) | StoreError::NotFound { .. }) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(out)
     }
 
     /// A handle on the trajectory entry of `key` (no I/O).

@@ -219,3 +219,39 @@ pub fn perturbed_energy_growth(scene: &Scene, steps: u64) -> f64 {
     }
     energy(&model, &s.positions) / e0
 }
+
+/// Rewrites the provenance of the group at `dir` (`whirl.provenance` in its `zarr.json`) with
+/// `edit`, and its attribute digest to match: the group as another build of whirl would have
+/// written it (what a run resumed by a new build finds).
+pub fn rewrite_provenance(
+    dir: &Path,
+    edit: &dyn Fn(&mut serde_json::Map<String, serde_json::Value>),
+) {
+    let meta = dir.join("zarr.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&meta).unwrap()).unwrap();
+    let attrs = v["attributes"].as_object_mut().unwrap();
+    let tag = attrs["whirl"].as_object_mut().unwrap();
+    tag.remove("attributes_blake3");
+    edit(tag["provenance"].as_object_mut().unwrap());
+    let mut h = blake3::Hasher::new();
+    h.update(whirl::store::checkpoint::ATTRIBUTES_PREFIX.as_bytes());
+    h.update(
+        whirl::store::canonical_json_value(&serde_json::Value::Object(attrs.clone())).as_bytes(),
+    );
+    attrs["whirl"]["attributes_blake3"] = h.finalize().to_hex().to_string().into();
+    std::fs::write(&meta, serde_json::to_vec_pretty(&v).unwrap()).unwrap();
+}
+
+/// The `zarr.json` of a group without what differs between two writes of the same content by the
+/// same build: the date and command line in its provenance, and the attribute digest covering them.
+pub fn comparable_group_meta(bytes: &[u8]) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_slice(bytes).unwrap();
+    if let Some(tag) = v["attributes"]["whirl"].as_object_mut() {
+        tag.remove("attributes_blake3");
+        if let Some(p) = tag.get_mut("provenance").and_then(|p| p.as_object_mut()) {
+            p.remove("date");
+            p.remove("command");
+        }
+    }
+    v
+}
