@@ -1,0 +1,257 @@
+//! Golden digests: one per numerical path of the step (the explicit Stokes step, inertia, the
+//! paper's full scheme with advection, f32 transforms, each integrator, each spring law), the
+//! store's content digest of the state after a few steps of the tiny scene (16^3 grid, a 28 nm
+//! filament, 8 markers): positions, step, time and angles, and the fluid velocity, markers and
+//! tether reference where the path carries them. The digest is what a run stage stores and what
+//! the keys of the stages below it are made of.
+//!
+//! A refactor that keeps the bits passes. A change of the numbers fails, and then `SOLVER_VERSION`
+//! (src/runner.rs) must be bumped, so that stores do not mix the old and the new numbers under the
+//! same keys, together with [`GOLDEN`] and [`PINNED_SOLVER_VERSION`] here, in the same commit.
+//!
+//! The digests are bitwise and the solver is bitwise independent of its thread count (checked
+//! here on 1 and 2 threads), but not of the FFT code rustfft picks at run time for the CPU: they
+//! were pinned on x86_64 with AVX and FMA (rustfft's AVX algorithms, what CI machines have), and
+//! elsewhere the test is skipped and says so (and records the skip for `make test`'s count).
+
+mod support;
+
+use whirl::elastic::SpringLaw;
+use whirl::fluid::Precision;
+use whirl::integrator::Integrator;
+use whirl::model::Model;
+use whirl::scene::Scene;
+use whirl::stages::{state_to_checkpoint, StateAttrs};
+
+/// The steps run from the initial (bent) state: enough for every force and the fluid velocity to
+/// be nonzero and to feed back into the positions.
+const STEPS: usize = 6;
+
+/// The `SOLVER_VERSION` whose numbers [`GOLDEN`] pins.
+const PINNED_SOLVER_VERSION: u32 = 1;
+
+/// Each path's content digest after [`STEPS`] steps of [`scene`] (pinned 2026-12-21 on x86_64 with
+/// AVX-512, AVX2 and FMA, at SOLVER_VERSION 1).
+const GOLDEN: [(&str, &str); 11] = [
+    (
+        "explicit-stokes",
+        "47ba42a96cc075158f6b3f00539135bb20dbf90d1166721e4845a52eccfa17af",
+    ),
+    (
+        "inertia",
+        "32775e7842e662e95d7c468c8df94039261f079eacc8e93593a8e3b7e8c09066",
+    ),
+    (
+        "paper-scheme",
+        "d5aeafa5794607ccf8424e67c0ac42bcf536fc7dfbe027eaf09b0f5cfe8e1cc1",
+    ),
+    (
+        "f32-stokes",
+        "414a1264aad7fd5157f5d143d8fdc61df99ec56a131d2565fc61367ac8494485",
+    ),
+    (
+        "f32-paper-scheme",
+        "c0356d0ccf2befd5fcada1b5d1a0e99aee882d1dfbbfc42a2c44a79d8cbc3b71",
+    ),
+    (
+        "implicit-tethers-stokes",
+        "d015d878eaa493626fbcff8340c0954a9426f855d1d04e74765e01e46d3eaa4c",
+    ),
+    (
+        "implicit-tethers-paper-scheme",
+        "20a26298778e1c433317248faedb0245d4dd23fac37e93efeed75de346639c20",
+    ),
+    (
+        "ros2-stokes",
+        "dbe29e32579f7ab64b3911cbb6d902678c7fa3bd0ef3cb9f673731ed26cd9cfe",
+    ),
+    (
+        "tan-spring",
+        "f089957d3ca3be36e276a11f380a80e11de180f5384b50677e0880d8c2b0bb98",
+    ),
+    (
+        "exp-spring",
+        "6bc8ea06ca51f6fcf915989c61771a68cfa77d265d7959c98328e9af237c8f57",
+    ),
+    (
+        "paper-scheme-exp-spring",
+        "046c3dd8113db1ffb7a0e1f2085bd0352dadc64a9cb6cd9c28b2c6556842e452",
+    ),
+];
+
+/// The tiny scene of `path`.
+fn scene(path: &str) -> Scene {
+    let stokes = support::tiny_scene(false, false);
+    let paper = support::tiny_scene(true, true);
+    match path {
+        "explicit-stokes" => stokes,
+        "inertia" => support::tiny_scene(true, false),
+        "paper-scheme" => paper,
+        "f32-stokes" => Scene {
+            transform_precision: Precision::Single,
+            ..stokes
+        },
+        "f32-paper-scheme" => Scene {
+            transform_precision: Precision::Single,
+            ..paper
+        },
+        "implicit-tethers-stokes" => Scene {
+            integrator: Integrator::ImplicitTethers,
+            ..stokes
+        },
+        "implicit-tethers-paper-scheme" => Scene {
+            integrator: Integrator::ImplicitTethers,
+            ..paper
+        },
+        "ros2-stokes" => Scene {
+            integrator: Integrator::Ros2,
+            ..stokes
+        },
+        "tan-spring" => Scene {
+            spring: SpringLaw::Tan { lambda_nm: 5.0 },
+            ..stokes
+        },
+        "exp-spring" => Scene {
+            spring: SpringLaw::Exp { lambda_nm: 5.0 },
+            ..stokes
+        },
+        "paper-scheme-exp-spring" => Scene {
+            spring: SpringLaw::Exp { lambda_nm: 5.0 },
+            ..paper
+        },
+        other => panic!("no golden path `{other}`"),
+    }
+}
+
+/// The content digest of the state after [`STEPS`] steps of `scene` on `threads` threads.
+fn digest(scene: &Scene, threads: usize) -> String {
+    let mut model = Model::with_threads(scene, threads).unwrap();
+    let mut state = model.initial_state();
+    let start = state_to_checkpoint(&state, &StateAttrs::new("golden", scene, &state, 0.0));
+    for _ in 0..STEPS {
+        model.step(&mut state).unwrap();
+    }
+    let end = state_to_checkpoint(&state, &StateAttrs::new("golden", scene, &state, 0.0));
+    assert_ne!(
+        end.array("positions"),
+        start.array("positions"),
+        "the points moved"
+    );
+    end.content_digest()
+}
+
+/// Whether rustfft runs the algorithms the digests were pinned with (x86_64, AVX and FMA).
+fn pinned_fft() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx") && std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Checks the path `path` against its pinned digest, on 1 and 2 threads.
+fn check(path: &str) {
+    if !pinned_fft() {
+        support::record_skip(
+            &format!("golden digest `{path}`"),
+            "pinned on x86_64 with AVX and FMA; this CPU runs other FFT algorithms",
+            support::Skip::WholeTest,
+        );
+        return;
+    }
+    let pinned = GOLDEN
+        .iter()
+        .find(|(p, _)| *p == path)
+        .map(|(_, d)| *d)
+        .unwrap();
+    let scene = scene(path);
+    let one = digest(&scene, 1);
+    assert_eq!(
+        one,
+        digest(&scene, 2),
+        "`{path}`: 1 and 2 threads differ: the solver must be bitwise independent of its \
+         thread count (src/fluid/pool.rs); this is a bug, not a change of the numbers"
+    );
+    assert!(
+        one == pinned,
+        "the numbers of `{path}` changed: its content digest after {STEPS} steps is now {one}, \
+         pinned {pinned}.\nIf the change is meant, bump SOLVER_VERSION in src/runner.rs (stores \
+         would otherwise mix old and new numbers under the same keys) and, in the same commit, \
+         set the digest of `{path}` (and of every other path that changed: run `cargo test \
+         --test golden`) in GOLDEN and PINNED_SOLVER_VERSION in tests/golden.rs. If it is not \
+         meant, a refactor changed the bits: find the operation whose order or rounding moved."
+    );
+}
+
+#[test]
+fn the_pins_are_of_this_solver_version_and_each_path_is_its_own() {
+    assert_eq!(
+        whirl::runner::SOLVER_VERSION,
+        PINNED_SOLVER_VERSION,
+        "SOLVER_VERSION changed: update GOLDEN in tests/golden.rs to the new numbers (the failing \
+         golden tests print them) and PINNED_SOLVER_VERSION to it, in the same commit"
+    );
+    // Distinct digests: every path's setting reaches the numbers.
+    let mut digests: Vec<&str> = GOLDEN.iter().map(|(_, d)| *d).collect();
+    digests.sort_unstable();
+    digests.dedup();
+    assert_eq!(digests.len(), GOLDEN.len(), "{GOLDEN:?}");
+}
+
+#[test]
+fn golden_explicit_stokes() {
+    check("explicit-stokes");
+}
+
+#[test]
+fn golden_inertia() {
+    check("inertia");
+}
+
+#[test]
+fn golden_paper_scheme() {
+    check("paper-scheme");
+}
+
+#[test]
+fn golden_f32_stokes() {
+    check("f32-stokes");
+}
+
+#[test]
+fn golden_f32_paper_scheme() {
+    check("f32-paper-scheme");
+}
+
+#[test]
+fn golden_implicit_tethers_stokes() {
+    check("implicit-tethers-stokes");
+}
+
+#[test]
+fn golden_implicit_tethers_paper_scheme() {
+    check("implicit-tethers-paper-scheme");
+}
+
+#[test]
+fn golden_ros2_stokes() {
+    check("ros2-stokes");
+}
+
+#[test]
+fn golden_tan_spring() {
+    check("tan-spring");
+}
+
+#[test]
+fn golden_exp_spring() {
+    check("exp-spring");
+}
+
+#[test]
+fn golden_paper_scheme_exp_spring() {
+    check("paper-scheme-exp-spring");
+}
