@@ -1,13 +1,14 @@
 //! Golden digests: one per numerical path of the step (the explicit Stokes step, inertia, the
 //! paper's full scheme with advection, f32 transforms, each integrator, each spring law), the
 //! store's content digest of the state after a few steps of the tiny scene (16^3 grid, a 28 nm
-//! filament, 8 markers): positions, step, time and angles, and the fluid velocity, markers and
-//! tether reference where the path carries them. The digest is what a run stage stores and what
+//! filament, 8 markers): positions, step, time and angles, and the fluid velocity and markers
+//! where the path carries them. The digest is what a run stage stores and what
 //! the keys of the stages below it are made of.
 //!
 //! A refactor that keeps the bits passes. A change of the numbers fails, and then `SOLVER_VERSION`
-//! (src/runner.rs) must be bumped, so that stores do not mix the old and the new numbers under the
-//! same keys, together with [`GOLDEN`] and [`PINNED_SOLVER_VERSION`] here, in the same commit.
+//! (src/runner.rs; for a change confined to an implicit integrator, its `Integrator::revision`)
+//! must be bumped, so that stores do not mix the old and the new numbers under the same keys,
+//! together with [`GOLDEN`] (and [`PINNED_SOLVER_VERSION`]) here, in the same commit.
 //!
 //! The digests are bitwise and the solver is bitwise independent of its thread count (checked
 //! here on 1 and 2 threads), but not of the FFT code rustfft picks at run time for the CPU: they
@@ -28,54 +29,54 @@ use whirl::stages::{state_to_checkpoint, StateAttrs};
 const STEPS: usize = 6;
 
 /// The `SOLVER_VERSION` whose numbers [`GOLDEN`] pins.
-const PINNED_SOLVER_VERSION: u32 = 1;
+const PINNED_SOLVER_VERSION: u32 = 2;
 
 /// Each path's content digest after [`STEPS`] steps of [`scene`] (pinned 2026-12-21 on x86_64 with
-/// AVX-512, AVX2 and FMA, at SOLVER_VERSION 1).
+/// AVX-512, AVX2 and FMA, at SOLVER_VERSION 2).
 const GOLDEN: [(&str, &str); 11] = [
     (
         "explicit-stokes",
-        "47ba42a96cc075158f6b3f00539135bb20dbf90d1166721e4845a52eccfa17af",
+        "b86e10b1ee15a8146003aa337974f7dd9f15fc6dbbae286dffb1774264384526",
     ),
     (
         "inertia",
-        "32775e7842e662e95d7c468c8df94039261f079eacc8e93593a8e3b7e8c09066",
+        "4464c7b9fb3214ed75daff70ce1a38ed605b9d15e8e8e2de796fc288dac1e120",
     ),
     (
         "paper-scheme",
-        "d5aeafa5794607ccf8424e67c0ac42bcf536fc7dfbe027eaf09b0f5cfe8e1cc1",
+        "39367db0c7f5cf0160a0982b94a1d6eb5ca2fe7c72b197291b0ce8145507ddac",
     ),
     (
         "f32-stokes",
-        "414a1264aad7fd5157f5d143d8fdc61df99ec56a131d2565fc61367ac8494485",
+        "b4444290f4e3f7e76020aaab3a5f00d69aab4f094393de97c0374421369c1a98",
     ),
     (
         "f32-paper-scheme",
-        "c0356d0ccf2befd5fcada1b5d1a0e99aee882d1dfbbfc42a2c44a79d8cbc3b71",
+        "7144a829627a941aceea31ed867c9806c37ef8fc1fa7b7c745706b8a2d43711d",
     ),
     (
         "implicit-tethers-stokes",
-        "d015d878eaa493626fbcff8340c0954a9426f855d1d04e74765e01e46d3eaa4c",
+        "4c09f505767bacf87af1c8307814d8d970defcc7150eda54ea9292d527e638b4",
     ),
     (
         "implicit-tethers-paper-scheme",
-        "20a26298778e1c433317248faedb0245d4dd23fac37e93efeed75de346639c20",
+        "6edcfde0f4bf3194355e98243db741e9c9dbc235f60d17a5f2861a11c7d6c541",
     ),
     (
         "ros2-stokes",
-        "dbe29e32579f7ab64b3911cbb6d902678c7fa3bd0ef3cb9f673731ed26cd9cfe",
+        "802b461468487f2f6101425214226f9699d53789c733a0ed3fdd8fb70f7a23a1",
     ),
     (
         "tan-spring",
-        "f089957d3ca3be36e276a11f380a80e11de180f5384b50677e0880d8c2b0bb98",
+        "1574b2158bd3ad3a169ad9ad1b09a29e6650a767120287917aefad1a25293d33",
     ),
     (
         "exp-spring",
-        "6bc8ea06ca51f6fcf915989c61771a68cfa77d265d7959c98328e9af237c8f57",
+        "6dca2da1e852a0ac25e221a300b6df206e6a4986b71415e4f06cceb527795544",
     ),
     (
         "paper-scheme-exp-spring",
-        "046c3dd8113db1ffb7a0e1f2085bd0352dadc64a9cb6cd9c28b2c6556842e452",
+        "d2ad96d70482e2c5c089c5a2bb372a3b6a1de7c223670ea8f1b6926fa5cce3c2",
     ),
 ];
 
@@ -179,7 +180,8 @@ fn check(path: &str) {
         one == pinned,
         "the numbers of `{path}` changed: its content digest after {STEPS} steps is now {one}, \
          pinned {pinned}.\nIf the change is meant, bump SOLVER_VERSION in src/runner.rs (stores \
-         would otherwise mix old and new numbers under the same keys) and, in the same commit, \
+         would otherwise mix old and new numbers under the same keys; for a change confined \
+         to an implicit integrator, its `Integrator::revision` instead) and, in the same commit, \
          set the digest of `{path}` (and of every other path that changed: run `cargo test \
          --test golden`) in GOLDEN and PINNED_SOLVER_VERSION in tests/golden.rs. If it is not \
          meant, a refactor changed the bits: find the operation whose order or rounding moved."
