@@ -143,6 +143,9 @@ def check_branch(b, lat, lat_attrs):
         outer_motor = np.arange(n) < m
         mot[outer_motor, 0] = -c * r[outer_motor, 1] / rn[outer_motor]
         mot[outer_motor, 1] = c * r[outer_motor, 0] / rn[outer_motor]
+        # The motor is a couple: each point's c T less the mean of the motor forces.
+        mot[outer_motor, :2] -= mot[outer_motor, :2].mean(axis=0)
+        assert np.abs(mot.sum(axis=0)).max() <= 1e-12 * c * m
         assert np.abs((ft - fe) - mot).max() <= 1e-9 * c, (file, np.abs((ft - fe) - mot).max())
         strain = vtk_to_numpy(data.GetCellData().GetArray("strain"))
         ln = np.linalg.norm(x[k1] - x[k2], axis=1)
