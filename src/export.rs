@@ -44,7 +44,7 @@ use std::path::{Path, PathBuf};
 use crate::lattice::{Layer, LinkKind};
 use crate::model::{Model, State};
 use crate::report::StudyView;
-use crate::study::Task;
+use crate::study::{Study, Task};
 use crate::units::to_nm;
 use crate::Error;
 
@@ -69,26 +69,7 @@ pub struct BranchExport {
 /// stage does not exist, is not a run stage, or is not done, before anything is written; `out`
 /// must lie outside the store.
 pub fn export_vtk(view: &StudyView, stage: &str, out: &Path) -> Result<Vec<BranchExport>, Error> {
-    let study = view.study;
-    let nodes = study.stage_nodes(stage)?;
-    if !matches!(study.nodes[nodes[0]].task, Task::Run { .. }) {
-        let runs: Vec<&str> = study
-            .stage_ids()
-            .into_iter()
-            .filter(|s| {
-                study
-                    .nodes_of(s)
-                    .first()
-                    .is_some_and(|&i| matches!(study.nodes[i].task, Task::Run { .. }))
-            })
-            .collect();
-        return Err(Error::Input(format!(
-            "{}: stage `{stage}` is a {} stage; `whirl export` writes the checkpoints of run stages, and this study's are: {}",
-            study.path.display(),
-            study.nodes[nodes[0]].kind.name(),
-            if runs.is_empty() { "(none)".to_string() } else { runs.join(", ") }
-        )));
-    }
+    let nodes = run_stage_nodes(view.study, stage, "whirl export")?;
     for &i in &nodes {
         if view.done_key(i).is_none() {
             return Err(Error::Input(format!(
@@ -110,6 +91,28 @@ pub fn export_vtk(view: &StudyView, stage: &str, out: &Path) -> Result<Vec<Branc
             export_node(view, i, &dir)
         })
         .collect()
+}
+
+/// The nodes of run stage `stage` of `study`: an input error (exit code 2) naming the stage
+/// and the study's run stages when the stage does not exist or is not a run stage, for
+/// `command` (e.g. "whirl export"), which reads run stages' checkpoints.
+pub fn run_stage_nodes(study: &Study, stage: &str, command: &str) -> Result<Vec<usize>, Error> {
+    let nodes = study.stage_nodes(stage)?;
+    let is_run = |i: usize| matches!(study.nodes[i].task, Task::Run { .. });
+    if !is_run(nodes[0]) {
+        let runs: Vec<&str> = study
+            .stage_ids()
+            .into_iter()
+            .filter(|s| study.nodes_of(s).first().is_some_and(|&i| is_run(i)))
+            .collect();
+        return Err(Error::Input(format!(
+            "{}: stage `{stage}` is a {} stage; `{command}` reads the checkpoints of run stages, and this study's are: {}",
+            study.path.display(),
+            study.nodes[nodes[0]].kind.name(),
+            if runs.is_empty() { "(none)".to_string() } else { runs.join(", ") }
+        )));
+    }
+    Ok(nodes)
 }
 
 /// The folder name of a branch: its sweep values from the node id (`after[bend_per_nm=0.002]`

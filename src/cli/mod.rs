@@ -5,6 +5,7 @@ mod bench;
 mod completions;
 mod export;
 mod moduli;
+mod movie;
 mod progress;
 mod signals;
 mod simulate;
@@ -42,6 +43,7 @@ Examples:
   whirl show studies/demo.toml outcome --json      a stage's results
   whirl export studies/demo.toml after --vtk vtk   checkpoints as ParaView files
   whirl report studies/demo.toml --out report      Markdown and figures from the store
+  whirl movie studies/demo.toml warmup             a run as an animated GIF
   whirl completions bash > ~/.local/share/bash-completion/completions/whirl
 
 `whirl COMMAND --help` describes each command, with its own examples.";
@@ -111,8 +113,8 @@ pub enum Command {
     ///
     /// Examples: `whirl bench`, `whirl bench --grid 32 --repetitions 10`.
     Bench(bench::BenchArgs),
-    /// Write a report (Markdown and PNG figures) of what the store holds for the given studies,
-    /// with the paper's values beside ours. Computes nothing.
+    /// Write a report (Markdown, PNG figures with SVG twins, GIF movies of runs) of what the
+    /// store holds for the given studies, with the paper's values beside ours. Computes nothing.
     ///
     /// Example: `whirl report studies/table2.toml studies/bistability.toml --out out/report`.
     Report(study::ReportArgs),
@@ -125,6 +127,13 @@ pub enum Command {
     /// Example: `whirl export studies/demo.toml after --vtk out/vtk`, then open
     /// `out/vtk/bend_per_nm-0.00086/filament.pvd` in ParaView.
     Export(export::ExportArgs),
+    /// Write runs as an animated GIF: side (x-z) and top (x-y) views of the filament's outer
+    /// layer at their checkpoints, shaded by depth, side by side in time, with the time and the
+    /// motor angle on each frame (only reads the store).
+    ///
+    /// Examples: `whirl movie studies/table2-quick.toml twirl --branch 0 --branch 1 --out
+    /// twirl-vs-overwhirl.gif`, `whirl movie studies/demo.toml warmup --frames 40`.
+    Movie(movie::MovieArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     ///
     /// Examples: `whirl completions bash > ~/.local/share/bash-completion/completions/whirl`,
@@ -154,6 +163,7 @@ pub fn run(cli: Cli) -> Result<(), crate::Error> {
         Command::Bench(args) => bench::run(args),
         Command::Report(args) => study::report(args, &cli.store),
         Command::Export(args) => export::export(args, &cli.store),
+        Command::Movie(args) => movie::run(args, &cli.store),
         Command::Completions(args) => completions::run(args),
     }
 }

@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::elastic::moduli::{critical_frequencies, measure, EnergyFit, Moduli, ModuliParams};
 use crate::lattice::{Lattice, LatticeParams};
-use crate::plot::{line_plot, Axes, Series};
+use crate::plot::{line_plot, Axes, Axis, Series, Style};
 use crate::units::{nm, to_nm};
 use crate::Error;
 
@@ -33,7 +33,7 @@ pub struct ModuliArgs {
     /// Write the Fig. 8 samples and fits as CSV files (fig8_twist.csv, fig8_bend.csv) in DIR.
     #[arg(long, value_name = "DIR")]
     csv: Option<PathBuf>,
-    /// Write Fig. 8 as PNG plots (fig8_twist.png, fig8_bend.png) in DIR.
+    /// Write Fig. 8 as PNG plots (fig8_twist.png, fig8_bend.png), each with its SVG twin, in DIR.
     #[arg(long, value_name = "DIR")]
     png: Option<PathBuf>,
     /// Subunits per layer, N.
@@ -223,7 +223,7 @@ fn write_png(
     dir: &Path,
     name: &str,
     title: &str,
-    x: &str,
+    x: Axis,
     fit: &EnergyFit,
     m: &Moduli,
 ) -> Result<(), Error> {
@@ -237,12 +237,14 @@ fn write_png(
         Series {
             label: "energy (4.6) of the deformed lattice",
             points: &dots,
-            markers: true,
+            style: Style::Markers,
+            colour: None,
         },
         Series {
             label: "least-squares parabola",
             points: &curve,
-            markers: false,
+            style: Style::Line,
+            colour: None,
         },
     ];
     line_plot(
@@ -250,7 +252,10 @@ fn write_png(
         &Axes {
             title,
             x,
-            y: "energy (erg)",
+            y: Axis {
+                name: "energy",
+                unit: "erg",
+            },
             equal_aspect: false,
         },
         &series,
@@ -295,7 +300,10 @@ pub fn run(args: ModuliArgs) -> Result<(), Error> {
             dir,
             "fig8_twist.png",
             "Fig. 8(a): energy vs twist density",
-            "twist density Omega (rad/cm)",
+            Axis {
+                name: "twist density Omega",
+                unit: "rad/cm",
+            },
             &m.twist,
             &m,
         )?;
@@ -303,7 +311,10 @@ pub fn run(args: ModuliArgs) -> Result<(), Error> {
             dir,
             "fig8_bend.png",
             "Fig. 8(b): energy vs curvature",
-            "curvature kappa (1/cm)",
+            Axis {
+                name: "curvature kappa",
+                unit: "1/cm",
+            },
             &m.bend,
             &m,
         )?;

@@ -131,7 +131,10 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         report,
         &cases,
         ("bistability", "motor angle of the bent branches"),
-        |c, name| format!("bend {:e} /nm, {name}", c.value),
+        |c| match c.num("initial_bend_angle_deg") {
+            Some(deg) => format!("bend {:e} /nm ({deg:.1} deg)", c.value),
+            None => format!("bend {:e} /nm", c.value),
+        },
     )?;
     Ok(())
 }

@@ -1,7 +1,8 @@
-//! `whirl report`: a folder with a Markdown summary (`report.md`) and PNG figures, written from
-//! what the store holds for the given studies. Nothing is computed here: a stage that is not in
-//! the store is reported as missing, with the command that computes it. Every number comes from
-//! the store, except the paper's own values ([`paper`]), which are labelled as the paper's.
+//! `whirl report`: a folder with a Markdown summary (`report.md`) and figures (PNG with an SVG
+//! twin each, and GIF movies of runs: [`figures`]), written from what the store holds for the
+//! given studies. Nothing is computed here: a stage that is not in the store is reported as
+//! missing, with the command that computes it. Every number comes from the store, except the
+//! paper's own values ([`paper`]), which are labelled as the paper's.
 //!
 //! Every study gets a table of its runs (steps, simulated time, wall time); a study whose file
 //! names a section (`report = "table2"`, ...) also gets that section ([`ReportKind`]). The figures
@@ -104,8 +105,9 @@ impl Report {
         self.markdown.push('\n');
     }
 
-    /// The path a figure named `file` (e.g. `table2_motor_angle.png`) is drawn to; the figure
-    /// is referenced in the text with `caption`.
+    /// The path a figure named `file` (e.g. `table2_motor_angle.png`, its SVG twin drawn beside
+    /// it, or a movie `table2_movie.gif`) is drawn to; the figure is referenced in the text with
+    /// `caption`.
     pub fn figure(&mut self, file: &str, caption: &str) -> PathBuf {
         let _ = writeln!(
             self.markdown,
@@ -208,7 +210,7 @@ impl<'a> StudyView<'a> {
     }
 
     /// The key of a run node that is done or stopped by the guard.
-    fn run_key(&self, i: usize) -> Option<Key> {
+    pub fn run_key(&self, i: usize) -> Option<Key> {
         match (&self.rows[i].state, &self.rows[i].key) {
             (NodeState::Done | NodeState::Stopped { .. }, Some(k)) => k.parse().ok(),
             _ => None,
@@ -251,6 +253,19 @@ impl<'a> StudyView<'a> {
         match self.store.load_result(&key)? {
             Lookup::Found(cp) => Ok(Some(cp)),
             _ => Ok(None),
+        }
+    }
+
+    /// The result of a done analyze node that reads run node `i` (its outcome, frequency, ...),
+    /// if the study has one.
+    pub fn analysis_of(&self, i: usize) -> Result<Option<Checkpoint>, Error> {
+        let reads_i = |a: &usize| {
+            let node = &self.study.nodes[*a];
+            matches!(node.task, Task::Analyze { .. }) && node.input.map(|x| x.0) == Some(i)
+        };
+        match (0..self.study.nodes.len()).find(reads_i) {
+            Some(a) => self.result(a),
+            None => Ok(None),
         }
     }
 

@@ -3,7 +3,7 @@
 //! E / S0 = (C / S0) Omega^2 L / 2 (5.2).
 
 use super::{paper, Report, StudyView};
-use crate::plot::{line_plot, Axes, Series};
+use crate::plot::{line_plot, Axes, Axis, Series, Style};
 use crate::Error;
 
 /// The section; reads the stage `moduli`.
@@ -76,14 +76,17 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         num("twist_fit_relative_rms_residual"),
     ));
     let length = num("length_cm");
-    for (name, x, e, modulus, label, unit) in [
+    for (name, x, e, modulus, label, axis) in [
         (
             "fig8_bend.png",
             "curvature",
             "bend_energy_per_s0",
             a,
             "bend",
-            "curvature kappa (1/cm)",
+            Axis {
+                name: "curvature kappa",
+                unit: "1/cm",
+            },
         ),
         (
             "fig8_twist.png",
@@ -91,7 +94,10 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             "twist_energy_per_s0",
             c,
             "twist",
-            "twist Omega (rad/cm)",
+            Axis {
+                name: "twist Omega",
+                unit: "rad/cm",
+            },
         ),
     ] {
         let (Some(xs), Some(es)) = (
@@ -113,20 +119,25 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             &path,
             &Axes {
                 title: &format!("{label} energy of the lattice (4.6), per unit S0"),
-                x: unit,
-                y: "energy / S0 (cm^2)",
+                x: axis,
+                y: Axis {
+                    name: "energy / S0",
+                    unit: "cm^2",
+                },
                 equal_aspect: false,
             },
             &[
                 Series {
                     label: "lattice energy",
                     points: &dots,
-                    markers: true,
+                    style: Style::Markers,
+                    colour: None,
                 },
                 Series {
                     label: "fit (modulus / 2) x^2 L",
                     points: &curve,
-                    markers: false,
+                    style: Style::Line,
+                    colour: None,
                 },
             ],
         )

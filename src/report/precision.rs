@@ -32,7 +32,7 @@
 //! stored values.
 
 use super::{Report, StudyView};
-use crate::plot::{log_log_plot, Axes, Series};
+use crate::plot::{log_log_plot, Axes, Axis, Series, Style};
 use crate::runner::NodeState;
 use crate::Error;
 
@@ -495,15 +495,22 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             .map(|(label, points)| Series {
                 label,
                 points,
-                markers: true,
+                style: Style::MarkedLine,
+                colour: None,
             })
             .collect();
         log_log_plot(
             &path,
             &Axes {
                 title: "Work-precision: error against the finest rung",
-                x: "CPU time of the run (s, all threads)",
-                y: "relative error",
+                x: Axis {
+                    name: "CPU time of the run, all threads",
+                    unit: "s",
+                },
+                y: Axis {
+                    name: "relative error",
+                    unit: "",
+                },
                 equal_aspect: false,
             },
             &series,

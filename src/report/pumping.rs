@@ -3,17 +3,18 @@
 //! markers) and the analysis `outcome` of it, if any, with the mean flow (src/flow.rs) that the
 //! analysis of a run with markers measures: the fluid's own axial velocity beside the filament.
 
-use super::figures::{marker_trails, RunRef};
+use super::figures::{marker_trails, run_label, Family, RunRef};
 use super::table2::fmt_opt;
 use super::{Report, StudyView};
 use crate::diagnostics::slope;
 use crate::flow::flow_rate;
 use crate::lattice::Lattice;
-use crate::plot::{line_plot, Axes, Series};
+use crate::plot::{line_plot, Axes, Axis, Series, Style};
 use crate::store::Checkpoint;
 use crate::study::Node;
 use crate::units::to_nm;
 use crate::Error;
+use serde_json::Value;
 
 /// The section.
 pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
@@ -68,13 +69,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             continue;
         };
         let drift: Vec<(f64, f64)> = times.iter().copied().zip(mean).collect();
-        let outcome = view
-            .nodes("outcome")
-            .into_iter()
-            .find(|&a| view.study.nodes[a].input.map(|x| x.0) == Some(i))
-            .map(|a| view.result(a))
-            .transpose()?
-            .flatten();
+        let outcome = view.analysis_of(i)?;
         report.finding(&format!(
             "Pumping, study `{}`, `{}`: mean axial marker drift {rate:.1} nm/s ({}).",
             view.study.name,
@@ -129,22 +124,38 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         if let Some(cp) = &outcome {
             mean_flow(report, &view.study.name, node, cp, rate, i)?;
         }
+        // The run in its physics, for the figures: its motor force, initial bend and outcome.
+        let analysis = outcome.as_ref().map_or(&Value::Null, |cp| &cp.attrs);
+        let label = run_label(
+            &format!(
+                "c = {:e} dyne, bend {:e} /nm",
+                node.scene.motor_force_dyne, node.scene.initial_bend_per_nm
+            ),
+            analysis,
+        );
         let path = report.figure(
             &format!("pumping_drift_{i}.png"),
-            &format!("{}: mean axial marker displacement", node.id),
+            &format!("{label}: mean axial marker displacement"),
         );
         line_plot(
             &path,
             &Axes {
                 title: "mean axial displacement of the markers",
-                x: "time (s)",
-                y: "mean z displacement (nm)",
+                x: Axis {
+                    name: "time",
+                    unit: "s",
+                },
+                y: Axis {
+                    name: "mean z displacement",
+                    unit: "nm",
+                },
                 equal_aspect: false,
             },
             &[Series {
-                label: &node.id,
+                label: &label,
                 points: &drift,
-                markers: true,
+                style: Style::Markers,
+                colour: None,
             }],
         )
         .map_err(Error::Output)?;
@@ -152,9 +163,10 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             report,
             view.store,
             &RunRef {
-                label: node.id.clone(),
+                label,
                 key,
                 scene: node.scene.clone(),
+                family: Family::of(analysis["outcome"].as_str().unwrap_or("")),
             },
             &format!("pumping_trails_{i}.png"),
             48,
@@ -268,14 +280,21 @@ fn mean_flow(
         &path,
         &Axes {
             title: "mean axial flow over the free part",
-            x: "distance from the motor axis (nm)",
-            y: "mean u_z (nm/s, + toward the free end)",
+            x: Axis {
+                name: "distance from the motor axis",
+                unit: "nm",
+            },
+            y: Axis {
+                name: "mean u_z, + toward the free end",
+                unit: "nm/s",
+            },
             equal_aspect: false,
         },
         &[Series {
-            label: &node.id,
+            label: "",
             points: &points,
-            markers: true,
+            style: Style::Markers,
+            colour: None,
         }],
     )
     .map_err(Error::Output)

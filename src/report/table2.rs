@@ -3,7 +3,10 @@
 //! beside the paper's numbers. Reads the stages `moduli` (for A and C), `outcome` (the analyses
 //! of the swept runs) and `critical` (the bisection on the motor force).
 
-use super::figures::{bend_angle_figure, filament_views, motor_angle_figure, AngleCurve, RunRef};
+use super::figures::{
+    bend_angle_figure, case_colours, filament_views, motor_angle_figure, movie, run_label,
+    CaseCurve, Family, RunRef,
+};
 use super::{paper, Report, StudyView};
 use crate::elastic::moduli::critical_frequencies;
 use crate::scene::Scene;
@@ -191,8 +194,8 @@ pub struct Case {
     pub key: Key,
     /// The run's time series.
     pub series: TimeSeries,
-    /// A label, e.g. the node id.
-    pub label: String,
+    /// The last step of its run (its target, or where it ended at overwhirling).
+    pub end_step: u64,
 }
 
 impl Case {
@@ -242,9 +245,12 @@ pub fn cases(
     for i in view.nodes(stage) {
         let node = &view.study.nodes[i];
         let Some((p, _)) = node.input else { continue };
-        let (Some(cp), Some(key), Some(series)) =
-            (view.result(i)?, view.done_key(p), view.series(p)?)
-        else {
+        let (Some(cp), Some(key), Some(series), Some(end_step)) = (
+            view.result(i)?,
+            view.done_key(p),
+            view.series(p)?,
+            view.run_end(p),
+        ) else {
             missing.push(view.missing(i));
             continue;
         };
@@ -256,7 +262,7 @@ pub fn cases(
             analysis: cp.attrs,
             key,
             series,
-            label: node.id.clone(),
+            end_step,
         });
     }
     out.sort_by(|a, b| a.value.total_cmp(&b.value));
@@ -390,26 +396,44 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             "table2",
             "Fig. 9: motor angle against time, with the fitted windows",
         ),
-        |c, name| format!("{name}, c = {:e} dyne", c.force),
+        |c| match theory {
+            Some(t) => format!(
+                "c = {:e} dyne ({:.2} M_c)",
+                c.force,
+                t.torque(c.force) / t.critical_torque()
+            ),
+            None => format!("c = {:e} dyne", c.force),
+        },
     )?;
     Ok(())
 }
 
-/// The figures of a set of cases: their motor angles (Fig. 9) in `<prefix>_motor_angle.png`
-/// with `caption`, and side and top views (Figs. 10-11) of the first twirling case and of the
-/// last case that left twirling (overwhirling, or else a steady whirl), named
-/// `<prefix>_<outcome>` and labelled by `label(case, outcome)`.
+/// The figures of a set of cases, each named `name(case)` (its physics, e.g. "c = 2.5e-12 dyne
+/// (0.51 M_c)") and labelled with its outcome and frequency, in the colour of its outcome
+/// ([`case_colours`]): their motor angles (Fig. 9) in `<prefix>_motor_angle.png` with
+/// `caption`, their bend angles, and for each outcome that occurs (the first twirling case, the
+/// last case of any other outcome) side and top views of the filament (Figs. 10-11), and those
+/// runs side by side in a movie (`<prefix>_movie.gif`).
 pub fn case_figures(
     view: &StudyView,
     report: &mut Report,
     cases: &[Case],
     (prefix, caption): (&str, &str),
-    label: impl Fn(&Case, &str) -> String,
+    name: impl Fn(&Case) -> String,
 ) -> Result<(), Error> {
-    let curves: Vec<AngleCurve> = cases
+    let labels: Vec<String> = cases
         .iter()
-        .map(|c| AngleCurve {
-            label: &c.label,
+        .map(|c| run_label(&name(c), &c.analysis))
+        .collect();
+    let outcomes: Vec<&str> = cases.iter().map(Case::outcome).collect();
+    let colours = case_colours(&outcomes);
+    let curves: Vec<CaseCurve> = cases
+        .iter()
+        .zip(&labels)
+        .zip(&colours)
+        .map(|((c, label), &colour)| CaseCurve {
+            label,
+            colour,
             series: &c.series,
             fit: c.fit(),
         })
@@ -422,35 +446,52 @@ pub fn case_figures(
             &curves,
         )?;
     }
-    let bends: Vec<(&str, &TimeSeries)> = cases
-        .iter()
-        .map(|c| (c.label.as_str(), &c.series))
-        .collect();
     bend_angle_figure(
         report,
         &format!("{prefix}_bend_angle.png"),
         "bend angle against time (with the tip height, what the outcome criterion reads)",
-        &bends,
+        &curves,
     )?;
-    let twirl = cases.iter().find(|c| c.outcome() == "twirling");
-    let last = |outcome: &str| cases.iter().rev().find(|c| c.outcome() == outcome);
-    let left = last("overwhirling").or_else(|| last("whirling"));
-    for c in [twirl, left].into_iter().flatten() {
-        let name = c.outcome();
-        filament_views(
-            report,
-            view.store,
-            &RunRef {
-                label: label(c, name),
-                key: c.key.clone(),
-                scene: c.scene.clone(),
-            },
-            &format!("{prefix}_{name}"),
-            6,
-        )?;
+    let mut distinct: Vec<&str> = Vec::new();
+    for &o in &outcomes {
+        if !distinct.contains(&o) {
+            distinct.push(o);
+        }
+    }
+    let mut picked = Vec::new();
+    for outcome in distinct {
+        // The first twirling case; the last of any other outcome (the furthest from twirling).
+        let same = |o: &&str| *o == outcome;
+        let pick = if outcome == "twirling" {
+            outcomes.iter().position(same)
+        } else {
+            outcomes.iter().rposition(same)
+        };
+        let Some(k) = pick else { continue };
+        let c = &cases[k];
+        let run = RunRef {
+            label: labels[k].clone(),
+            key: c.key.clone(),
+            scene: c.scene.clone(),
+            family: Family::of(outcome),
+        };
+        filament_views(report, view.store, &run, &format!("{prefix}_{outcome}"), 6)?;
+        picked.push((run, c.end_step));
+    }
+    if !picked.is_empty() {
+        let path = report.figure(
+            &format!("{prefix}_movie.gif"),
+            &format!(
+                "The runs above as a movie, side by side in time (side and top views, {MOVIE_FRAMES} frames at most)"
+            ),
+        );
+        movie(view.store, &picked, &path, MOVIE_FRAMES)?;
     }
     Ok(())
 }
+
+/// The frames of a report's movie at most (evenly spread over the runs' checkpoints).
+pub const MOVIE_FRAMES: usize = 60;
 
 /// The status and the probes of a bisect stage's result `r`, the parameter labelled `name`.
 pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
