@@ -256,6 +256,20 @@ fn write_figure(path: &Path, size: (u32, u32), figure: &impl Figure) -> Result<(
     commit(&svg)
 }
 
+/// The chart builder of a line or log-log plot on `root`: its title, margin and label areas.
+fn plot_builder<'a, 'b, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &'b str,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut builder = ChartBuilder::on(root);
+    builder
+        .caption(title, ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(90);
+    builder
+}
+
 /// A line plot, its points already in the units its axis labels name.
 struct LinePlot<'a> {
     title: &'a str,
@@ -270,11 +284,7 @@ struct LinePlot<'a> {
 impl Figure for LinePlot<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let ((x0, x1), (y0, y1)) = self.ranges;
-        let mut chart = ChartBuilder::on(root)
-            .caption(self.title, ("sans-serif", 24))
-            .margin(15)
-            .x_label_area_size(50)
-            .y_label_area_size(90)
+        let mut chart = plot_builder(root, self.title)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| e.to_string())?;
         let (xt, yt) = (
@@ -363,11 +373,7 @@ struct LogLogPlot<'a> {
 impl Figure for LogLogPlot<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let ((x0, x1), (y0, y1)) = self.ranges;
-        let mut chart = ChartBuilder::on(root)
-            .caption(self.axes.title, ("sans-serif", 24))
-            .margin(15)
-            .x_label_area_size(50)
-            .y_label_area_size(90)
+        let mut chart = plot_builder(root, self.axes.title)
             .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
             .map_err(|e| e.to_string())?;
         chart

@@ -204,10 +204,10 @@ fn whirl_movie_draws_a_branch_and_names_the_fix_for_bad_input() {
     fails(&["twirl", "--branch", "0"], &["is missing", "whirl run"]);
     fails(&["twirl", "--branch", "1", "--frames", "0"], &["frames"]);
 
+    // Branch 1 into `over.gif`, with `extra` arguments.
     let gif = d.0.join("over.gif");
-    let o = whirl(
-        &store,
-        &[
+    let branch_1 = |extra: &[&str]| {
+        let args = [
             "movie",
             f,
             "twirl",
@@ -215,10 +215,12 @@ fn whirl_movie_draws_a_branch_and_names_the_fix_for_bad_input() {
             "1",
             "--out",
             gif.to_str().unwrap(),
-        ],
-    );
-    let text = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        ];
+        let o = whirl(&store, &[&args, extra].concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let text = branch_1(&[]);
     let n = gif_frames(&gif);
     assert!(
         text.starts_with(&format!("whirl movie: {n} frames of `twirl[")),
@@ -227,21 +229,7 @@ fn whirl_movie_draws_a_branch_and_names_the_fix_for_bad_input() {
     // Every checkpoint of branch 1, and fewer with --frames (the first and the last kept).
     let held = checkpoints(&store, &study);
     assert!(held == [n] && n >= 3, "{n} frames, checkpoints {held:?}");
-    let o = whirl(
-        &store,
-        &[
-            "movie",
-            f,
-            "twirl",
-            "--branch",
-            "1",
-            "--frames",
-            "2",
-            "--out",
-            gif.to_str().unwrap(),
-        ],
-    );
-    assert!(o.status.success());
+    branch_1(&["--frames", "2"]);
     assert_eq!(gif_frames(&gif), 2);
     // Both branches side by side, under the default name in the current folder.
     run_steps(&store, &[f, "--stage", "twirl", "--branch", "0"]);
