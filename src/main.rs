@@ -5,6 +5,13 @@
 use clap::Parser;
 
 fn main() {
+    // A closed pipe (`whirl show STUDY STAGE | head`) ends whirl as it ends other command-line
+    // tools, by SIGPIPE, instead of a panic in `println!` (Rust ignores SIGPIPE by default). The
+    // store stays consistent: every write is atomic, and a stale lock is detected.
+    // SAFETY: before any thread exists, and SIG_DFL is a valid disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = whirl::cli::Cli::parse();
     if let Err(e) = whirl::cli::run(cli) {
         eprintln!("whirl: error: {e}");

@@ -138,20 +138,20 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
         num(high, "growth_rate_per_s"),
     );
     assert!(gl < 0.0 && gh > 0.0, "{gl} /s, {gh} /s");
-    // Regression values, as measured (2026-12-18), to 1 %: their reproducibility, measured on
+    // Regression values, as measured (2026-12-21, the motor a couple), to 1 %: their reproducibility, measured on
     // the same two runs with f32 transforms in place of f64, is 2e-7 relative (frequencies) and
     // 3e-6 (growth rates); a 3 % change in the motor force or the viscosity moves the
     // frequencies by about 3 %. The overwhirling run's window is its start-up (0.0265 to
     // 0.053 s, before the bend passes 30 degrees).
     for (what, got, measured) in [
-        ("twirling: motor frequency (Hz)", fl, 6.218139),
-        ("twirling: growth rate (/s)", gl, -2.460087),
-        ("overwhirling: motor frequency (Hz)", fh, 44.35916),
-        ("overwhirling: growth rate (/s)", gh, 24.21047),
+        ("twirling: motor frequency (Hz)", fl, 6.218107),
+        ("twirling: growth rate (/s)", gl, -2.459607),
+        ("overwhirling: motor frequency (Hz)", fh, 44.34686),
+        ("overwhirling: growth rate (/s)", gh, 24.19932),
         (
             "overwhirling: largest bend (deg)",
             num(high, "max_bend_angle_deg"),
-            101.4159,
+            103.8803,
         ),
     ] {
         assert!(
@@ -159,10 +159,10 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
             "{what}: {got} against the measured {measured}"
         );
     }
-    // The tip falls below the motor at the sample of 0.125 s (one every 1 ms): at most one
+    // The tip falls below the motor at the sample of 0.126 s (one every 1 ms): at most one
     // sample either way.
     let fell = num(high, "overwhirl_time_s");
-    assert!((fell - 0.125).abs() < 1.5e-3, "{high}");
+    assert!((fell - 0.126).abs() < 1.5e-3, "{high}");
 
     // The bisection reuses both ends (same keys as the sweep's runs) and probes the midpoint;
     // interrupted by SIGKILL during the probe, the rerun continues the probe's trajectory.

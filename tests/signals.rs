@@ -369,3 +369,33 @@ fn simulate_stops_on_sigterm_and_writes_its_csv_up_to_the_step_reached() {
         stopped.stderr
     );
 }
+
+/// Output into a pipe whose reader has gone (`whirl schema | head -c 0`) ends whirl by SIGPIPE,
+/// as it ends other command-line tools, not by a panic in `println!`.
+#[test]
+fn a_closed_pipe_ends_whirl_by_sigpipe_without_a_panic() {
+    use std::os::fd::FromRawFd;
+    use std::os::unix::process::ExitStatusExt;
+    let mut fds = [0; 2];
+    // SAFETY: a two-element array for pipe(2); the read end is closed at once and the write
+    // end handed to the child as its stdout, owned by the OwnedFd.
+    let writer = unsafe {
+        assert_eq!(libc::pipe(fds.as_mut_ptr()), 0);
+        libc::close(fds[0]);
+        std::os::fd::OwnedFd::from_raw_fd(fds[1])
+    };
+    let out = Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .arg("schema")
+        .stdout(Stdio::from(writer))
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(
+        out.status.signal(),
+        Some(libc::SIGPIPE),
+        "{:?}: {stderr}",
+        out.status
+    );
+}

@@ -473,9 +473,9 @@ fn share_leaves_a_run_another_process_holds_to_it_and_computes_the_rest() {
     assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));
 }
 
-/// A bisection by the growth rate on a small filament whose ends (0.002 and 2 times a force
-/// that would whirl it) relax and grow within 1000 steps, and a run stage at its first
-/// midpoint, `MID`: the probe's key, which the test holds.
+/// A bisection by the growth rate on a small filament whose ends (1e-13 and 5e-11 dyne) relax
+/// and grow within 1000 steps, as does its first midpoint, each with both halves of its window
+/// of its sign; and a run stage at that midpoint, `MID`: the probe's key, which the test holds.
 const BISECTION: &str = r#"
 version = 1
 name = "bisection"
@@ -510,7 +510,7 @@ kind = "bisect"
 from = "filament"
 parameter = "scene.motor_force_dyne"
 decide = "growth_rate"
-bracket = [1e-13, 1e-10]
+bracket = [1e-13, 5e-11]
 iterations = 2
 duration_s = 0.005
 checkpoint_every_s = 0.005
@@ -520,7 +520,7 @@ window_s = [0.001, 0.005]
 #[test]
 fn share_runs_the_probes_a_bisection_may_need_next_while_another_process_holds_its_next() {
     let d = Dir::new("share-bisection");
-    let (low, high) = (1e-13, 1e-10);
+    let (low, high) = (1e-13, 5e-11);
     let mid = 0.5 * (low + high);
     let study = d.study(&BISECTION.replace("MID", &format!("{mid:e}")));
     let f = study.to_str().unwrap();
@@ -563,7 +563,6 @@ fn share_runs_the_probes_a_bisection_may_need_next_while_another_process_holds_i
     let shown = whirl(&d.store(), &["show", f, "onset", "--json"]);
     let result: serde_json::Value = serde_json::from_slice(&shown.stdout).unwrap();
     let result = &result[0]["result"];
-    assert_eq!(result["status"], "bracketed", "{result}");
     let values: Vec<f64> = result["probes"]
         .as_array()
         .unwrap()
@@ -574,6 +573,17 @@ fn share_runs_the_probes_a_bisection_may_need_next_while_another_process_holds_i
     assert_eq!(values[..3], [low, high, mid]);
     assert!(
         [0.5 * (low + mid), 0.5 * (mid + high)].contains(&values[3]),
+        "{result}"
+    );
+    // It has ended at its last probe: bracketed, or stopped there because that probe (near
+    // this filament's onset, about 1.1e-11 dyne) has halves of the other sign than its rate.
+    let status = result["status"].as_str().unwrap();
+    assert!(
+        status == "bracketed"
+            || status.starts_with(&format!(
+                "stopped: scene.motor_force_dyne = {:e} is",
+                values[3]
+            )),
         "{result}"
     );
 }
