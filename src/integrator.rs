@@ -114,13 +114,13 @@ impl Integrator {
             })
     }
 
-    /// The revision of this integrator's numerics, in the keys of its runs (the explicit
-    /// scheme's keys carry none and follow the solver version alone): bumped when its results
-    /// change, so that a store does not reuse runs of an earlier revision.
-    pub fn revision(&self) -> u32 {
+    /// The revision of this integrator's numerics, in the keys of its runs: bumped when its
+    /// results change, so that a store does not reuse runs of an earlier revision. `None` for
+    /// the explicit scheme, whose keys carry none and follow the solver version alone.
+    pub fn revision(&self) -> Option<u32> {
         match self {
-            Integrator::Explicit => 0,
-            Integrator::ImplicitTethers | Integrator::Ros2 => 2,
+            Integrator::Explicit => None,
+            Integrator::ImplicitTethers | Integrator::Ros2 => Some(2),
         }
     }
 

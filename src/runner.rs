@@ -644,8 +644,8 @@ fn key_of(value: serde_json::Value) -> Result<Key, Error> {
 /// for a run stage and a bisect probe, so they share trajectories.
 fn run_key(scene: &Scene, initial: Option<&str>) -> Result<Key, Error> {
     let mut fields = json!({"kind": "run", "scene": key_scene(scene), "initial": initial});
-    if !scene.integrator.is_explicit() {
-        fields["integrator_revision"] = scene.integrator.revision().into();
+    if let Some(revision) = scene.integrator.revision() {
+        fields["integrator_revision"] = revision.into();
     }
     key_of(fields)
 }
