@@ -50,13 +50,17 @@ table2 bistability nonlinear pumping table2-quick bistability-quick bistability-
 	$(call RUN_STUDY,studies/$@.toml)
 	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
 
-paper: fig8 table2 bistability nonlinear pumping precision stability report
+# Table 2 first, then the cheap studies, then the long ones: an interrupted `make paper` has
+# the most of the report soonest. Its report goes into $(PAPER_REPORT).
+paper: fig8 table2 precision stability pumping bistability nonlinear report
 
 paper-quick: fig8 table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick precision-quick stability-quick report-quick
 
-# The report of what the store holds (computes nothing; missing stages say how to run them).
+# The report of what the store holds (computes nothing; missing stages say how to run them),
+# into docs/results/paper: the published results are the report of a full `make paper`.
+PAPER_REPORT ?= docs/results/paper
 report: build
-	$(WHIRL) --store $(STORE) report $(PAPER_STUDIES) --out $(OUT)/report
+	$(WHIRL) --store $(STORE) report $(PAPER_STUDIES) --out $(PAPER_REPORT)
 
 report-quick: build
 	$(WHIRL) --store $(STORE) report $(QUICK_STUDIES) --out $(OUT)/report-quick

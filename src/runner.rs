@@ -32,7 +32,9 @@ use crate::store::{
     ArrayData, Checkpoint, Key, LockOptions, LockStatus, Lookup, Remedy, Repair, Store, StoreError,
     TimeSeries,
 };
-use crate::study::{At, BisectDecide, BisectParameter, Bisection, Node, Study, Task};
+use crate::study::{
+    At, BisectDecide, BisectParameter, Bisection, Ending, Node, RunEnd, Study, Task,
+};
 use crate::Error;
 
 /// The checkpoint cadence (steps) of the run that analyze node `node` reads, if that run's scene
@@ -93,6 +95,18 @@ pub enum Event {
         step: u64,
         /// The step it was heading for.
         total: u64,
+        /// Simulated time (s).
+        time: f64,
+    },
+    /// A run that lasts until it is decided (`until_decided`) was decided at a decision point:
+    /// it ends at this step.
+    Decided {
+        /// The node's id.
+        node: String,
+        /// The step it ends at.
+        step: u64,
+        /// The outcome: twirling or a steady whirl.
+        outcome: Outcome,
         /// Simulated time (s).
         time: f64,
     },
@@ -173,10 +187,13 @@ pub struct PlanRow {
     /// Its state.
     #[serde(flatten)]
     pub state: NodeState,
-    /// A done run's last step: its target, or the step where it ended at overwhirling
-    /// (`end_at_overwhirling`).
+    /// A done run's last step: its target, the step where it ended at overwhirling
+    /// (`end_at_overwhirling`), or where it was decided (`until_decided`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub end_step: Option<u64>,
+    /// Why a done run ended at `end_step`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ending: Option<Ending>,
     /// Why it would run (or not).
     pub why: String,
     /// For run stages in [`Runner::plan_with_stability`]: the scene's warnings.
@@ -585,8 +602,8 @@ fn bisect_result(probe: &Probe, walk: &Walk, status: &str) -> Checkpoint {
         "frequency_bracket_hz": bracket.map(|[lo, hi]| [freq(lo), freq(hi)]),
         "probes": walk.probes,
         "window_s": probe.task.window_s,
-        "run_steps": probe.task.steps,
-        "run_s": probe.task.steps as f64 * probe.node.scene.dt_s,
+        "run_steps": probe.task.end.steps,
+        "run_s": probe.task.end.steps as f64 * probe.node.scene.dt_s,
     }))
     .with(
         "values",
@@ -634,6 +651,18 @@ pub struct Runner<'a> {
     reads: Vec<Key>,
 }
 
+/// The fields of a run's end rule in the key of a stage that reads where the run ends (analyze,
+/// bisect), beside its `steps`: absent for the defaults, so keys made before a field existed
+/// stay as they were.
+fn end_fields(fields: &mut serde_json::Value, end: &RunEnd) {
+    if end.end_at_overwhirling {
+        fields["end_at_overwhirling"] = json!(true);
+    }
+    if let Some(u) = end.until_decided {
+        fields["until_decided"] = json!(u);
+    }
+}
+
 fn key_of(value: serde_json::Value) -> Result<Key, Error> {
     Ok(Key::of(
         &json!({"whirl": KEY_VERSION, "solver": SOLVER_VERSION, "what": value}),
@@ -650,69 +679,55 @@ fn run_key(scene: &Scene, initial: Option<&str>) -> Result<Key, Error> {
     key_of(fields)
 }
 
-/// The step a run heading for `target` on the trajectory `key` ends at: `target`, or, when it
-/// ends at overwhirling, the first stored overwhirled sample at or before `target`
-/// ([`stages::overwhirl_step`]), if it has reached one.
-fn end_step(
-    store: &Store,
-    key: &Key,
-    target: u64,
-    end_at_overwhirling: bool,
-) -> Result<u64, Error> {
-    if !end_at_overwhirling {
-        return Ok(target);
+/// Where a run ending by `end` on the trajectory `key` ends, as far as the store knows, and why
+/// ([`RunEnd::end_of`] on its stored series): without a series to look at (none yet, or a
+/// damaged one, which resuming repairs), [`RunEnd::last_step`].
+fn end_step(store: &Store, key: &Key, end: &RunEnd) -> Result<(u64, Ending), Error> {
+    if !end.ends_at_overwhirling() {
+        return Ok((end.steps, Ending::Duration));
     }
-    let series = match store.trajectory(key).series(Some(target)) {
-        Ok(series) => series,
-        // A damaged series tells nothing; resuming repairs it and meets the overwhirl again.
-        Err(StoreError::Corrupt(_)) => return Ok(target),
-        Err(e) => return Err(e.into()),
-    };
-    Ok(series_end(&series, target, true))
-}
-
-/// The step a run heading for `target` ends at, from its stored `series`: `target`, or with
-/// `end_at_overwhirling` its first overwhirled sample at or before `target`
-/// ([`stages::overwhirl_step`]), if it has one.
-fn series_end(series: &TimeSeries, target: u64, end_at_overwhirling: bool) -> u64 {
-    if end_at_overwhirling {
-        stages::overwhirl_step(series).unwrap_or(target)
-    } else {
-        target
+    match store.trajectory(key).series(Some(end.last_step())) {
+        Ok(series) => Ok(end.end_of(&series)),
+        // A damaged series tells nothing; resuming repairs it and meets the end again.
+        Err(StoreError::Corrupt(_)) => Ok(end.end_of(&TimeSeries::new(stages::series_names())?)),
+        Err(e) => Err(e.into()),
     }
 }
 
-/// Whether run node `node` ends at overwhirling (`end_at_overwhirling`).
-fn ends_at_overwhirling(node: &Node) -> bool {
-    matches!(
-        node.task,
-        Task::Run {
-            end_at_overwhirling: true,
-            ..
-        }
-    )
-}
-
-/// The step run node `node` (trajectory `key`) ends at, as far as the store knows: its `steps`,
-/// or the step where it overwhirled ([`end_step`]).
-pub(crate) fn run_end(store: &Store, node: &Node, key: &Key) -> Result<u64, Error> {
-    let Task::Run { steps, .. } = node.task else {
+/// How run node `node` ends.
+fn node_end(node: &Node) -> RunEnd {
+    let Task::Run { end, .. } = node.task else {
         unreachable!("a run node")
     };
-    end_step(store, key, steps, ends_at_overwhirling(node))
+    end
 }
 
-/// Where finished run node `node` (trajectory `key`) ends ([`run_end`]) and its stored series
-/// up to there, read once: what the stages that read a finished run (analyze, a bisection's
-/// probes) need. Fails with [`StoreError::Corrupt`] if the series is damaged.
-fn ended_series(store: &Store, node: &Node, key: &Key) -> Result<(u64, TimeSeries), Error> {
-    let Task::Run { steps, .. } = node.task else {
-        unreachable!("a run node")
-    };
-    let mut series = store.trajectory(key).series(Some(steps))?;
-    let end = series_end(&series, steps, ends_at_overwhirling(node));
-    series.truncate_after(end);
-    Ok((end, series))
+/// The step run node `node` (trajectory `key`) ends at, as far as the store knows, and why
+/// ([`end_step`]).
+pub(crate) fn run_end(store: &Store, node: &Node, key: &Key) -> Result<(u64, Ending), Error> {
+    end_step(store, key, &node_end(node))
+}
+
+/// Where finished run node `node` (trajectory `key`) ends ([`run_end`]), why, and its stored
+/// series up to there, read once: what the stages that read a finished run (analyze, a
+/// bisection's probes) need. Fails with [`StoreError::Corrupt`] if the series is damaged.
+fn ended_series(store: &Store, node: &Node, key: &Key) -> Result<(u64, Ending, TimeSeries), Error> {
+    let end = node_end(node);
+    let mut series = store.trajectory(key).series(Some(end.last_step()))?;
+    let (last, ending) = end.end_of(&series);
+    series.truncate_after(last);
+    Ok((last, ending, series))
+}
+
+/// The analysis of a run that ended as `ending` ([`stages::analyze`]), with why it ended there.
+fn run_analysis(
+    series: &TimeSeries,
+    window_s: [f64; 2],
+    ending: Ending,
+) -> Result<Checkpoint, Error> {
+    let mut analysis = stages::analyze(series, window_s)?;
+    analysis.attrs["ending"] = json!(ending);
+    Ok(analysis)
 }
 
 /// The steps at which a run of `steps` steps saves a checkpoint, and must: every
@@ -858,14 +873,12 @@ impl<'a> Runner<'a> {
                     "parameter": b.parameter,
                     "bracket": b.bracket,
                     "iterations": b.iterations,
-                    "steps": b.steps,
+                    "steps": b.end.steps,
                     "window_s": b.window_s,
                     "scene": key_scene(&node.scene),
                     "input": input_digest,
                 });
-                if b.end_at_overwhirling {
-                    fields["end_at_overwhirling"] = json!(true);
-                }
+                end_fields(&mut fields, &b.end);
                 // Absent for the default, so outcome bisections keep the keys they had.
                 if b.decide == BisectDecide::GrowthRate {
                     fields["decide"] = json!(b.decide);
@@ -878,18 +891,9 @@ impl<'a> Runner<'a> {
             ),
             Task::Analyze { window_s } => {
                 let (out, _) = input.expect("analyze has an input");
-                let Task::Run {
-                    steps,
-                    end_at_overwhirling,
-                    ..
-                } = study.nodes[node.input.expect("checked").0].task
-                else {
-                    unreachable!("analyze starts from a run")
-                };
-                let mut fields = json!({"kind": "analyze", "analysis": stages::ANALYSIS_VERSION, "window_s": window_s, "run": out.key.as_str(), "steps": steps});
-                if end_at_overwhirling {
-                    fields["end_at_overwhirling"] = json!(true);
-                }
+                let end = node_end(&study.nodes[node.input.expect("checked").0]);
+                let mut fields = json!({"kind": "analyze", "analysis": stages::ANALYSIS_VERSION, "window_s": window_s, "run": out.key.as_str(), "steps": end.steps});
+                end_fields(&mut fields, &end);
                 if let Some(every) = mean_flow_cadence(study, node) {
                     fields["mean_flow"] =
                         json!({"version": flow::MEAN_FLOW_VERSION, "checkpoint_every": every});
@@ -965,15 +969,14 @@ impl<'a> Runner<'a> {
         };
         let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
         if let Task::Run {
-            steps,
+            end,
             checkpoint_every,
-            ..
         } = node.task
         {
             let initial =
                 self.input_state(study, node, &input.as_ref().expect("runs have inputs").0)?;
             return Ok(
-                match self.advance(node, &key, initial, steps, checkpoint_every)? {
+                match self.advance(node, &key, initial, end.last_step(), checkpoint_every)? {
                     Reached::Target(digest) => Some(Output { key, digest }),
                     Reached::Stopped(_) => None,
                 },
@@ -1010,8 +1013,8 @@ impl<'a> Runner<'a> {
             Task::Analyze { window_s } => {
                 let (p, _) = node.input.expect("checked");
                 let run = &input.as_ref().expect("checked").0;
-                let (end, series) = ended_series(self.store, &study.nodes[p], &run.key)?;
-                let analysis = stages::analyze(&series, *window_s)?;
+                let (end, ending, series) = ended_series(self.store, &study.nodes[p], &run.key)?;
+                let analysis = run_analysis(&series, *window_s, ending)?;
                 match mean_flow_cadence(study, node) {
                     Some(every) => {
                         let flow = self.mean_flow(study, p, run, *window_s, end, every)?;
@@ -1043,7 +1046,7 @@ impl<'a> Runner<'a> {
     fn input_step(&self, input: &Node, key: &Key, at: At) -> Result<u64, Error> {
         match at {
             At::Step(s) => Ok(s),
-            At::Result => run_end(self.store, input, key),
+            At::Result => Ok(run_end(self.store, input, key)?.0),
         }
     }
 
@@ -1109,11 +1112,12 @@ impl<'a> Runner<'a> {
         let q_out = self.output_of(study, q)?;
         let initial = self.input_state(study, node, &q_out)?;
         match self.advance(node, &out.key, initial, step, checkpoint_every)? {
-            Reached::Target(_) if ends_at_overwhirling(node) && traj.load(step).is_err() => {
+            Reached::Target(_) if traj.load(step).is_err() => {
+                let (end, ending) = run_end(self.store, node, &out.key)?;
                 Err(Error::Input(format!(
-                    "step {step} of `{}` cannot be reached: the run ended at step {} when its tip fell below the top of the motor part (end_at_overwhirling); start from an earlier step, or set `end_at_overwhirling = false` on `{}`",
+                    "step {step} of `{}` cannot be reached: the run {}; start from an earlier step, or change how `{}` ends (`end_at_overwhirling`, `until_decided`)",
                     node.id,
-                    end_step(self.store, &out.key, step, true)?,
+                    node_end(node).why(end, ending, node.scene.dt_s),
                     node.stage
                 )))
             }
@@ -1162,7 +1166,7 @@ impl<'a> Runner<'a> {
         checkpoint_every: u64,
     ) -> Result<Reached, Error> {
         let traj = self.store.trajectory(key);
-        let target = end_step(self.store, key, target, ends_at_overwhirling(node))?;
+        let target = target.min(run_end(self.store, node, key)?.0);
         // Reused only if every group up to the target verifies: what `whirl verify` reports
         // damaged is repaired here, as its remedy says.
         let check = traj.check(Some(target))?;
@@ -1207,7 +1211,7 @@ impl<'a> Runner<'a> {
         checkpoint_every: u64,
     ) -> Result<Reached, Error> {
         let traj = self.store.trajectory(key);
-        let end_at_overwhirling = ends_at_overwhirling(node);
+        let end = node_end(node);
         let mut lock = self.store.lock_reading(
             key,
             &LockOptions {
@@ -1271,6 +1275,16 @@ impl<'a> Runner<'a> {
                 ..initial
             },
         };
+        // A run that lasts until decided judges its whole series at each decision point: the
+        // tip heights and bend angles stored up to the resume step, then each new sample's.
+        let mut decision_series = match (&resume.from, end.until_decided) {
+            (Some((step, _)), Some(_)) => {
+                let stored = traj.series(Some(*step))?;
+                let col = |name| stored.column(name).unwrap_or(&[]).to_vec();
+                (col("tip_height_nm"), col("bend_angle_deg"))
+            }
+            _ => (Vec::new(), Vec::new()),
+        };
         for w in node.scene.warnings() {
             self.emit(Event::Warning(format!("run stage `{}`: {w}", node.id)));
         }
@@ -1307,7 +1321,9 @@ impl<'a> Runner<'a> {
             // A fresh trajectory: step 0 is the initial state, sampled and saved.
             let sample = crate::diagnostics::sample(&model, &mut state);
             rows.push(0, 0.0, &sample.values()[2..])?;
-            if end_at_overwhirling && stages::overwhirled(sample.tip_height_nm) {
+            decision_series.0.push(sample.tip_height_nm);
+            decision_series.1.push(sample.bend_angle_deg);
+            if end.ends_at_overwhirling() && stages::overwhirled(sample.tip_height_nm) {
                 target = 0;
             }
             traj.save(
@@ -1378,12 +1394,27 @@ impl<'a> Runner<'a> {
                     total: target,
                     time: state.time,
                 });
-                if end_at_overwhirling && stages::overwhirled(sample.tip_height_nm) {
+                if end.until_decided.is_some() {
+                    decision_series.0.push(sample.tip_height_nm);
+                    decision_series.1.push(sample.bend_angle_deg);
+                }
+                if end.ends_at_overwhirling() && stages::overwhirled(sample.tip_height_nm) {
                     // The outcome is decided: end here, with a checkpoint at this step.
                     self.emit(Event::Overwhirled {
                         node: node.id.clone(),
                         step: state.step,
                         total: target,
+                        time: state.time,
+                    });
+                    target = state.step;
+                } else if let Some(Ending::Decided { outcome }) =
+                    end.decide(state.step, &decision_series.0, &decision_series.1)
+                {
+                    // `until_decided`: end at this decision point, with a checkpoint here.
+                    self.emit(Event::Decided {
+                        node: node.id.clone(),
+                        step: state.step,
+                        outcome,
                         time: state.time,
                     });
                     target = state.step;
@@ -1478,9 +1509,8 @@ impl<'a> Runner<'a> {
             kind: crate::study::StageKind::Run,
             scene,
             task: Task::Run {
-                steps: probe.task.steps,
+                end: probe.task.end,
                 checkpoint_every: probe.task.checkpoint_every,
-                end_at_overwhirling: probe.task.end_at_overwhirling,
             },
             input: None,
         };
@@ -1495,7 +1525,7 @@ impl<'a> Runner<'a> {
             &run,
             &key,
             state,
-            probe.task.steps,
+            probe.task.end.last_step(),
             probe.task.checkpoint_every,
         ) {
             Ok(Reached::Target(_)) => None,
@@ -1503,8 +1533,8 @@ impl<'a> Runner<'a> {
             Err(Error::Step(e)) => Some(e.to_string()),
             Err(e) => return Err(e),
         };
-        let (_, series) = ended_series(self.store, &run, &key)?;
-        Self::analysed_probe(probe, value, &key, &series, failure)
+        let (_, ending, series) = ended_series(self.store, &run, &key)?;
+        Self::analysed_probe(probe, value, &key, &series, ending, failure)
     }
 
     /// The probe at `value` from the `series` of its run (trajectory `key`) up to its end, or
@@ -1514,9 +1544,10 @@ impl<'a> Runner<'a> {
         value: f64,
         key: &Key,
         series: &TimeSeries,
+        ending: Ending,
         failure: Option<String>,
     ) -> Result<ProbeResult, Error> {
-        let analysis = stages::analyze(series, probe.task.window_s)?.attrs;
+        let analysis = run_analysis(series, probe.task.window_s, ending)?.attrs;
         Ok(ProbeResult {
             value,
             outcome: match &failure {
@@ -1553,7 +1584,7 @@ impl<'a> Runner<'a> {
             keys.push(key.clone());
             // The series read once, for where the run ends and for its analysis; a damaged
             // one counts as not at its end: resuming the bisection repairs it.
-            let (end, series) = match ended_series(self.store, &run, &key) {
+            let (end, ending, series) = match ended_series(self.store, &run, &key) {
                 Ok(ended) => ended,
                 Err(Error::Store(StoreError::Corrupt(_))) => return Ok(None),
                 Err(e) => return Err(e),
@@ -1561,7 +1592,7 @@ impl<'a> Runner<'a> {
             if self.store.trajectory(&key).load(end).is_err() {
                 return Ok(None);
             }
-            Self::analysed_probe(&probe, value, &key, &series, None).map(Some)
+            Self::analysed_probe(&probe, value, &key, &series, ending, None).map(Some)
         })?;
         let status = match &walk.end {
             Ok(status) => status.clone(),
@@ -1691,6 +1722,7 @@ impl<'a> Runner<'a> {
                     key: None,
                     state: NodeState::Waiting,
                     end_step: None,
+                    ending: None,
                     why,
                     warnings: run_warnings(node, with_stability),
                     stability: estimate(self, node, None)?,
@@ -1708,12 +1740,13 @@ impl<'a> Runner<'a> {
             // What `whirl run` repairs of a stored output (as `whirl verify` says it).
             let mut damage = Vec::new();
             let (state, digest) = match node.task {
-                Task::Run { steps, .. } => {
+                Task::Run { end: run, .. } => {
+                    let steps = run.last_step();
                     let traj = self.store.trajectory(&key);
-                    let last = run_end(self.store, node, &key)?;
+                    let (last, ending) = run_end(self.store, node, &key)?;
                     match traj.load(last) {
                         Ok(cp) => {
-                            end = Some(last);
+                            end = Some((last, ending));
                             damage = traj.check(Some(last))?.damaged;
                             (NodeState::Done, Some(cp.content_digest()))
                         }
@@ -1782,9 +1815,11 @@ impl<'a> Runner<'a> {
             }
             let why = match &state {
                 NodeState::Done => match (end, &node.task) {
-                    (Some(e), Task::Run { steps, .. }) if e < *steps => format!(
-                        "done: ended at step {e} of {steps}, where the tip fell below the top of the motor part (end_at_overwhirling)"
-                    ),
+                    (Some((e, ending)), Task::Run { end: run, .. })
+                        if ending != Ending::Duration =>
+                    {
+                        format!("done: {}", run.why(e, ending, node.scene.dt_s))
+                    }
                     _ => "done: reused".to_string(),
                 },
                 NodeState::Partial { step, total } => {
@@ -1820,7 +1855,8 @@ impl<'a> Runner<'a> {
                 kind: node.kind.name().into(),
                 key: Some(key.as_str().to_string()),
                 state,
-                end_step: end,
+                end_step: end.map(|(e, _)| e),
+                ending: end.map(|(_, ending)| ending),
                 why,
                 warnings: run_warnings(node, with_stability),
                 stability,
@@ -1862,9 +1898,10 @@ impl<'a> Runner<'a> {
         let Bisection {
             parameter,
             decide,
-            steps,
+            end,
             ..
         } = b.task;
+        let steps = end.last_step();
         if b.keys.is_empty() {
             return Ok(None);
         }
@@ -2008,9 +2045,12 @@ mod tests {
             bracket: [1.0, 2.0],
             iterations,
             decide: BisectDecide::Outcome,
-            steps: 10,
+            end: RunEnd {
+                steps: 10,
+                end_at_overwhirling: true,
+                until_decided: None,
+            },
             checkpoint_every: 10,
-            end_at_overwhirling: true,
             window_s: [2.0, 6.0],
         };
         let at = |probes: &[f64], sides| Walk {
@@ -2044,9 +2084,12 @@ mod tests {
             bracket: [1.0, 2.0],
             iterations: 3,
             decide: BisectDecide::GrowthRate,
-            steps: 10,
+            end: RunEnd {
+                steps: 10,
+                end_at_overwhirling: true,
+                until_decided: None,
+            },
             checkpoint_every: 10,
-            end_at_overwhirling: true,
             window_s: [2.0, 6.0],
         };
         // Relaxing below 1.25, growing above 1.75, and in between a whole window's slope the

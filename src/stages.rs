@@ -398,7 +398,7 @@ pub fn perturb(model: &Model, state: &State, bend_per_nm: f64) -> State {
 }
 
 /// The outcome of a run, by the criterion of the paper's section 6 ([`classify`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Outcome {
     /// The tip fell below the top of the motor part at some time: overwhirling (Fig. 11).
@@ -417,7 +417,7 @@ pub enum Outcome {
 
 /// The version of the analysis ([`analyze`], [`classify`], [`frequency_window`]): in the keys of
 /// analyze and bisect stages, bumped when what they compute changes, so old results are not reused.
-pub const ANALYSIS_VERSION: u32 = 5;
+pub const ANALYSIS_VERSION: u32 = 6;
 
 /// The criterion [`classify`] applies, as stored with every analysis.
 pub const OUTCOME_CRITERION: &str = "overwhirling if the tip falls below the top of the motor part (tip height < 0) at any sample; twirling if, over the last quarter of the run, the bend angle stays below half its initial value and below 10 degrees; whirling (steady, large amplitude) if, over the last half, the bend angle stays above 45 degrees and the mean bend of the last quarter is within 10 % of the mean of the quarter before; otherwise undecided";
@@ -479,6 +479,16 @@ pub fn classify(tip_height_nm: &[f64], bend_angle_deg: &[f64]) -> Outcome {
 }
 
 impl Outcome {
+    /// The outcome's name, as stored in analyses.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Overwhirling => "overwhirling",
+            Outcome::Twirling => "twirling",
+            Outcome::Whirling => "whirling",
+            Outcome::Undecided => "undecided",
+        }
+    }
+
     /// The motion left twirling: overwhirling or a steady whirl (the side of the boundary a
     /// bisection keeps above).
     pub fn left_twirling(name: &str) -> bool {

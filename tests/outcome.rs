@@ -5,6 +5,7 @@
 
 use whirl::stages::{analyze, classify, series_names, Outcome};
 use whirl::store::TimeSeries;
+use whirl::study::{Ending, RunEnd, UntilDecided};
 
 /// A tip well above the motor at every sample.
 const HIGH: f64 = 50.0;
@@ -75,27 +76,31 @@ fn overwhirling_below_a_tip_height_of_0() {
 /// The stored analysis applies the same criterion to a run's series: the outcome and the
 /// overwhirl time of a series whose tip dips below the motor at one sample, and the twirl of one
 /// that relaxes to just below 10 degrees.
+/// A series of the bend angles `bend` (deg) and tip heights `height` (nm), sample i at step
+/// 200 i and time 1 ms i, the motor turning at 60 rad/s and the tip's distance from the axis
+/// falling at 2 /s.
+fn series(bend: &[f64], height: &[f64]) -> TimeSeries {
+    let names = series_names();
+    let mut ts = TimeSeries::new(names).unwrap();
+    for (i, (&b, &h)) in bend.iter().zip(height).enumerate() {
+        let t = 1e-3 * i as f64;
+        let values: Vec<f64> = names
+            .iter()
+            .map(|&n| match n {
+                "motor_angle_rad" => 60.0 * t,
+                "tip_height_nm" => h,
+                "bend_angle_deg" => b,
+                "tip_distance_from_axis_nm" => 10.0 * (-2.0 * t).exp(),
+                _ => 1.0,
+            })
+            .collect();
+        ts.push(i as u64 * 200, t, &values).unwrap();
+    }
+    ts
+}
+
 #[test]
 fn the_analysis_of_a_series_applies_the_criterion() {
-    let series = |bend: &[f64], height: &[f64]| {
-        let names = series_names();
-        let mut ts = TimeSeries::new(names).unwrap();
-        for (i, (&b, &h)) in bend.iter().zip(height).enumerate() {
-            let t = 1e-3 * i as f64;
-            let values: Vec<f64> = names
-                .iter()
-                .map(|&n| match n {
-                    "motor_angle_rad" => 60.0 * t,
-                    "tip_height_nm" => h,
-                    "bend_angle_deg" => b,
-                    "tip_distance_from_axis_nm" => 10.0 * (-2.0 * t).exp(),
-                    _ => 1.0,
-                })
-                .collect();
-            ts.push(i as u64 * 200, t, &values).unwrap();
-        }
-        ts
-    };
     let relaxed = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
     let a = analyze(&series(&relaxed, &[HIGH; 8]), [0.0, 1.0]).unwrap();
     assert_eq!(a.attrs["outcome"], "twirling", "{}", a.attrs);
@@ -110,4 +115,82 @@ fn the_analysis_of_a_series_applies_the_criterion() {
     let a = analyze(&series(&relaxed, &dipped), [0.0, 1.0]).unwrap();
     assert_eq!(a.attrs["outcome"], "overwhirling", "{}", a.attrs);
     assert_eq!(a.attrs["overwhirl_time_s"].as_f64(), Some(1e-3 * 5.0));
+}
+
+/// A run that lasts until decided ends at its first decision point (a multiple of its
+/// checkpoint cadence at or past its duration) where the series up to it is decided by the
+/// analysis's criterion; not before its duration, though the series is decided there; at its
+/// longest duration when nothing decides; at an overwhirl whenever it comes. A run without
+/// `until_decided` ends at its duration.
+#[test]
+fn a_run_until_decided_ends_at_its_first_decided_decision_point() {
+    // Samples every 200 steps: a bend relaxing from 30 degrees to 4 by sample 6 and staying.
+    let relaxing: Vec<f64> = (0..40)
+        .map(|i| if i < 6 { 30.0 - 4.4 * i as f64 } else { 4.0 })
+        .collect();
+    let high = vec![HIGH; 40];
+    let until = |steps, longest_steps| RunEnd {
+        steps,
+        end_at_overwhirling: false,
+        until_decided: Some(UntilDecided {
+            longest_steps,
+            every: 800,
+        }),
+    };
+    let ts = series(&relaxing, &high);
+    // Decided over the samples up to step 800 (0..=4: the last quarter, sample 4, at 12.4
+    // degrees, is above 10)? No; up to 1600 (samples 0..=8: the last two at 4): yes. With its
+    // duration at 800 the decision points are 800, 1600, ...: it ends at 1600.
+    assert_eq!(
+        until(800, 7000).end_of(&ts),
+        (
+            1600,
+            Ending::Decided {
+                outcome: Outcome::Twirling
+            }
+        )
+    );
+    // Not before its duration: from 4000 the first decision point is 4000.
+    assert_eq!(
+        until(4000, 7000).end_of(&ts).0,
+        4000,
+        "decided at its duration, no earlier"
+    );
+    // A duration between checkpoints is a decision point itself.
+    assert_eq!(until(3000, 7000).end_of(&ts).0, 3000);
+    // Undecided (a bend that stays at 30 degrees) to the longest duration.
+    let steady = vec![30.0; 40];
+    assert_eq!(
+        until(800, 7000).end_of(&series(&steady, &high)),
+        (7000, Ending::Longest)
+    );
+    // An overwhirl ends the run at its sample, before any decision point.
+    let mut dipped = high.clone();
+    dipped[3] = -1.0;
+    assert_eq!(
+        until(800, 7000).end_of(&series(&steady, &dipped)),
+        (600, Ending::Overwhirled)
+    );
+    // Without until_decided: the duration, whatever the series says (and the overwhirl only
+    // with end_at_overwhirling).
+    let plain = RunEnd {
+        steps: 2000,
+        end_at_overwhirling: false,
+        until_decided: None,
+    };
+    assert_eq!(
+        plain.end_of(&series(&steady, &dipped)),
+        (2000, Ending::Duration)
+    );
+    let ends_at_overwhirl = RunEnd {
+        end_at_overwhirling: true,
+        ..plain
+    };
+    assert_eq!(
+        ends_at_overwhirl.end_of(&series(&steady, &dipped)),
+        (600, Ending::Overwhirled)
+    );
+    // A series short of the first decided point gives the longest duration to head for.
+    let short = series(&relaxing[..5], &high[..5]);
+    assert_eq!(until(800, 7000).end_of(&short), (7000, Ending::Longest));
 }

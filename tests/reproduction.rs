@@ -346,7 +346,11 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
         assert!(bytes.starts_with(b"\x89PNG"), "{fig}");
         assert!(md.contains(&format!("](table2-quick/{fig})")), "{fig}");
     }
-    assert!(md.contains(&format!("{ended} (ended at overwhirling, of 50000)")));
+    assert!(md.contains(&format!(
+        "| {ended} | {:.4} | overwhirled at {:.2} s (step {ended}): the tip fell below the top of the motor part |",
+        ended as f64 * 5e-6,
+        ended as f64 * 5e-6
+    )));
     // The probes' runs are in the runs table, each trajectory once: the ends are the sweep's,
     // the shared midpoint the outcome bisection's.
     let mid = onset_probes[2]["value"].as_f64().unwrap();
@@ -369,7 +373,8 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains(&format!("cannot be reached: the run ended at step {ended}")),
+        err.contains("cannot be reached: the run overwhirled at")
+            && err.contains(&format!("(step {ended}): the tip fell below")),
         "{err}"
     );
     // Without end_at_overwhirling on `twirl`, the overwhirled run's trajectory continues from

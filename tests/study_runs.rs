@@ -223,6 +223,113 @@ fn branches_share_the_warmup_and_lengthening_computes_only_the_added_steps() {
     assert!(plan(&d.store(), &longer).iter().all(|r| r.2 == "done"));
 }
 
+/// The half-length filament (32^3, ros2) bent 23 degrees at a motor force far below its
+/// onset: the bend relaxes, and the run, lasting until decided, ends when it twirls.
+const UNTIL_DECIDED: &str = r#"
+version = 1
+name = "until"
+
+[scene]
+grid = 32
+box_nm = 230.0
+inertia = false
+advection = false
+initial_bend_per_nm = 4e-3
+integrator = "ros2"
+dt_s = 1e-4
+diagnostics_every = 10
+motor_force_dyne = 2.5e-12
+lattice = { subunits_per_layer = 300 }
+
+[[stage]]
+id = "filament"
+kind = "lattice"
+
+[[stage]]
+id = "relax"
+kind = "run"
+from = "filament"
+duration_s = 0.05
+checkpoint_every_s = 0.01
+until_decided = true
+longest_duration_s = 2.0
+
+[[stage]]
+id = "outcome"
+kind = "analyze"
+from = "relax"
+window_s = [0.0, 0.05]
+"#;
+
+/// A run with `until_decided` goes past its duration to the first checkpoint where its outcome
+/// is decided and ends there; the analysis says so. Its key is its trajectory's: run first for
+/// its duration only, then until decided, it continues the shorter run and ends at the same
+/// step, bit for bit.
+#[test]
+fn a_run_until_decided_ends_where_decided_and_continues_a_shorter_run() {
+    let d = Dir::new("until");
+    let until = d.study(UNTIL_DECIDED);
+    let executed = run_steps(&d.store(), &[until.to_str().unwrap()]);
+    let out = whirl(&d.store(), &["plan", until.to_str().unwrap(), "--json"]);
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let row = |id: &str| {
+        rows.as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["node"] == id)
+            .unwrap()
+            .clone()
+    };
+    let relax = row("relax");
+    assert_eq!(relax["state"], "done", "{relax}");
+    assert_eq!(
+        relax["ending"],
+        serde_json::json!({"reason": "decided", "outcome": "twirling"}),
+        "{relax}"
+    );
+    let end = relax["end_step"].as_u64().unwrap();
+    assert!(
+        end > 500 && end < 20000 && end % 100 == 0,
+        "ends at a checkpoint past its 500 steps, before its longest 20000: {end}"
+    );
+    assert_eq!(executed, end, "no step past the decision");
+    assert!(
+        relax["why"].as_str().unwrap().contains("decided twirling"),
+        "{relax}"
+    );
+    let store = Store::open_existing(d.store()).unwrap();
+    let analysis: Key = row("outcome")["key"].as_str().unwrap().parse().unwrap();
+    let whirl::store::Lookup::Found(a) = store.load_result(&analysis).unwrap() else {
+        panic!("the analysis is stored")
+    };
+    assert_eq!(a.attrs["outcome"], "twirling", "{}", a.attrs);
+    assert_eq!(a.attrs["ending"]["reason"], "decided", "{}", a.attrs);
+    assert!((a.attrs["run_end_s"].as_f64().unwrap() - end as f64 * 1e-4).abs() < 1e-9);
+
+    // The same trajectory for its 500 steps, then until decided.
+    let d2 = Dir::new("until-continued");
+    let plain =
+        d2.study(&UNTIL_DECIDED.replace("until_decided = true\nlongest_duration_s = 2.0\n", ""));
+    assert_eq!(run_steps(&d2.store(), &[plain.to_str().unwrap()]), 500);
+    let key = key_of(&plan(&d2.store(), &plain), "relax");
+    assert_eq!(
+        key.as_str(),
+        relax["key"].as_str().unwrap(),
+        "one trajectory key"
+    );
+    let until2 = d2.study(UNTIL_DECIDED);
+    assert_eq!(
+        run_steps(&d2.store(), &[until2.to_str().unwrap()]),
+        end - 500,
+        "continues the shorter run"
+    );
+    assert_eq!(
+        trajectory_at(&d2.store(), &key, end),
+        trajectory_at(&d.store(), &key, end),
+        "ends where the run in one go ended, bit for bit"
+    );
+}
+
 /// The checkpoint cadence is not in any key: a study that differs only in it plans the same
 /// keys, finds everything done and computes nothing; computed afresh with the other cadence,
 /// the runs end bit for bit where the first ones did, with their checkpoints where the new

@@ -73,7 +73,13 @@ fn a_good_study_expands_into_a_dag_with_sweeps() {
     assert_eq!(after.id, "after[bend_per_nm=0.002,motor_force_dyne=2e-12]");
     assert_eq!(after.scene.motor_force_dyne, 2e-12);
     assert_eq!(after.scene.grid, 32, "inherits the study's scene");
-    assert!(matches!(after.task, Task::Run { steps: 400, .. }));
+    assert!(matches!(
+        after.task,
+        Task::Run {
+            end: study::RunEnd { steps: 400, .. },
+            ..
+        }
+    ));
 }
 
 #[test]
@@ -226,6 +232,38 @@ fn bad_studies_name_the_line_column_and_fix() {
         (11, 11),
         "changes the scene's `lattice`",
     )]);
+    let after = |extra: &str| {
+        GOOD.replace(
+            "duration_s = 0.002\n",
+            &format!("duration_s = 0.002\n{extra}"),
+        )
+    };
+    let cases = cases.chain([
+        (
+            "until_decided without its longest duration",
+            after("until_decided = true\n"),
+            (29, 1),
+            "needs `longest_duration_s`",
+        ),
+        (
+            "a longest duration without until_decided",
+            after("longest_duration_s = 0.01\n"),
+            (29, 1),
+            "add `until_decided = true` or remove it",
+        ),
+        (
+            "a longest duration not past the duration",
+            after("until_decided = true\nlongest_duration_s = 0.002\n"),
+            (30, 1),
+            "must exceed `duration_s` = 0.002 s",
+        ),
+        (
+            "until_decided deciding between samples",
+            after("until_decided = true\nlongest_duration_s = 0.01\ncheckpoint_every_s = 0.0003\n"),
+            (31, 1),
+            "not a multiple of the",
+        ),
+    ]);
     for (name, text, (line, column), fragment) in cases {
         let e = parse(&text).expect_err(name);
         let msg = e.to_string();
@@ -268,7 +306,7 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
         s.nodes
             .iter()
             .map(|n| match n.task {
-                Task::Run { steps, .. } => steps,
+                Task::Run { end, .. } => end.steps,
                 _ => 0,
             })
             .sum()
@@ -310,7 +348,7 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
             let durations: Vec<f64> = nodes
                 .iter()
                 .map(|n| match n.task {
-                    Task::Run { steps, .. } => steps as f64 * n.scene.dt_s,
+                    Task::Run { end, .. } => end.steps as f64 * n.scene.dt_s,
                     _ => unreachable!(),
                 })
                 .collect();

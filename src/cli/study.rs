@@ -170,6 +170,20 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
                 "{node}: overwhirled at step {step} of {total} ({time:.4} s): the tip fell below the top of the motor part; the run ends here (end_at_overwhirling)"
             );
         }
+        Event::Decided {
+            node,
+            step,
+            outcome,
+            time,
+        } => {
+            if let Some(b) = bar.take() {
+                b.finish();
+            }
+            println!(
+                "{node}: decided at step {step} ({time:.4} s): {}; the run ends here (until_decided)",
+                outcome.name()
+            );
+        }
         Event::Speculating {
             node,
             waits_for,

@@ -26,8 +26,9 @@ use std::path::{Path, PathBuf};
 use crate::runner::{NodeState, PlanRow, Runner};
 use crate::stages::StabilityAttrs;
 use crate::store::{Checkpoint, Key, Lookup, Store, TimeSeries};
-use crate::study::{Bisection, ReportKind, Study, Task};
+use crate::study::{Bisection, Ending, ReportKind, Study, Task};
 use crate::Error;
+use serde::Deserialize as _;
 
 /// The report being written: Markdown text and the folder its figures go to.
 pub struct Report {
@@ -357,6 +358,17 @@ pub fn write(store: &Store, studies: &[Study], out: &Path) -> Result<PathBuf, Er
         env!("CARGO_PKG_VERSION"),
         store.root().display()
     ));
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    report.paragraph(&format!(
+        "Written {} by whirl at commit {} (tree {}) on {} with {} cores. Each study's runs table gives the wall and CPU time of every run and their totals.",
+        crate::store::provenance::iso8601_utc(now),
+        crate::store::provenance::COMMIT,
+        crate::store::provenance::TREE,
+        crate::store::provenance::Provenance::current().host,
+        std::thread::available_parallelism().map_or(1, |n| n.get()),
+    ));
     for study in studies {
         let view = StudyView::new(store, study)?;
         report.study(study)?;
@@ -387,15 +399,12 @@ fn section(kind: ReportKind, view: &StudyView, report: &mut Report) -> Result<()
 /// runs), each at the probe's end (a trajectory shared by probes of different lengths is
 /// listed at each end).
 fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
-    let row = |id: &str, r: &RunInfo, target: u64| {
+    let row = |id: &str, r: &RunInfo, why: String| {
         vec![
             format!("`{id}`"),
-            if r.steps < target {
-                format!("{} (ended at overwhirling, of {target})", r.steps)
-            } else {
-                r.steps.to_string()
-            },
+            r.steps.to_string(),
             format!("{:.4}", r.simulated_s),
+            why,
             format!("{:.1}", r.wall_s),
             format!("{:.1}", r.cpu_s),
             format!("{:.3}", 1e3 * r.cpu_s / r.steps.max(1) as f64),
@@ -404,27 +413,32 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     let mut rows = Vec::new();
     let mut listed = std::collections::HashSet::new();
     for (i, node) in view.study.nodes.iter().enumerate() {
-        let Task::Run { steps, .. } = node.task else {
+        let Task::Run { end, .. } = node.task else {
             continue;
         };
-        rows.push(match (view.run_info(i)?, view.done_key(i)) {
-            (Some(r), Some(key)) => {
-                listed.insert((key.as_str().to_string(), r.steps));
-                row(&node.id, &r, steps)
-            }
-            _ => vec![
-                format!("`{}`", node.id),
-                view.missing(i),
-                String::new(),
-                String::new(),
-                String::new(),
-                String::new(),
-            ],
-        });
+        rows.push(
+            match (view.run_info(i)?, view.done_key(i), view.rows[i].ending) {
+                (Some(r), Some(key), Some(ending)) => {
+                    listed.insert((key.as_str().to_string(), r.steps));
+                    row(&node.id, &r, end.why(r.steps, ending, node.scene.dt_s))
+                }
+                _ => vec![
+                    format!("`{}`", node.id),
+                    view.missing(i),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                    String::new(),
+                ],
+            },
+        );
     }
     for (i, node) in view.study.nodes.iter().enumerate() {
         let Task::Bisect(Bisection {
-            parameter, steps, ..
+            parameter,
+            end: probe_end,
+            ..
         }) = node.task
         else {
             continue;
@@ -433,10 +447,11 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             continue;
         };
         for p in result["probes"].as_array().into_iter().flatten() {
-            let (Some(key), Some(end_s), Some(value)) = (
+            let (Some(key), Some(end_s), Some(value), Ok(ending)) = (
                 p["run_key"].as_str().and_then(|k| k.parse::<Key>().ok()),
                 p["analysis"]["run_end_s"].as_f64(),
                 p["value"].as_f64(),
+                Ending::deserialize(&p["analysis"]["ending"]),
             ) else {
                 continue;
             };
@@ -446,16 +461,34 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             }
             let cp = view.store.trajectory(&key).load(end)?;
             let id = crate::runner::probe_id(&node.id, parameter, value);
-            rows.push(row(&id, &RunInfo::at(end, &cp), steps));
+            let why = probe_end.why(end, ending, node.scene.dt_s);
+            rows.push(row(&id, &RunInfo::at(end, &cp), why));
         }
     }
     if !rows.is_empty() {
+        let total = |column: usize| -> f64 {
+            rows.iter()
+                .filter_map(|r| r.get(column).and_then(|c| c.parse::<f64>().ok()))
+                .sum()
+        };
+        let (simulated, wall, cpu) = (total(2), total(4), total(5));
         report.heading(3, "Runs");
+        let done = rows
+            .iter()
+            .filter(|r| r.get(4).is_some_and(|c| c.parse::<f64>().is_ok()))
+            .count();
+        report.paragraph(&format!(
+            "{done} runs done of {}; in all {simulated:.2} s simulated in {wall:.0} s of wall time ({:.2} h) and {cpu:.0} s of CPU time ({:.2} h), summed over the done runs as their checkpoints record them (all sessions).",
+            rows.len(),
+            wall / 3600.0,
+            cpu / 3600.0
+        ));
         report.table(
             &[
                 "run",
                 "steps",
                 "simulated (s)",
+                "why it stopped",
                 "wall (s)",
                 "CPU (s)",
                 "CPU per step (ms)",

@@ -152,7 +152,7 @@ fn probe(view: &StudyView, i: usize, missing: &mut Vec<String>) -> Result<Probe,
     let (ran, fate) = match view.state(i) {
         NodeState::Done => {
             let steps = match node.task {
-                Task::Run { steps, .. } => steps,
+                Task::Run { end, .. } => end.steps,
                 _ => 0,
             };
             (Some(true), format!("ran all {steps} steps"))

@@ -11,8 +11,10 @@ use super::{paper, Report, StudyView};
 use crate::elastic::moduli::critical_frequencies;
 use crate::scene::Scene;
 use crate::store::{Key, TimeSeries};
+use crate::study::{Ending, Task};
 use crate::units::nm;
 use crate::Error;
+use serde::Deserialize as _;
 use serde_json::Value;
 
 /// The theory the runs are compared with, for one scene and the measured moduli.
@@ -101,7 +103,7 @@ pub fn theory_of(view: &StudyView, scene: &Scene) -> Result<Option<Theory>, Erro
 }
 
 /// The columns of a case table after those that name the case ([`Case::outcome_cells`]).
-pub const OUTCOME_COLUMNS: [&str; 7] = [
+pub const OUTCOME_COLUMNS: [&str; 8] = [
     "outcome",
     GROWTH_RATE_COLUMN,
     "motor frequency (Hz)",
@@ -109,6 +111,7 @@ pub const OUTCOME_COLUMNS: [&str; 7] = [
     "final bend (deg)",
     "tip below motor at (s)",
     "run (s)",
+    "why it stopped",
 ];
 
 /// The header of the growth rate column of a case table ([`growth_rate_cell`]).
@@ -194,8 +197,11 @@ pub struct Case {
     pub key: Key,
     /// The run's time series.
     pub series: TimeSeries,
-    /// The last step of its run (its target, or where it ended at overwhirling).
+    /// The last step of its run (its target, or where it ended at overwhirling, or was
+    /// decided).
     pub end_step: u64,
+    /// Why its run stopped there ([`crate::study::RunEnd::why`]).
+    pub why_stopped: String,
 }
 
 impl Case {
@@ -219,6 +225,7 @@ impl Case {
             fmt_opt(self.num("final_bend_angle_deg"), 1),
             fmt_opt(self.num("overwhirl_time_s"), 3),
             fmt_opt(self.num("run_end_s"), 3),
+            self.why_stopped.clone(),
         ]
     }
 
@@ -255,6 +262,11 @@ pub fn cases(
             continue;
         };
         let scene = view.study.nodes[p].scene.clone();
+        let Task::Run { end, .. } = view.study.nodes[p].task else {
+            unreachable!("validated: an analyze stage reads a run")
+        };
+        let why_stopped = Ending::deserialize(&cp.attrs["ending"])
+            .map_or("-".into(), |e| end.why(end_step, e, scene.dt_s));
         out.push(Case {
             force: scene.motor_force_dyne,
             value: value_of(view.study, p),
@@ -263,6 +275,7 @@ pub fn cases(
             key,
             series,
             end_step,
+            why_stopped,
         });
     }
     out.sort_by(|a, b| a.value.total_cmp(&b.value));
@@ -328,6 +341,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 fmt_opt(c.num("overwhirl_time_s"), 3),
                 fmt_opt(c.num("max_bend_angle_deg"), 1),
                 fmt_opt(c.num("run_end_s"), 3),
+                c.why_stopped.clone(),
             ]
         })
         .collect();
@@ -343,6 +357,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             "tip below motor at (s)",
             "largest bend (deg)",
             "run (s)",
+            "why it stopped",
         ],
         &rows,
     );

@@ -238,6 +238,16 @@ pub struct StageSpec {
     /// of a run's key: the trajectory is shared with runs that go on. Default false.
     #[serde(default)]
     pub end_at_overwhirling: Option<bool>,
+    /// `run`, `bisect` (deciding by outcome): go on past `duration_s` until the outcome is
+    /// decided, by the criterion the analysis applies (overwhirling, twirling or a steady whirl),
+    /// looked at on each checkpoint from `duration_s` on, and at most to `longest_duration_s`.
+    /// Ends at an overwhirl. Not part of a run's key: a run that goes on continues the shorter
+    /// one. Default false.
+    #[serde(default)]
+    pub until_decided: Option<bool>,
+    /// `run`, `bisect` with `until_decided = true`: the longest the run may go on (s).
+    #[serde(default)]
+    pub longest_duration_s: Option<f64>,
     /// `perturb`: curvature of the bend applied to the free part (1/nm).
     #[serde(default)]
     pub bend_per_nm: Option<f64>,

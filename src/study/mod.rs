@@ -4,6 +4,7 @@
 //! be valid.
 
 pub mod file;
+pub mod run_end;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -14,6 +15,7 @@ use crate::elastic::moduli::ModuliParams;
 use crate::scene::Scene;
 pub use file::{BisectDecide, BisectParameter, ReportKind, StageKind};
 use file::{FromSpec, StageSpec, StudyFile, FORMAT_VERSION};
+pub use run_end::{Ending, RunEnd, UntilDecided};
 
 /// A study file that cannot be used, with where and why.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -45,15 +47,12 @@ pub enum Task {
     Lattice,
     /// Measure the moduli.
     Moduli(ModuliParams),
-    /// Integrate to `steps`, saving a checkpoint every `checkpoint_every` steps.
+    /// Integrate to where `end` says, saving a checkpoint every `checkpoint_every` steps.
     Run {
-        /// Steps from the start of the trajectory.
-        steps: u64,
+        /// Where the run ends.
+        end: RunEnd,
         /// Steps between checkpoints.
         checkpoint_every: u64,
-        /// End at the first sample where the tip is below the top of the motor part
-        /// ([`crate::stages::overwhirled`]) instead of at `steps`.
-        end_at_overwhirling: bool,
     },
     /// Bend the free part of the input state.
     Perturb {
@@ -82,12 +81,10 @@ pub struct Bisection {
     pub iterations: u32,
     /// What decides a probe's side of the boundary.
     pub decide: BisectDecide,
-    /// Steps of each probe run.
-    pub steps: u64,
+    /// Where each probe run ends, as a run stage's.
+    pub end: RunEnd,
     /// Steps between a probe's checkpoints.
     pub checkpoint_every: u64,
-    /// Each probe run ends when it overwhirls, as a run's `end_at_overwhirling`.
-    pub end_at_overwhirling: bool,
     /// The analysis window [start, end] (s).
     pub window_s: [f64; 2],
 }
@@ -530,10 +527,12 @@ fn check_fields(src: &Source, s: &StageSpec) -> Result<(), StudyError> {
     let id = s.id.get_ref();
     const RUNS: &[StageKind] = &[StageKind::Run, StageKind::Bisect];
     const BISECT: &[StageKind] = &[StageKind::Bisect];
-    let fields: [(&str, bool, &[StageKind]); 10] = [
+    let fields: [(&str, bool, &[StageKind]); 12] = [
         ("duration_s", s.duration_s.is_some(), RUNS),
         ("checkpoint_every_s", s.checkpoint_every_s.is_some(), RUNS),
         ("end_at_overwhirling", s.end_at_overwhirling.is_some(), RUNS),
+        ("until_decided", s.until_decided.is_some(), RUNS),
+        ("longest_duration_s", s.longest_duration_s.is_some(), RUNS),
         (
             "bend_per_nm",
             s.bend_per_nm.is_some(),
@@ -751,7 +750,8 @@ fn at_step(
         (None, Some(t)) => (t / input.scene.dt_s).round() as u64,
         (None, None) => unreachable!("checked: exactly one of step and time_s"),
     };
-    if let Task::Run { steps, .. } = input.task {
+    if let Task::Run { end, .. } = input.task {
+        let steps = end.steps;
         if step > steps {
             return Err(src.error(
                 from.span().start,
@@ -822,15 +822,15 @@ fn check_window_in_run(
 ) -> Result<(), StudyError> {
     let (window_s, steps, run_scene, run) = match (task, input) {
         (Task::Analyze { window_s }, Some(node)) => match node.task {
-            Task::Run { steps, .. } => (
+            Task::Run { end, .. } => (
                 *window_s,
-                steps,
+                end.steps,
                 &node.scene,
                 format!("its run `{}`", node.stage),
             ),
             _ => return Ok(()),
         },
-        (Task::Bisect(b), _) => (b.window_s, b.steps, scene, "its probe runs".to_string()),
+        (Task::Bisect(b), _) => (b.window_s, b.end.steps, scene, "its probe runs".to_string()),
         _ => return Ok(()),
     };
     let run_end_s = steps as f64 * run_scene.dt_s;
@@ -849,35 +849,38 @@ fn check_window_in_run(
     Ok(())
 }
 
-/// A run's (or a bisect probe's) steps and checkpoint cadence from `duration_s` and
-/// `checkpoint_every_s`.
-fn run_steps(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<(u64, u64), StudyError> {
+/// A run's (or a bisect probe's) end and checkpoint cadence from `duration_s`,
+/// `checkpoint_every_s`, `end_at_overwhirling`, `until_decided` and `longest_duration_s`.
+fn run_end(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<(RunEnd, u64), StudyError> {
     let id = spec.id.get_ref();
     let at = |name: &str| src.key_in_block(spec.id.span().start, name);
+    let to_steps = |name: &str, d: f64| -> Result<u64, StudyError> {
+        if !(d.is_finite() && d >= scene.dt_s) {
+            return Err(src.error(
+                at(name),
+                format!(
+                    "stage `{id}`: `{name}` = {d} must be at least one step, dt_s = {}",
+                    scene.dt_s
+                ),
+            ));
+        }
+        let steps = (d / scene.dt_s).round();
+        if steps > crate::store::MAX_STEP as f64 {
+            return Err(src.error(
+                at(name),
+                format!(
+                    "stage `{id}`: `{name}` = {d:e} s is {steps:e} steps of dt_s = {:e} s, more \
+                     than the {} steps a run may have (the store names checkpoints by 12-digit \
+                     steps); shorten it or use a larger dt_s",
+                    scene.dt_s,
+                    crate::store::MAX_STEP
+                ),
+            ));
+        }
+        Ok(steps as u64)
+    };
     let d = spec.duration_s.expect("checked");
-    if !(d.is_finite() && d >= scene.dt_s) {
-        return Err(src.error(
-            at("duration_s"),
-            format!(
-                "stage `{id}`: `duration_s` = {d} must be at least one step, dt_s = {}",
-                scene.dt_s
-            ),
-        ));
-    }
-    let steps = (d / scene.dt_s).round();
-    if steps > crate::store::MAX_STEP as f64 {
-        return Err(src.error(
-            at("duration_s"),
-            format!(
-                "stage `{id}`: `duration_s` = {d:e} s is {steps:e} steps of dt_s = {:e} s, more \
-                 than the {} steps a run may have (the store names checkpoints by 12-digit \
-                 steps); shorten it or use a larger dt_s",
-                scene.dt_s,
-                crate::store::MAX_STEP
-            ),
-        ));
-    }
-    let steps = steps as u64;
+    let steps = to_steps("duration_s", d)?;
     let every_s = spec.checkpoint_every_s.unwrap_or(d / 10.0);
     if !(every_s.is_finite() && every_s > 0.0) {
         return Err(src.error(
@@ -885,7 +888,54 @@ fn run_steps(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<(u64, u64)
             format!("stage `{id}`: `checkpoint_every_s` = {every_s} must be a finite number > 0"),
         ));
     }
-    Ok((steps, ((every_s / scene.dt_s).round() as u64).max(1)))
+    let every = ((every_s / scene.dt_s).round() as u64).max(1);
+    let until_decided = match (spec.until_decided, spec.longest_duration_s) {
+        (None | Some(false), None) => None,
+        (None | Some(false), Some(_)) => {
+            return Err(src.error(
+                at("longest_duration_s"),
+                format!("stage `{id}`: `longest_duration_s` is the longest run of `until_decided = true`; add `until_decided = true` or remove it"),
+            ))
+        }
+        (Some(true), None) => {
+            return Err(src.error(
+                at("until_decided"),
+                format!("stage `{id}`: `until_decided = true` needs `longest_duration_s`, the longest the run may go on past `duration_s` = {d} s while its outcome is undecided (for example {})", 4.0 * d),
+            ))
+        }
+        (Some(true), Some(longest)) => {
+            let longest_steps = to_steps("longest_duration_s", longest)?;
+            if longest_steps <= steps {
+                return Err(src.error(
+                    at("longest_duration_s"),
+                    format!("stage `{id}`: `longest_duration_s` = {longest} s must exceed `duration_s` = {d} s, where the run starts deciding"),
+                ));
+            }
+            if spec.end_at_overwhirling == Some(false) {
+                return Err(src.error(
+                    at("end_at_overwhirling"),
+                    format!("stage `{id}`: `until_decided = true` ends a run at its overwhirl (a decided outcome); remove `end_at_overwhirling = false`"),
+                ));
+            }
+            let sample = scene.sample_every();
+            if every % sample != 0 {
+                return Err(src.error(
+                    at("checkpoint_every_s"),
+                    format!("stage `{id}`: `until_decided` decides at each checkpoint, which must be a sample: `checkpoint_every_s` = {every_s} s is {every} steps, not a multiple of the {sample} steps between samples; use a multiple of {} s", sample as f64 * scene.dt_s),
+                ));
+            }
+            Some(UntilDecided {
+                longest_steps,
+                every,
+            })
+        }
+    };
+    let end = RunEnd {
+        steps,
+        end_at_overwhirling: spec.end_at_overwhirling.unwrap_or(false),
+        until_decided,
+    };
+    Ok((end, every))
 }
 
 /// An analysis window `window_s`, checked.
@@ -911,11 +961,10 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
         StageKind::Lattice => Task::Lattice,
         StageKind::Moduli => Task::Moduli(spec.moduli.clone().unwrap_or_default()),
         StageKind::Run => {
-            let (steps, checkpoint_every) = run_steps(src, spec, scene)?;
+            let (end, checkpoint_every) = run_end(src, spec, scene)?;
             Task::Run {
-                steps,
+                end,
                 checkpoint_every,
-                end_at_overwhirling: spec.end_at_overwhirling.unwrap_or(false),
             }
         }
         StageKind::Perturb => {
@@ -936,7 +985,7 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
             window_s: window(src, spec)?,
         },
         StageKind::Bisect => {
-            let (steps, checkpoint_every) = run_steps(src, spec, scene)?;
+            let (end, checkpoint_every) = run_end(src, spec, scene)?;
             let parameter = spec.parameter.expect("checked");
             let [lo, hi] = spec.bracket.expect("checked");
             let name = parameter.name();
@@ -952,14 +1001,17 @@ fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyErro
             if iterations > 30 {
                 return Err(src.error(at("iterations"), format!("stage `{id}`: `iterations` = {iterations}: at most 30 (each halves the bracket; 30 is a billionth of it)")));
             }
+            let decide = spec.decide.unwrap_or_default();
+            if decide == BisectDecide::GrowthRate && end.until_decided.is_some() {
+                return Err(src.error(at("until_decided"), format!("stage `{id}`: `until_decided` waits for an outcome, but a `decide = \"growth_rate\"` bisection is decided by the growth rate over `window_s`; remove `until_decided` and `longest_duration_s`")));
+            }
             Task::Bisect(Bisection {
                 parameter,
                 bracket: [lo, hi],
                 iterations,
-                decide: spec.decide.unwrap_or_default(),
-                steps,
+                decide,
+                end,
                 checkpoint_every,
-                end_at_overwhirling: spec.end_at_overwhirling.unwrap_or(false),
                 window_s: window(src, spec)?,
             })
         }
