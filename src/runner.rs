@@ -394,7 +394,8 @@ impl ProbeResult {
             },
             (BisectDecide::GrowthRate, false) => match self.grows() {
                 Some(grows) => Some(!grows),
-                None => (self.outcome == "overwhirling").then_some(false),
+                // Where the window does not fix the sign, a decided outcome does.
+                None => self.below(BisectDecide::Outcome),
             },
         }
     }
@@ -2012,9 +2013,15 @@ mod tests {
             .starts_with("undecided with a growth rate of a sign the window does not fix (growth rate +0.036 /s, -0.015 and -0.013"));
         let one_half = with_halves("undecided", Some(0.05), [Some(0.07), Some(-0.01)], None);
         assert_eq!(one_half.below(by_rate), None);
-        // ... unless it overwhirled, which puts it above.
+        // ... unless its outcome is decided: overwhirling puts it above, twirling below (the
+        // 0.605 c_c case of the paper's scene: the bend relaxes to the small whirl's floor,
+        // -0.483 and +0.011 /s over the halves of 2-10 s).
         let overwhirled = with_halves("overwhirling", Some(0.05), [Some(0.07), Some(-0.01)], None);
         assert_eq!(overwhirled.below(by_rate), Some(false));
+        let twirled = with_halves("twirling", Some(-0.219), [Some(-0.483), Some(0.011)], None);
+        assert_eq!(twirled.below(by_rate), Some(true));
+        let whirled = with_halves("whirling", Some(0.01), [Some(0.02), Some(-0.01)], None);
+        assert_eq!(whirled.below(by_rate), Some(false));
         // By the outcome: twirling below, overwhirling or a steady whirl above.
         assert_eq!(
             probe("twirling", Some(0.1), None).below(by_outcome),

@@ -563,8 +563,9 @@ pub fn recorded_growth_sign(analysis: &serde_json::Value) -> Option<bool> {
 
 /// The version of [`growth_sign`]'s rule, in the keys of bisections decided by the growth rate
 /// (so their results are recomputed, from the stored runs, when it changes): 1, the sign of
-/// sigma alone; 2, sigma and both halves of the window agreeing.
-pub const GROWTH_SIGN_VERSION: u32 = 2;
+/// sigma alone; 2, sigma and both halves of the window agreeing; 3, and where they do not, the
+/// probe's decided outcome (twirling below, overwhirling or a steady whirl above).
+pub const GROWTH_SIGN_VERSION: u32 = 3;
 
 /// The analysis of a run's time series: the motor frequency (Hz) as the slope of the unwrapped
 /// motor angle over the [`frequency_window`] divided by 2 pi (Fig. 9), the crankshaft rate chi

@@ -524,6 +524,7 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
                         growth_rate_cell(a),
                         fmt_opt(a["max_bend_angle_deg"].as_f64(), 1),
                         fmt_opt(a["run_end_s"].as_f64(), 3),
+                        Ending::deserialize(&a["ending"]).map_or("-".into(), |e| e.short()),
                     ]
                 })
                 .collect()
@@ -549,6 +550,7 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
             GROWTH_RATE_COLUMN,
             "largest bend (deg)",
             "run (s)",
+            "why it stopped",
         ],
         &probes,
     );

@@ -114,7 +114,8 @@ pub enum BisectDecide {
     /// axis): relaxing (sigma < 0) below, growing (sigma >= 0) above, where the rates over both
     /// halves of the window have sigma's sign ([`crate::stages::growth_sign`]); a probe whose
     /// window does not fix the sign, or without a rate (its run overwhirled before the window),
-    /// is above if it overwhirled and else stops the bisection. From a small bend
+    /// is placed by its outcome where that is decided (twirling below, overwhirling or a steady
+    /// whirl above) and else stops the bisection. From a small bend
     /// this brackets the linear onset of the whirl with runs of the window's length, where the
     /// outcome near onset can take longer than 15 s to tell; the bifurcation is subcritical, so
     /// the outcome's boundary from a given bend can lie below it.

@@ -48,6 +48,19 @@ pub enum Ending {
     Longest,
 }
 
+impl Ending {
+    /// Why a run stopped, in a few words (the report's probe tables; [`RunEnd::why`] says
+    /// where).
+    pub fn short(&self) -> String {
+        match self {
+            Ending::Duration => "its duration".to_string(),
+            Ending::Overwhirled => "overwhirled".to_string(),
+            Ending::Decided { outcome } => format!("decided {}", outcome.name()),
+            Ending::Longest => "undecided at its longest duration".to_string(),
+        }
+    }
+}
+
 impl RunEnd {
     /// Whether the run ends at its first overwhirled sample: an overwhirl is a decided outcome,
     /// so a run that lasts until it is decided ends there too.
