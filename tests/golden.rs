@@ -6,7 +6,7 @@
 //! the keys of the stages below it are made of.
 //!
 //! A refactor that keeps the bits passes. A change of the numbers fails, and then `SOLVER_VERSION`
-//! (src/runner.rs; for a change confined to an implicit integrator, its `Integrator::revision`)
+//! (src/runner/keys.rs; for a change confined to an implicit integrator, its `Integrator::revision`)
 //! must be bumped, so that stores do not mix the old and the new numbers under the same keys,
 //! together with [`GOLDEN`] (and [`PINNED_SOLVER_VERSION`]) here, in the same commit.
 //!
@@ -179,7 +179,7 @@ fn check(path: &str) {
     assert!(
         one == pinned,
         "the numbers of `{path}` changed: its content digest after {STEPS} steps is now {one}, \
-         pinned {pinned}.\nIf the change is meant, bump SOLVER_VERSION in src/runner.rs (stores \
+         pinned {pinned}.\nIf the change is meant, bump SOLVER_VERSION in src/runner/keys.rs (stores \
          would otherwise mix old and new numbers under the same keys; for a change confined \
          to an implicit integrator, its `Integrator::revision` instead) and, in the same commit, \
          set the digest of `{path}` (and of every other path that changed: run `cargo test \

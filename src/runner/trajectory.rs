@@ -1,0 +1,416 @@
+//! The trajectory loop: brings a run's trajectory to a step, resuming, repairing or reusing
+//! what the store holds; refuses a dt beyond the stability estimate; steps, samples and saves
+//! checkpoints, under the trajectory's lock, until the target, the guard, an interrupt or the
+//! run's end.
+
+use super::ending::{node_end, run_end};
+use super::{Event, Output, Runner};
+use crate::model::{Model, State};
+use crate::stability::{self, StabilityEstimate};
+use crate::stages;
+use crate::store::{Checkpoint, Key, LockOptions, Remedy, TimeSeries};
+use crate::study::{Ending, Node, Study, Task};
+use crate::Error;
+
+/// Power iterations of the stability estimates of `whirl plan` and `whirl run`: the value
+/// converges long before the vector (see [`stability::estimate`]).
+pub const STABILITY_ITERATIONS: usize = 40;
+
+/// Where [`Runner::advance`] brought a trajectory.
+pub(super) enum Reached {
+    /// The target step, with its checkpoint's content digest.
+    Target(String),
+    /// The guard stopped a run whose scene allows an unstable dt, at this last good step
+    /// (just now or in an earlier session): its recorded outcome.
+    Stopped(u64),
+}
+
+/// Refuses (bad input, exit code 2) a run whose dt exceeds the stability estimate at its start
+/// state, unless its scene allows it; the message names the stage, the estimate, the stiffest
+/// springs and the fix.
+fn check_stable_dt(node: &Node, est: &StabilityEstimate, step: u64) -> Result<(), Error> {
+    if est.dt_ratio <= 1.0 || node.scene.allow_unstable_dt {
+        return Ok(());
+    }
+    let names: Vec<String> = est
+        .stiffest
+        .iter()
+        .take(3)
+        .map(|s| format!("{} ({:.0} %)", s.description, 100.0 * s.energy_share))
+        .collect();
+    Err(Error::Input(format!(
+        "run stage `{}`: dt_s = {:e} s is {:.2} times the estimated largest stable dt {:.3e} s (lambda_max {:.3e} /s at step {step}); the stiffest springs: {}; lower dt_s below {:.3e} s or the stiffness (lattice.axis_stiffness_per_s0, lattice.stiffness_dyne_per_cm), or set allow_unstable_dt = true in the stage's scene to run it anyway (see `whirl plan`)",
+        node.id,
+        node.scene.dt_s,
+        est.dt_ratio,
+        est.max_stable_dt_s,
+        est.lambda_max_per_s,
+        names.join("; "),
+        est.max_stable_dt_s,
+    )))
+}
+
+/// CPU seconds this process has used, all threads (`CLOCK_PROCESS_CPUTIME_ID`); 0 where the
+/// clock cannot be read. Unlike wall time it does not count the time other processes hold the
+/// cores, so it is the cost measure of a run on a shared machine.
+fn process_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let ok = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) } == 0;
+    if ok {
+        ts.tv_sec as f64 + 1e-9 * ts.tv_nsec as f64
+    } else {
+        0.0
+    }
+}
+
+/// The steps at which a run of `steps` steps saves a checkpoint, and must: every
+/// `checkpoint_every`, and the last.
+fn is_checkpoint_step(step: u64, steps: u64, checkpoint_every: u64) -> bool {
+    step == steps || step % checkpoint_every == 0
+}
+
+impl Runner<'_> {
+    /// The checkpoint at `step` of run node `p` (with output `out`), computing it from the
+    /// latest verified checkpoint before it if it is not saved.
+    pub(super) fn run_checkpoint(
+        &mut self,
+        study: &Study,
+        p: usize,
+        out: &Output,
+        step: u64,
+    ) -> Result<Checkpoint, Error> {
+        let traj = self.store.trajectory(&out.key);
+        if let Ok(cp) = traj.load(step) {
+            return Ok(cp);
+        }
+        let node = &study.nodes[p];
+        let Task::Run {
+            checkpoint_every, ..
+        } = node.task
+        else {
+            unreachable!("a run")
+        };
+        let (q, _) = node.input.expect("runs have inputs");
+        let q_out = self.output_of(study, q)?;
+        let initial = self.input_state(study, node, &q_out)?;
+        match self.advance(node, &out.key, initial, step, checkpoint_every)? {
+            Reached::Target(_) if traj.load(step).is_err() => {
+                let (end, ending) = run_end(self.store, node, &out.key)?;
+                Err(Error::Input(format!(
+                    "step {step} of `{}` cannot be reached: the run {}; start from an earlier step, or change how `{}` ends (`end_at_overwhirling`, `until_decided`)",
+                    node.id,
+                    node_end(node).why(end, ending, node.scene.dt_s),
+                    node.stage
+                )))
+            }
+            Reached::Target(_) => Ok(traj.load(step)?),
+            Reached::Stopped(s) => Err(Error::Input(format!(
+                "step {step} of `{}` cannot be reached: the guard stopped the run at step {s}; start from an earlier step",
+                node.id
+            ))),
+        }
+    }
+
+    /// Brings the trajectory `key` of run `node` to step `target`: resumes from the latest
+    /// verified checkpoint at or before it (or from `initial`), integrates, samples the
+    /// diagnostics, saves checkpoints; returns the content digest of the checkpoint at `target`.
+    ///
+    /// A fresh trajectory's step-0 checkpoint records the stability estimate at its start state.
+    /// When the guard stops the run, the last good state is saved with the series up to it and
+    /// the stop ([`stages::StopAttrs`]) in its checkpoint; then a run whose scene allows an
+    /// unstable dt returns [`Reached::Stopped`] (and does so again, without stepping, when it
+    /// resumes from that checkpoint), any other run fails with the guard's error.
+    ///
+    /// A run that ends at overwhirling stops at its first overwhirled sample at or before
+    /// `target` ([`run_end`]), saving its checkpoint there, and returns that checkpoint's digest.
+    ///
+    /// A stored trajectory is reused only if every group up to `target` verifies
+    /// ([`crate::store::Trajectory::check`]); otherwise each damaged group is repaired as its
+    /// [`Remedy`] says (the same words `whirl verify` prints), which ends bitwise equal to an
+    /// undamaged run.
+    pub(super) fn advance(
+        &mut self,
+        node: &Node,
+        key: &Key,
+        initial: State,
+        target: u64,
+        checkpoint_every: u64,
+    ) -> Result<Reached, Error> {
+        let traj = self.store.trajectory(key);
+        let target = target.min(run_end(self.store, node, key)?.0);
+        // Reused only if every group up to the target verifies: what `whirl verify` reports
+        // damaged is repaired here, as its remedy says.
+        let check = traj.check(Some(target))?;
+        if check.damaged.is_empty() {
+            if let Ok(cp) = traj.load(target) {
+                self.reused += 1;
+                self.emit(Event::Reused {
+                    node: node.id.clone(),
+                });
+                return Ok(Reached::Target(cp.content_digest()));
+            }
+        }
+        for r in &check.damaged {
+            self.emit(Event::Warning(format!("`{}`: {r}", node.id)));
+        }
+        // A damaged checkpoint before the target is recomputed on its own, from the one before
+        // it (the trajectory beyond it stays); a broken series, damaged metadata and a damaged
+        // target are repaired on the way to the target.
+        for r in &check.damaged {
+            if let Remedy::Recompute { step, .. } = r.remedy {
+                if step < target {
+                    if let Reached::Stopped(s) =
+                        self.integrate(node, key, initial.clone(), step, checkpoint_every)?
+                    {
+                        return Ok(Reached::Stopped(s));
+                    }
+                }
+            }
+        }
+        self.integrate(node, key, initial, target, checkpoint_every)
+    }
+
+    /// Integrates the trajectory `key` of run `node` to step `target` (already [`run_end`]),
+    /// under its lock: repairs the entry's metadata ([`crate::store::Trajectory::create`]),
+    /// resumes ([`crate::store::Trajectory::resume`]) and steps, as [`Runner::advance`] says.
+    fn integrate(
+        &mut self,
+        node: &Node,
+        key: &Key,
+        initial: State,
+        mut target: u64,
+        checkpoint_every: u64,
+    ) -> Result<Reached, Error> {
+        let traj = self.store.trajectory(key);
+        let end = node_end(node);
+        let mut lock = self.store.lock_reading(
+            key,
+            &LockOptions {
+                break_stale: true,
+                ..LockOptions::default()
+            },
+            &self.reads,
+        )?;
+        if let Some((info, why)) = lock.broke() {
+            self.emit(Event::Warning(format!(
+                "broke a stale lock on `{}` held by pid {} on {}: {why:?}",
+                node.id, info.pid, info.host
+            )));
+        }
+        if traj.dir().exists() {
+            traj.create(&lock)?;
+        }
+        let resume = traj.resume(&lock, target)?;
+        if let Some((step, stop)) = resume
+            .from
+            .as_ref()
+            .and_then(|(s, cp)| Some((*s, stages::StopAttrs::of(cp)?)))
+        {
+            if node.scene.allow_unstable_dt {
+                lock.release()?;
+                self.reused += 1;
+                self.stopped.push(node.id.clone());
+                self.emit(Event::Stopped {
+                    node: node.id.clone(),
+                    step,
+                    total: target,
+                    message: stop.message,
+                    recorded: true,
+                });
+                return Ok(Reached::Stopped(step));
+            }
+        }
+        if let Some((step, cp)) = &resume.from {
+            if *step == target && stages::StopAttrs::of(cp).is_none() {
+                // Only metadata was repaired: the target checkpoint is there and verified.
+                lock.release()?;
+                self.reused += 1;
+                self.emit(Event::Reused {
+                    node: node.id.clone(),
+                });
+                return Ok(Reached::Target(cp.content_digest()));
+            }
+        }
+        let mut model = Model::with_threads(&node.scene, self.threads)?;
+        let names = stages::series_names();
+        let mut rows = TimeSeries::new(names)?;
+        let mut state = match &resume.from {
+            Some((step, cp)) => stages::checkpoint_to_state(
+                &model,
+                cp,
+                &format!("checkpoint {step} of `{}`", node.id),
+            )?,
+            None => State {
+                step: 0,
+                time: 0.0,
+                ..initial
+            },
+        };
+        // A run that lasts until decided judges its whole series at each decision point: the
+        // tip heights and bend angles stored up to the resume step, then each new sample's.
+        let mut decision_series = match (&resume.from, end.until_decided) {
+            (Some((step, _)), Some(_)) => {
+                let stored = traj.series(Some(*step))?;
+                let col = |name| stored.column(name).unwrap_or(&[]).to_vec();
+                (col("tip_height_nm"), col("bend_angle_deg"))
+            }
+            _ => (Vec::new(), Vec::new()),
+        };
+        for w in node.scene.warnings() {
+            self.emit(Event::Warning(format!("run stage `{}`: {w}", node.id)));
+        }
+        // Refuse a dt beyond the stability estimate before anything is written.
+        let est = stability::estimate(&model, &state, STABILITY_ITERATIONS)?;
+        if let Err(e) = check_stable_dt(node, &est, state.step) {
+            lock.release()?;
+            return Err(e);
+        }
+        if est.dt_ratio > 1.0 {
+            self.emit(Event::Warning(format!(
+                "run stage `{}`: dt_s = {:e} s is {:.2} times the estimated largest stable dt {:.3e} s; running anyway (allow_unstable_dt = true); the guard stops it if it blows up, and the stop is its recorded outcome",
+                node.id, node.scene.dt_s, est.dt_ratio, est.max_stable_dt_s
+            )));
+        }
+        // The step-0 checkpoint carries the estimate at the start state (also when a stop at
+        // step 0 rewrites it).
+        let start_stability = (state.step == 0).then(|| stages::StabilityAttrs::new(&est));
+        // Wall and CPU time spent on this trajectory: what the checkpoint resumed from records,
+        // plus this session's from here on (the stepping, sampling and saving).
+        let spent = |name: &str| {
+            resume.from.as_ref().map_or(0.0, |(_, cp)| {
+                cp.attrs.get(name).and_then(|w| w.as_f64()).unwrap_or(0.0)
+            })
+        };
+        let (wall_before, cpu_before) = (spent("wall_s"), spent("cpu_s"));
+        let (started, cpu_started) = (std::time::Instant::now(), process_cpu_s());
+        let attrs = |state: &State| stages::StateAttrs {
+            stability: start_stability.clone().filter(|_| state.step == 0),
+            cpu_s: cpu_before + (process_cpu_s() - cpu_started),
+            ..Self::attrs(node, state, wall_before + started.elapsed().as_secs_f64())
+        };
+        if resume.from.is_none() {
+            // A fresh trajectory: step 0 is the initial state, sampled and saved.
+            let sample = crate::diagnostics::sample(&model, &mut state);
+            rows.push(0, 0.0, &sample.values()[2..])?;
+            decision_series.0.push(sample.tip_height_nm);
+            decision_series.1.push(sample.bend_angle_deg);
+            if end.ends_at_overwhirling() && stages::overwhirled(sample.tip_height_nm) {
+                target = 0;
+            }
+            traj.save(
+                &lock,
+                0,
+                &stages::state_to_checkpoint(&state, &attrs(&state)),
+                &rows,
+            )?;
+            rows.clear();
+        }
+        self.emit(Event::Computing {
+            node: node.id.clone(),
+            steps: Some((state.step, target)),
+        });
+        let every = node.scene.sample_every();
+        let mut last_beat = std::time::Instant::now();
+        // The step of the last checkpoint saved or resumed from: the current state, if equal.
+        let mut saved = state.step;
+        while state.step < target {
+            if let Some(signal) = crate::interrupt::requested() {
+                // Stop cleanly at this step boundary: save the state and the series rows since
+                // the last save, so that rerunning continues from here with nothing lost.
+                if saved != state.step {
+                    let cp = stages::state_to_checkpoint(&state, &attrs(&state));
+                    traj.save(&lock, state.step, &cp, &rows)?;
+                }
+                lock.release()?;
+                return Err(Error::Interrupted {
+                    signal,
+                    stage: Some(node.id.clone()),
+                    step: state.step,
+                });
+            }
+            if let Err(e) = model.step(&mut state) {
+                // Keep what was computed: the series up to the failure and the last good state,
+                // with what stopped it.
+                let stop = stages::StopAttrs::new(target, &e);
+                let cp = stages::state_to_checkpoint(
+                    &state,
+                    &stages::StateAttrs {
+                        stopped: Some(stop.clone()),
+                        ..attrs(&state)
+                    },
+                );
+                traj.save(&lock, state.step, &cp, &rows)?;
+                if !node.scene.allow_unstable_dt {
+                    return Err(e.into());
+                }
+                lock.release()?;
+                self.computed += 1;
+                self.stopped.push(node.id.clone());
+                self.emit(Event::Stopped {
+                    node: node.id.clone(),
+                    step: state.step,
+                    total: target,
+                    message: stop.message,
+                    recorded: false,
+                });
+                return Ok(Reached::Stopped(state.step));
+            }
+            self.steps_executed += 1;
+            if state.step % every == 0 {
+                let sample = crate::diagnostics::sample(&model, &mut state);
+                rows.push(state.step, state.time, &sample.values()[2..])?;
+                self.emit(Event::Progress {
+                    node: node.id.clone(),
+                    step: state.step,
+                    total: target,
+                    time: state.time,
+                });
+                if end.until_decided.is_some() {
+                    decision_series.0.push(sample.tip_height_nm);
+                    decision_series.1.push(sample.bend_angle_deg);
+                }
+                if end.ends_at_overwhirling() && stages::overwhirled(sample.tip_height_nm) {
+                    // The outcome is decided: end here, with a checkpoint at this step.
+                    self.emit(Event::Overwhirled {
+                        node: node.id.clone(),
+                        step: state.step,
+                        total: target,
+                        time: state.time,
+                    });
+                    target = state.step;
+                } else if let Some(Ending::Decided { outcome }) =
+                    end.decide(state.step, &decision_series.0, &decision_series.1)
+                {
+                    // `until_decided`: end at this decision point, with a checkpoint here.
+                    self.emit(Event::Decided {
+                        node: node.id.clone(),
+                        step: state.step,
+                        outcome,
+                        time: state.time,
+                    });
+                    target = state.step;
+                }
+            }
+            if is_checkpoint_step(state.step, target, checkpoint_every) {
+                let cp = stages::state_to_checkpoint(&state, &attrs(&state));
+                traj.save(&lock, state.step, &cp, &rows)?;
+                rows.clear();
+                saved = state.step;
+            }
+            if last_beat.elapsed().as_secs() >= 60 {
+                lock.heartbeat()?;
+                last_beat = std::time::Instant::now();
+            }
+        }
+        lock.release()?;
+        self.computed += 1;
+        self.emit(Event::Done {
+            node: node.id.clone(),
+        });
+        Ok(Reached::Target(traj.load(target)?.content_digest()))
+    }
+}
