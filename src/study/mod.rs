@@ -751,7 +751,9 @@ fn at_step(
         (None, None) => unreachable!("checked: exactly one of step and time_s"),
     };
     if let Task::Run { end, .. } = input.task {
-        let steps = end.steps;
+        // The furthest the run can go: a run that lasts until decided may end before it, which
+        // reading the step finds out (exit 2, saying where the run ended).
+        let steps = end.last_step();
         if step > steps {
             return Err(src.error(
                 from.span().start,
