@@ -40,12 +40,10 @@
 //! M_PT B is measured by |T| Stokes solves of a unit radial force at each tethered point, and
 //! S is inverted, once per run, at the straight lattice (the reference). The motor part turns
 //! about its axis while its points stay on their tethers, so a stage rotates each turning
-//! point's r and correction into and out of the reference by the turn about the axis at X^n of
-//! its nearest tethered point in the reference (the turning points: the motor part and the
-//! points within [`NEAR_RADIUS_H`] mesh widths of a tethered point), and every other point's by
-//! the tethered points' mean turn: M(R X) = R M(X) R^T up to the grid's anisotropy. (A point's
-//! own turn would be ill-defined: as the filament bends, inner points just above the motor part
-//! pass within a nanometre of the axis.) The twist and the bend of the filament
+//! point's r and correction into and out of the reference by that point's own turn about the
+//! axis at X^n (the turning points: the motor part and the points within [`NEAR_RADIUS_H`] mesh
+//! widths of a tethered point), and every other point's by the tethered points' mean turn:
+//! M(R X) = R M(X) R^T up to the grid's anisotropy. The twist and the bend of the filament
 //! change M from the reference's; like the anisotropy, that perturbs W only (the forces are
 //! exact), which costs ROS2 neither order nor, at the tethers' stiffness, stability, and needs
 //! no state: a resumed run repeats the same W.
@@ -122,7 +120,7 @@ impl Integrator {
     pub fn revision(&self) -> Option<u32> {
         match self {
             Integrator::Explicit => None,
-            Integrator::ImplicitTethers | Integrator::Ros2 => Some(3),
+            Integrator::ImplicitTethers | Integrator::Ros2 => Some(2),
         }
     }
 
@@ -174,14 +172,13 @@ pub const NEAR_RADIUS_H: f64 = 4.0;
 pub struct TetherSolve {
     /// The motor axis (x, y) in the box (cm).
     axis: [f64; 2],
-    /// For each point, the index (into `tethered`) of the tethered point whose turn turns its
-    /// rows of W: for a turning point ([`NEAR_RADIUS_H`]) its nearest tethered point in the
-    /// reference, for every other point `None`, the tethered points' mean turn.
-    follows: Vec<Option<usize>>,
-    /// The tethered points' unit directions from the axis in the reference (x, y).
+    /// The turning points: each turns W's rows by its own turn about the axis
+    /// ([`NEAR_RADIUS_H`]).
+    turning: Vec<usize>,
+    /// Their unit directions from the axis in the reference configuration (x, y).
     reference: Vec<[f64; 2]>,
-    /// Each tethered point's turn (cos, sin) about the axis since the reference.
-    tether_turn: Vec<[f64; 2]>,
+    /// Whether each point is a turning point; the others turn with the tethered points' mean.
+    is_turning: Vec<bool>,
     /// The tethered (inner motor) points.
     tethered: Vec<usize>,
     /// The tethered points' unit radial vectors e_j in the reference configuration: the
@@ -228,16 +225,16 @@ impl TetherSolve {
             .map(|&k| positions[k][2])
             .fold(f64::NEG_INFINITY, f64::max);
         let reach = NEAR_RADIUS_H * grid.h;
-        let follows: Vec<Option<usize>> = positions
-            .iter()
-            .map(|&x| {
-                let distance = |j: usize| crate::lattice::distance(x, positions[tethered[j]]);
-                let nearest =
-                    (0..tethered.len()).min_by(|&a, &b| distance(a).total_cmp(&distance(b)));
-                nearest.filter(|&j| x[2] <= motor_top || distance(j) <= reach)
+        let is_turning: Vec<bool> = (0..positions.len())
+            .map(|k| {
+                positions[k][2] <= motor_top
+                    || tethered
+                        .iter()
+                        .any(|&j| crate::lattice::distance(positions[k], positions[j]) <= reach)
             })
             .collect();
-        let reference = tethered
+        let turning: Vec<usize> = (0..positions.len()).filter(|&k| is_turning[k]).collect();
+        let reference = turning
             .iter()
             .map(|&k| {
                 let (x, y) = (positions[k][0] - axis[0], positions[k][1] - axis[1]);
@@ -302,9 +299,9 @@ impl TetherSolve {
         Ok(TetherSolve {
             axis,
             rotation: vec![[1.0, 0.0]; np],
-            follows,
+            turning,
             reference,
-            tether_turn: vec![[1.0, 0.0]; nt],
+            is_turning,
             tethered,
             radial,
             s_inverse,
@@ -316,30 +313,30 @@ impl TetherSolve {
 
     /// Solves (I + h M K_t) k = r in place (module docs): `velocities` holds the explicit
     /// stage velocities r (cm/s) of every point on entry and k on return. Each turning point's
-    /// frame is its nearest tethered point's turn about the axis at `positions` (cm), every
-    /// other point's the tethered points' mean turn; X^n for every stage of a step.
+    /// frame is its own turn about the axis at `positions` (cm), every other point's the
+    /// tethered points' mean turn; X^n for every stage of a step.
     pub fn solve(&mut self, positions: &[[f64; 3]], velocities: &mut [[f64; 3]]) {
-        // Each tethered point's rotation about the axis since the reference, as (cos, sin).
-        let (mut cos, mut sin) = (0.0, 0.0);
-        for ((turn, &k), r0) in self
-            .tether_turn
-            .iter_mut()
-            .zip(&self.tethered)
-            .zip(&self.reference)
-        {
+        // Each turning point's rotation about the axis since the reference, as (cos, sin).
+        for (&k, r0) in self.turning.iter().zip(&self.reference) {
             let (x, y) = (
                 positions[k][0] - self.axis[0],
                 positions[k][1] - self.axis[1],
             );
             let len = x.hypot(y);
-            *turn = [(r0[0] * x + r0[1] * y) / len, (r0[0] * y - r0[1] * x) / len];
-            cos += turn[0];
-            sin += turn[1];
+            self.rotation[k] = [(r0[0] * x + r0[1] * y) / len, (r0[0] * y - r0[1] * x) / len];
+        }
+        // The other points turn with the tethered points' mean.
+        let (mut cos, mut sin) = (0.0, 0.0);
+        for &k in &self.tethered {
+            cos += self.rotation[k][0];
+            sin += self.rotation[k][1];
         }
         let len = f64::hypot(cos, sin);
         let mean = [cos / len, sin / len];
-        for (r, follows) in self.rotation.iter_mut().zip(&self.follows) {
-            *r = follows.map_or(mean, |j| self.tether_turn[j]);
+        for (r, &turning) in self.rotation.iter_mut().zip(&self.is_turning) {
+            if !turning {
+                *r = mean;
+            }
         }
         // B^T r, each r_j in its point's reference frame.
         for ((b, &k), e) in self
@@ -428,47 +425,6 @@ mod tests {
             e.contains("explicit") && e.contains("implicit-tethers") && e.contains("ros2"),
             "{e}"
         );
-    }
-
-    /// A point just above the tethers that crosses the axis (as inner points above the motor
-    /// part do when the filament bends far) keeps its frame: the correction it gets is the same
-    /// on either side of the axis, where its own turn about the axis would flip by pi.
-    #[test]
-    fn a_point_crossing_the_axis_keeps_its_nearest_tethers_frame() {
-        let grid = Grid::new(16, 16.0 * 5e-7).unwrap();
-        let (axis, r0, z0) = ([4e-6, 4e-6], 4.5e-7, 2e-6);
-        let ring = |k: usize| {
-            let a = std::f64::consts::TAU * k as f64 / 4.0;
-            [axis[0] + r0 * a.cos(), axis[1] + r0 * a.sin(), z0]
-        };
-        // Four tethered points on a ring, a point just above them, one far away.
-        let mut positions: Vec<[f64; 3]> = (0..4).map(ring).collect();
-        positions.push([axis[0] + r0, axis[1], z0 + 5e-7]);
-        positions.push([axis[0], axis[1], z0 + 3e-6]);
-        let springs: Vec<AxisSpring> = (0..4)
-            .map(|k| AxisSpring {
-                point: k as u32,
-                anchor: [axis[0], axis[1], z0],
-                rest_length: r0,
-                stiffness: 1e-1,
-            })
-            .collect();
-        let mut solve = TetherSolve::new(grid, 0.01, 1, 1e-4, axis, &springs, &positions).unwrap();
-        let r: Vec<[f64; 3]> = (0..6).map(|k| [1e-7 * k as f64, -2e-7, 3e-8]).collect();
-        let corrected = |solve: &mut TetherSolve, x: f64| {
-            let mut at = positions.clone();
-            at[4][0] = axis[0] + x;
-            at[4][1] = axis[1] + 1e-12;
-            let mut v = r.clone();
-            solve.solve(&at, &mut v);
-            v
-        };
-        let (left, right) = (corrected(&mut solve, -1e-9), corrected(&mut solve, 1e-9));
-        let moved = (0..3)
-            .map(|c| (r[4][c] - right[4][c]).abs())
-            .fold(0.0, f64::max);
-        assert!(moved > 0.0, "the point is corrected");
-        assert_eq!(left, right, "the same frame on both sides of the axis");
     }
 
     #[test]

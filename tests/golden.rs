@@ -56,15 +56,15 @@ const GOLDEN: [(&str, &str); 11] = [
     ),
     (
         "implicit-tethers-stokes",
-        "74b4f5148d1324a3788569a9ef3569c6ce44c17d5c3090935f6be55206075f9a",
+        "4c09f505767bacf87af1c8307814d8d970defcc7150eda54ea9292d527e638b4",
     ),
     (
         "implicit-tethers-paper-scheme",
-        "72491cd2200db05582e4276781a2eadafd4584f7fdf8ef83c4f197764bc209c7",
+        "6edcfde0f4bf3194355e98243db741e9c9dbc235f60d17a5f2861a11c7d6c541",
     ),
     (
         "ros2-stokes",
-        "44de2e2f152ac0de4cf09225a94a4fc0bccc94d5f2793239ea9463e250d79e1f",
+        "802b461468487f2f6101425214226f9699d53789c733a0ed3fdd8fb70f7a23a1",
     ),
     (
         "tan-spring",
