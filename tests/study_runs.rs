@@ -330,6 +330,75 @@ fn a_run_until_decided_ends_where_decided_and_continues_a_shorter_run() {
     );
 }
 
+/// A run the guard stops (here by a guard of 1e-9 h, which the first step trips) keeps its last
+/// good state and fails `whirl run` (exit 1), but only after the branches that do not need it
+/// are computed: the other branch's run and its analysis are done, the stopped one's analysis
+/// is listed as not computed, and a second `whirl run` retries the stopped run alone.
+#[test]
+fn a_guard_stop_fails_the_run_after_the_branches_that_do_not_need_it() {
+    let d = Dir::new("guard-stop");
+    let study = d.study(
+        r#"
+version = 1
+name = "guarded"
+
+[scene]
+grid = 32
+box_nm = 230.0
+diagnostics_every = 10
+
+[scene.lattice]
+subunits_per_layer = 120
+motor_subunits = 24
+
+[[stage]]
+id = "filament"
+kind = "lattice"
+
+[[stage]]
+id = "twirl"
+kind = "run"
+from = "filament"
+duration_s = 0.0005
+sweep = { "scene.max_step_fraction_of_h" = [1e-9, 0.25] }
+
+[[stage]]
+id = "outcome"
+kind = "analyze"
+from = "twirl"
+window_s = [0.0, 0.0005]
+"#,
+    );
+    let out = whirl(&d.store(), &["run", study.to_str().unwrap()]);
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert_eq!(out.status.code(), Some(1), "{stdout}\n{stderr}");
+    assert!(stderr.contains("more than the guard's"), "{stderr}");
+    assert!(
+        stdout.contains("whirl run: 100 steps executed")
+            && stdout
+                .contains("1 stages not computed below them: outcome[max_step_fraction_of_h=1e-9]"),
+        "{stdout}"
+    );
+    let rows = plan(&d.store(), &study);
+    let state = |id: &str| {
+        rows.iter()
+            .find(|r| r.0 == id)
+            .map(|r| r.2.clone())
+            .unwrap()
+    };
+    assert_eq!(state("twirl[max_step_fraction_of_h=0.25]"), "done");
+    assert_eq!(state("outcome[max_step_fraction_of_h=0.25]"), "done");
+    assert_eq!(state("twirl[max_step_fraction_of_h=1e-9]"), "stopped");
+    assert_eq!(state("outcome[max_step_fraction_of_h=1e-9]"), "waiting");
+    let again = whirl(&d.store(), &["run", study.to_str().unwrap()]);
+    assert_eq!(again.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&again.stdout)
+        .contains("whirl run: 0 steps executed, 0 stages computed, 3 reused"));
+}
+
 /// The checkpoint cadence is not in any key: a study that differs only in it plans the same
 /// keys, finds everything done and computes nothing; computed afresh with the other cadence,
 /// the runs end bit for bit where the first ones did, with their checkpoints where the new

@@ -199,7 +199,11 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
     runner.threads = args.threads.get();
     crate::store::provenance::set_threads(runner.threads);
     runner.share = args.share;
-    runner.run(&study, &targets)?;
+    // A guard stop lets the rest of the study go on: its summary, then its error (exit 1).
+    let outcome = runner.run(&study, &targets);
+    if matches!(outcome, Err(ref e) if !matches!(e, Error::Step(_))) {
+        return outcome;
+    }
     let mut stops = String::new();
     if !runner.stopped.is_empty() {
         stops = format!(
@@ -227,7 +231,7 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
         "whirl run: {} steps executed, {} stages computed, {} reused{stops}",
         runner.steps_executed, runner.computed, runner.reused
     );
-    Ok(())
+    outcome
 }
 
 /// Runs `whirl plan`.

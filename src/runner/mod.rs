@@ -144,6 +144,9 @@ pub struct Runner<'a> {
     pub stopped: Vec<String>,
     /// Nodes not computed because a run they need was stopped (or, with `share`, is busy).
     pub blocked: Vec<String>,
+    /// The first run the guard stopped whose scene does not allow an unstable dt: the study goes
+    /// on without the nodes below it, and [`Runner::run`] returns this error at the end.
+    failed: Option<Error>,
     /// Threads of the fluid solve of each run (1 or 2); default [`crate::fluid::default_threads`].
     pub threads: usize,
     /// Leave a node whose trajectory another live process holds locked to that process and go
@@ -171,6 +174,7 @@ impl<'a> Runner<'a> {
             reused: 0,
             stopped: Vec::new(),
             blocked: Vec::new(),
+            failed: None,
             threads: crate::fluid::default_threads(),
             share: false,
             busy: Vec::new(),
@@ -196,6 +200,6 @@ impl<'a> Runner<'a> {
         if self.share {
             self.speculate_on_left_bisections(study, &order, outputs)?;
         }
-        Ok(())
+        self.failed.take().map_or(Ok(()), Err)
     }
 }

@@ -92,6 +92,16 @@ impl Runner<'_> {
                     )));
                     missing[i] = Some("is being computed by another whirl");
                 }
+                // The guard stopped a run (its last good state is kept): the branches that do
+                // not need it go on, and the run fails at the end.
+                Err(e @ Error::Step(_)) => {
+                    self.emit(Event::Warning(format!(
+                        "`{}`: {e}; the study goes on without the stages below it, and `whirl run` fails at the end",
+                        node.id
+                    )));
+                    missing[i] = Some("was stopped by the guard");
+                    self.failed.get_or_insert(e);
+                }
                 Err(e) => return Err(e),
             }
         }
