@@ -11,17 +11,24 @@
 //! rewrites it to refresh file times, which would recompile whirl for nothing; staging or
 //! committing a change either touches a source or moves the branch, both watched.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 /// What is compiled into whirl: an edit of any of these makes the tree `modified`.
 const SOURCES: [&str; 4] = ["src", "build.rs", "Cargo.toml", "Cargo.lock"];
 
+/// The package folder, as cargo sets it when it runs this script: read at run time, not compiled
+/// in (`env!`), since cargo reuses one compiled build script for checkouts of the same sources
+/// at other paths sharing a target folder, which would then record the first checkout's commit.
+fn package_dir() -> PathBuf {
+    PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"))
+}
+
 /// The trimmed standard output of `git ARGS` in the package folder, if it succeeds.
 fn git(args: &[&str]) -> Option<String> {
     let out = Command::new("git")
         .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .current_dir(package_dir())
         .output()
         .ok()?;
     if !out.status.success() {
@@ -35,8 +42,7 @@ fn git(args: &[&str]) -> Option<String> {
 /// The commit of HEAD if the package folder is the top of a git work tree.
 fn commit() -> Option<String> {
     let top = PathBuf::from(git(&["rev-parse", "--show-toplevel"])?);
-    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
-    if top.canonicalize().ok()? != here.canonicalize().ok()? {
+    if top.canonicalize().ok()? != package_dir().canonicalize().ok()? {
         return None;
     }
     git(&["rev-parse", "--verify", "HEAD"])
@@ -47,7 +53,7 @@ fn commit() -> Option<String> {
 /// (a missing path would make cargo rerun it on every build).
 fn watch_git_path(name: &str) {
     if let Some(path) = git(&["rev-parse", "--git-path", name]) {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(path);
+        let path = package_dir().join(path);
         if path.exists() {
             println!("cargo:rerun-if-changed={}", path.display());
         }
