@@ -337,38 +337,24 @@ fn a_run_until_decided_ends_where_decided_and_continues_a_shorter_run() {
 #[test]
 fn a_guard_stop_fails_the_run_after_the_branches_that_do_not_need_it() {
     let d = Dir::new("guard-stop");
-    let study = d.study(
-        r#"
-version = 1
-name = "guarded"
-
-[scene]
-grid = 32
-box_nm = 230.0
-diagnostics_every = 10
-
-[scene.lattice]
-subunits_per_layer = 120
-motor_subunits = 24
-
-[[stage]]
-id = "filament"
-kind = "lattice"
-
+    // The small study's scene and lattice stage, with a swept run and its analysis.
+    let (scene, _) = STUDY.split_once("[[stage]]\nid = \"moduli\"").unwrap();
+    let study = d.study(&format!(
+        r#"{scene}
 [[stage]]
 id = "twirl"
 kind = "run"
 from = "filament"
 duration_s = 0.0005
-sweep = { "scene.max_step_fraction_of_h" = [1e-9, 0.25] }
+sweep = {{ "scene.max_step_fraction_of_h" = [1e-9, 0.25] }}
 
 [[stage]]
 id = "outcome"
 kind = "analyze"
 from = "twirl"
 window_s = [0.0, 0.0005]
-"#,
-    );
+"#
+    ));
     let out = whirl(&d.store(), &["run", study.to_str().unwrap()]);
     let (stdout, stderr) = (
         String::from_utf8_lossy(&out.stdout),

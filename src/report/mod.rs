@@ -411,6 +411,8 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         ]
     };
     let mut rows = Vec::new();
+    // The runs done, listed once each: what the totals sum.
+    let mut done: Vec<RunInfo> = Vec::new();
     let mut listed = std::collections::HashSet::new();
     for (i, node) in view.study.nodes.iter().enumerate() {
         let Task::Run { end, .. } = node.task else {
@@ -420,7 +422,9 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             match (view.run_info(i)?, view.done_key(i), view.rows[i].ending) {
                 (Some(r), Some(key), Some(ending)) => {
                     listed.insert((key.as_str().to_string(), r.steps));
-                    row(&node.id, &r, end.why(r.steps, ending, node.scene.dt_s))
+                    let cells = row(&node.id, &r, end.why(r.steps, ending, node.scene.dt_s));
+                    done.push(r);
+                    cells
                 }
                 _ => vec![
                     format!("`{}`", node.id),
@@ -461,24 +465,22 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             }
             let cp = view.store.trajectory(&key).load(end)?;
             let id = crate::runner::probe_id(&node.id, parameter, value);
-            let why = probe_end.why(end, ending, node.scene.dt_s);
-            rows.push(row(&id, &RunInfo::at(end, &cp), why));
+            let info = RunInfo::at(end, &cp);
+            rows.push(row(&id, &info, probe_end.why(end, ending, node.scene.dt_s)));
+            done.push(info);
         }
     }
     if !rows.is_empty() {
-        let total = |column: usize| -> f64 {
-            rows.iter()
-                .filter_map(|r| r.get(column).and_then(|c| c.parse::<f64>().ok()))
-                .sum()
-        };
-        let (simulated, wall, cpu) = (total(2), total(4), total(5));
+        let total = |of: fn(&RunInfo) -> f64| -> f64 { done.iter().map(of).sum() };
+        let (simulated, wall, cpu) = (
+            total(|r| r.simulated_s),
+            total(|r| r.wall_s),
+            total(|r| r.cpu_s),
+        );
         report.heading(3, "Runs");
-        let done = rows
-            .iter()
-            .filter(|r| r.get(4).is_some_and(|c| c.parse::<f64>().is_ok()))
-            .count();
         report.paragraph(&format!(
-            "{done} runs done of {}; in all {simulated:.2} s simulated in {wall:.0} s of wall time ({:.2} h) and {cpu:.0} s of CPU time ({:.2} h), summed over the done runs as their checkpoints record them (all sessions).",
+            "{} runs done of {}; in all {simulated:.2} s simulated in {wall:.0} s of wall time ({:.2} h) and {cpu:.0} s of CPU time ({:.2} h), summed over the done runs as their checkpoints record them (all sessions).",
+            done.len(),
             rows.len(),
             wall / 3600.0,
             cpu / 3600.0

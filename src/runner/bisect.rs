@@ -569,13 +569,14 @@ mod tests {
         assert_eq!(failed.describe(by_rate), "failed");
     }
 
-    #[test]
-    fn the_probes_after_the_awaited_one_are_both_halves_midpoints_until_the_last_iteration() {
-        let task = |iterations| Bisection {
+    /// A bisection of the motor force over [1, 2] with `iterations` midpoints decided by
+    /// `decide`, its probes 10 steps long.
+    fn task(iterations: u32, decide: BisectDecide) -> Bisection {
+        Bisection {
             parameter: BisectParameter::MotorForce,
             bracket: [1.0, 2.0],
             iterations,
-            decide: BisectDecide::Outcome,
+            decide,
             end: RunEnd {
                 steps: 10,
                 end_at_overwhirling: true,
@@ -583,7 +584,12 @@ mod tests {
             },
             checkpoint_every: 10,
             window_s: [2.0, 6.0],
-        };
+        }
+    }
+
+    #[test]
+    fn the_probes_after_the_awaited_one_are_both_halves_midpoints_until_the_last_iteration() {
+        let task = |iterations| task(iterations, BisectDecide::Outcome);
         let at = |probes: &[f64], sides| Walk {
             probes: probes
                 .iter()
@@ -610,19 +616,7 @@ mod tests {
 
     #[test]
     fn a_growth_rate_bisection_stops_at_a_probe_whose_window_does_not_fix_the_sign() {
-        let task = Bisection {
-            parameter: BisectParameter::MotorForce,
-            bracket: [1.0, 2.0],
-            iterations: 3,
-            decide: BisectDecide::GrowthRate,
-            end: RunEnd {
-                steps: 10,
-                end_at_overwhirling: true,
-                until_decided: None,
-            },
-            checkpoint_every: 10,
-            window_s: [2.0, 6.0],
-        };
+        let task = task(3, BisectDecide::GrowthRate);
         // Relaxing below 1.25, growing above 1.75, and in between a whole window's slope the
         // halves contradict.
         let at = |value: f64| {
