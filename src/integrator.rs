@@ -38,15 +38,19 @@
 //!   first-order drift of the filament at large dt.
 //!
 //! M_PT B is measured by |T| Stokes solves of a unit radial force at each tethered point, and
-//! S is inverted, once per run, at the straight lattice (the reference). The motor part turns
-//! about its axis while its points stay on their tethers, so a stage rotates each turning
-//! point's r and correction into and out of the reference by that point's own turn about the
-//! axis at X^n (the turning points: the motor part and the points within [`NEAR_RADIUS_H`] mesh
-//! widths of a tethered point), and every other point's by the tethered points' mean turn:
-//! M(R X) = R M(X) R^T up to the grid's anisotropy. The twist and the bend of the filament
-//! change M from the reference's; like the anisotropy, that perturbs W only (the forces are
-//! exact), which costs ROS2 neither order nor, at the tethers' stiffness, stability, and needs
-//! no state: a resumed run repeats the same W.
+//! S is inverted, at the straight lattice first (the reference). The motor part turns about its
+//! axis while its points stay on their tethers, so a stage rotates each turning point's r and
+//! correction into and out of the reference by that point's own turn about the axis at X^n (the
+//! turning points: the motor part and the points within [`NEAR_RADIUS_H`] mesh widths of a
+//! tethered point), and every other point's by the tethered points' mean turn:
+//! M(R X) = R M(X) R^T up to the grid's anisotropy. The filament's twist changes M from the
+//! reference's too; like the anisotropy, that perturbs W only (the forces are exact), which
+//! costs ROS2 neither order nor, at the tethers' stiffness, stability. Its bend does cost
+//! stability as it grows (a run from the straight lattice's W was stopped by the guard at a
+//! bend of 61 degrees), so W is measured anew at X^n when a point has moved more than
+//! [`REMEASURE_DRIFT_H`] mesh widths from the reference in its distance from the axis and its
+//! height, which turns and twists leave as they are ([`TetherSolve::drift`]). The reference is
+//! part of the state a checkpoint saves, so a resumed run repeats the same W.
 //!
 //! The largest stable dt of both is the lattice's own, 2 / lambda_max(M K_links) (the stability
 //! estimate leaves the axis springs out for them). `implicit-tethers` uses the Stokes mobility
@@ -120,7 +124,7 @@ impl Integrator {
     pub fn revision(&self) -> Option<u32> {
         match self {
             Integrator::Explicit => None,
-            Integrator::ImplicitTethers | Integrator::Ros2 => Some(2),
+            Integrator::ImplicitTethers | Integrator::Ros2 => Some(3),
         }
     }
 
@@ -167,9 +171,16 @@ pub const ROS2_GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
 /// only through the fluid's far field, which the tethered points' mean turn carries well enough.
 pub const NEAR_RADIUS_H: f64 = 4.0;
 
+/// W is measured anew when a point has moved more than this many mesh widths from the
+/// reference in its distance from the axis and its height ([`TetherSolve::drift`]): the 4-point
+/// kernel's weights, and so the mobility between points, change on the scale of one mesh width.
+pub const REMEASURE_DRIFT_H: f64 = 1.0;
+
 /// The implicit correction of the axis springs for one scene and dt (module docs).
 #[derive(Debug, Clone)]
 pub struct TetherSolve {
+    /// The configuration (cm) the mobility was measured at: the reference.
+    measured_at: Vec<[f64; 3]>,
     /// The motor axis (x, y) in the box (cm).
     axis: [f64; 2],
     /// The turning points: each turns W's rows by its own turn about the axis
@@ -297,6 +308,7 @@ impl TetherSolve {
         })?;
         let response = mobility.iter().map(|m| -implicit_step * m).collect();
         Ok(TetherSolve {
+            measured_at: positions.to_vec(),
             axis,
             rotation: vec![[1.0, 0.0]; np],
             turning,
@@ -309,6 +321,16 @@ impl TetherSolve {
             radial_scratch: vec![0.0; nt],
             forces: vec![0.0; nt],
         })
+    }
+
+    /// The configuration (cm) the mobility was measured at.
+    pub fn measured_at(&self) -> &[[f64; 3]] {
+        &self.measured_at
+    }
+
+    /// How far the filament has bent from the reference (cm): [`bend_drift`] about the axis.
+    pub fn drift(&self, positions: &[[f64; 3]]) -> f64 {
+        bend_drift(self.axis, &self.measured_at, positions)
     }
 
     /// Solves (I + h M K_t) k = r in place (module docs): `velocities` holds the explicit
@@ -374,6 +396,18 @@ impl TetherSolve {
     }
 }
 
+/// The largest change (cm) over the points of (rho, z) between `reference` and `positions`, rho a
+/// point's distance from the axis through `axis` (x, y) along z: a bend moves it, a turn or a
+/// twist about the axis leaves it zero.
+pub fn bend_drift(axis: [f64; 2], reference: &[[f64; 3]], positions: &[[f64; 3]]) -> f64 {
+    let rho = |p: &[f64; 3]| (p[0] - axis[0]).hypot(p[1] - axis[1]);
+    positions
+        .iter()
+        .zip(reference)
+        .map(|(p, q)| (rho(p) - rho(q)).hypot(p[2] - q[2]))
+        .fold(0.0, f64::max)
+}
+
 /// The inverse of the n x n row-major matrix `a` by Gauss-Jordan elimination with partial
 /// pivoting; `None` if it is singular.
 fn invert(n: usize, mut a: Vec<f64>) -> Option<Vec<f64>> {
@@ -425,6 +459,43 @@ mod tests {
             e.contains("explicit") && e.contains("implicit-tethers") && e.contains("ros2"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn bend_drift_ignores_turns_and_twists_and_measures_a_bend() {
+        let axis = [3.0, -2.0];
+        let reference: Vec<[f64; 3]> = (0..20)
+            .map(|k| {
+                let (t, r) = (0.7 * k as f64, 0.1 + 0.01 * k as f64);
+                [
+                    axis[0] + r * t.cos(),
+                    axis[1] + r * t.sin(),
+                    0.05 * k as f64,
+                ]
+            })
+            .collect();
+        // Each point turned about the axis by its own angle: a turn and a twist.
+        let turned: Vec<[f64; 3]> = reference
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let a = 1.3 + 0.4 * k as f64;
+                let (x, y) = (p[0] - axis[0], p[1] - axis[1]);
+                let (c, s) = (a.cos(), a.sin());
+                [axis[0] + c * x - s * y, axis[1] + s * x + c * y, p[2]]
+            })
+            .collect();
+        assert!(bend_drift(axis, &reference, &turned) < 1e-15);
+        // One point moved 0.03 outwards and 0.04 up: a drift of 0.05.
+        let mut bent = turned.clone();
+        let (x, y) = (bent[7][0] - axis[0], bent[7][1] - axis[1]);
+        let r = x.hypot(y);
+        bent[7] = [
+            axis[0] + x * (r + 0.03) / r,
+            axis[1] + y * (r + 0.03) / r,
+            bent[7][2] + 0.04,
+        ];
+        assert!((bend_drift(axis, &reference, &bent) - 0.05).abs() < 1e-14);
     }
 
     #[test]

@@ -9,7 +9,7 @@ use crate::elastic::{add_elastic_forces, check_domain, SpringError, SpringLaw};
 use crate::error::ParamError;
 use crate::fluid::FluidSolver;
 use crate::ib::{Footprint, Grid, Stencils};
-use crate::integrator::{Integrator, TetherSolve};
+use crate::integrator::{Integrator, TetherSolve, REMEASURE_DRIFT_H};
 use crate::lattice::{AxisSpring, Lattice, Link};
 use crate::scene::Scene;
 use crate::units::nm;
@@ -32,6 +32,10 @@ pub struct State {
     pub motor_angle: f64,
     /// The unwrapped azimuth of the tip about the motor axis (rad), for unwrapping the next.
     pub tip_azimuth: f64,
+    /// The configuration (cm) the implicit integrators last measured the tethers' mobility at,
+    /// where it is not the straight lattice ([`crate::integrator`]); `None` before the first
+    /// measurement anew and always with the explicit integrator.
+    pub tether_reference: Option<Vec<[f64; 3]>>,
 }
 
 /// The guard's limit on the advective CFL number max |u| dt / h of the fluid (with advection):
@@ -149,10 +153,11 @@ pub struct Model {
     /// u^{n+1}; swapped into the state when a step with inertia is accepted. In Stokes scenes
     /// it is valid on `footprint` only.
     velocity_scratch: [Vec<f64>; 3],
-    /// The straight lattice as placed in the box (cm): where the tethers' mobility is measured.
+    /// The straight lattice as placed in the box (cm): where the tethers' mobility is first
+    /// measured.
     straight_positions: Vec<[f64; 3]>,
     /// The implicit solve of the axis springs with the implicit integrators, measured at the
-    /// first step that needs it.
+    /// first step that needs it and anew as the filament bends ([`Model::prepare_tethers`]).
     tethers: Option<TetherSolve>,
     /// ROS2's first stage velocity k1 of the points (cm/s).
     first_stage: Vec<[f64; 3]>,
@@ -314,6 +319,7 @@ impl Model {
             markers,
             motor_angle: 0.0,
             tip_azimuth: 0.0,
+            tether_reference: None,
         }
     }
 
@@ -530,27 +536,49 @@ impl Model {
         Ok(energy)
     }
 
-    /// Measures [`Model::tethers`] at the straight lattice if it is not yet; nothing for the
-    /// explicit integrator or a scene without axis springs.
-    fn prepare_tethers(&mut self) -> Result<(), Tripped> {
-        if !self.scene.integrator.tethers_implicit()
-            || self.axis_springs.is_empty()
-            || self.tethers.is_some()
-        {
+    /// Makes [`Model::tethers`] the tethers' solve measured at `state`'s tether reference (the
+    /// straight lattice if it has none), and measures it anew at `state` when a point has moved
+    /// more than [`REMEASURE_DRIFT_H`] mesh widths from that reference in its distance from the
+    /// axis and its height ([`TetherSolve::drift`]), recording `state` as the new reference.
+    /// Nothing for the explicit integrator or a scene without axis springs.
+    fn prepare_tethers(&mut self, state: &mut State) -> Result<(), Tripped> {
+        if !self.scene.integrator.tethers_implicit() || self.axis_springs.is_empty() {
             return Ok(());
         }
-        let solve = TetherSolve::new(
+        let reference = state
+            .tether_reference
+            .as_deref()
+            .unwrap_or(&self.straight_positions);
+        if self
+            .tethers
+            .as_ref()
+            .is_none_or(|t| t.measured_at() != reference)
+        {
+            self.tethers = Some(self.measure_tethers(reference)?);
+        }
+        let drift = self
+            .tethers
+            .as_ref()
+            .map_or(0.0, |t| t.drift(&state.positions));
+        if drift > REMEASURE_DRIFT_H * self.grid.h {
+            self.tethers = Some(self.measure_tethers(&state.positions)?);
+            state.tether_reference = Some(state.positions.clone());
+        }
+        Ok(())
+    }
+
+    /// The tethers' implicit solve measured at `positions` (cm).
+    fn measure_tethers(&self, positions: &[[f64; 3]]) -> Result<TetherSolve, Tripped> {
+        TetherSolve::new(
             self.grid,
             self.scene.viscosity_poise,
             self.fluid.threads(),
             self.scene.integrator.implicit_step(self.scene.dt_s),
             self.axis,
             &self.axis_springs,
-            &self.straight_positions,
+            positions,
         )
-        .map_err(|e| Tripped::Tethers(e.to_string()))?;
-        self.tethers = Some(solve);
-        Ok(())
+        .map_err(|e| Tripped::Tethers(e.to_string()))
     }
 
     /// One time step of the IB method (section 4), from step n to n + 1:
@@ -570,12 +598,13 @@ impl Model {
     /// the step fails and `state` is left at step n. (With inertia, `state.velocity` is
     /// u^{n+1} only when the step succeeds.)
     pub fn step(&mut self, state: &mut State) -> Result<(), StepError> {
+        let (step, time) = (state.step, state.time);
         let fail = |tripped: Tripped| StepError {
-            step: state.step,
-            time: state.time,
+            step,
+            time,
             tripped,
         };
-        self.prepare_tethers().map_err(fail)?;
+        self.prepare_tethers(state).map_err(fail)?;
         let energy = self
             .stage_velocity(
                 &state.positions,

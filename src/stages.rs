@@ -99,7 +99,8 @@ pub struct StateUnits {
     pub positions: String,
     /// `velocity` [3, m^3], the fluid velocity on the grid (with inertia only).
     pub velocity: String,
-    /// `markers` [markers, 3] (with markers only).
+    /// `markers` [markers, 3] (with markers only), and `tether_reference` [points, 3] (with an
+    /// implicit integrator, once it has measured the tethers' mobility anew).
     pub markers: String,
     /// `scalars`: [time, unwrapped motor angle, unwrapped tip azimuth].
     pub scalars: Vec<String>,
@@ -274,7 +275,7 @@ pub struct CheckpointAttributes {
     /// The group's format, kind, provenance and attribute digest.
     pub whirl: GroupTag,
     /// One digest record per array: `positions`, `step`, `scalars`, and `velocity` / `markers`
-    /// where the scene has them.
+    /// / `tether_reference` where the state has them.
     pub digests: BTreeMap<String, DigestRecord>,
     /// whirl's own attributes.
     #[serde(flatten)]
@@ -289,7 +290,8 @@ pub fn checkpoint_schema_text() -> String {
 }
 
 /// A model state as a checkpoint: positions always; the fluid velocity only with inertia;
-/// markers only with markers; and the scalars later steps depend on (time, the unwrapped motor
+/// markers only with markers; the tether reference only where an implicit integrator measured
+/// the tethers' mobility anew; and the scalars later steps depend on (time, the unwrapped motor
 /// angle and tip azimuth).
 pub fn state_to_checkpoint(state: &State, attrs: &StateAttrs) -> Checkpoint {
     let mut cp = Checkpoint::new(serde_json::to_value(attrs).expect("attributes are JSON"))
@@ -311,6 +313,9 @@ pub fn state_to_checkpoint(state: &State, attrs: &StateAttrs) -> Checkpoint {
     }
     if let Some(m) = &state.markers {
         cp = cp.with("markers", ArrayData::vec3(m));
+    }
+    if let Some(r) = &state.tether_reference {
+        cp = cp.with("tether_reference", ArrayData::vec3(r));
     }
     cp
 }
@@ -369,6 +374,19 @@ pub fn checkpoint_to_state(
             ))
         }
     };
+    let tether_reference = match cp.array("tether_reference") {
+        None => None,
+        Some(a) => Some(
+            a.to_vec3()
+                .filter(|r| r.len() == positions.len())
+                .ok_or_else(|| {
+                    bad(format!(
+                        "`tether_reference` is not of shape [{}, 3]",
+                        positions.len()
+                    ))
+                })?,
+        ),
+    };
     Ok(State {
         step,
         time: scalars[0],
@@ -377,6 +395,7 @@ pub fn checkpoint_to_state(
         markers,
         motor_angle: scalars[1],
         tip_azimuth: scalars[2],
+        tether_reference,
     })
 }
 

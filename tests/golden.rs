@@ -33,7 +33,7 @@ const PINNED_SOLVER_VERSION: u32 = 2;
 
 /// Each path's content digest after [`STEPS`] steps of [`scene`] (pinned 2026-12-21 on x86_64 with
 /// AVX-512, AVX2 and FMA, at SOLVER_VERSION 2).
-const GOLDEN: [(&str, &str); 11] = [
+const GOLDEN: [(&str, &str); 12] = [
     (
         "explicit-stokes",
         "b86e10b1ee15a8146003aa337974f7dd9f15fc6dbbae286dffb1774264384526",
@@ -65,6 +65,10 @@ const GOLDEN: [(&str, &str); 11] = [
     (
         "ros2-stokes",
         "802b461468487f2f6101425214226f9699d53789c733a0ed3fdd8fb70f7a23a1",
+    ),
+    (
+        "ros2-stokes-bent",
+        "924ae994d4558833b47f9eedae201ca81035a7eb2b7112c589356c6e6b322786",
     ),
     (
         "tan-spring",
@@ -106,6 +110,13 @@ fn scene(path: &str) -> Scene {
         },
         "ros2-stokes" => Scene {
             integrator: Integrator::Ros2,
+            ..stokes
+        },
+        // Bent so far (the tip 8 nm off the axis, h = 7.2 nm) that ROS2 measures W anew at the
+        // bent state: the checkpoint then carries its reference.
+        "ros2-stokes-bent" => Scene {
+            integrator: Integrator::Ros2,
+            initial_bend_per_nm: 5e-2,
             ..stokes
         },
         "tan-spring" => Scene {
@@ -241,6 +252,16 @@ fn golden_implicit_tethers_paper_scheme() {
 #[test]
 fn golden_ros2_stokes() {
     check("ros2-stokes");
+}
+
+#[test]
+fn golden_ros2_stokes_bent() {
+    let scene = scene("ros2-stokes-bent");
+    let mut model = Model::new(&scene).unwrap();
+    let mut state = model.initial_state();
+    model.step(&mut state).unwrap();
+    assert!(state.tether_reference.is_some(), "W measured anew");
+    check("ros2-stokes-bent");
 }
 
 #[test]

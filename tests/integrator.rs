@@ -203,6 +203,33 @@ fn implicit_steps_resume_bitwise_on_any_thread_count() {
     }
 }
 
+/// A filament bent far enough that its tip is more than a mesh width from the straight lattice
+/// (1e-2 /nm over the 45 nm free part: 10 nm against h = 7.2 nm): the implicit integrators
+/// measure W anew at its first step, and a checkpoint carries that reference, so a resumed run
+/// repeats the same W (without it, the resumed run would measure W at the resumed state).
+#[test]
+fn implicit_steps_measure_w_anew_as_the_filament_bends_and_resume_it_bitwise() {
+    for integrator in IMPLICIT {
+        let scene = Scene {
+            dt_s: 1e-4,
+            initial_bend_per_nm: 1e-2,
+            ..small_scene(integrator)
+        };
+        let mut model = Model::new(&scene).unwrap();
+        let mut state = model.initial_state();
+        assert_eq!(state.tether_reference, None);
+        let start = state.positions.clone();
+        model.step(&mut state).unwrap();
+        assert_eq!(
+            state.tether_reference.as_ref(),
+            Some(&start),
+            "{}",
+            integrator.name()
+        );
+        resumes_bitwise(scene);
+    }
+}
+
 fn resumes_bitwise(scene: Scene) {
     let steps = 300;
     let straight = {
@@ -222,6 +249,10 @@ fn resumes_bitwise(scene: Scene) {
         let cp = stages::state_to_checkpoint(
             &state,
             &stages::StateAttrs::new("test", &scene, &state, 0.0),
+        );
+        assert_eq!(
+            cp.array("tether_reference").is_some(),
+            state.tether_reference.is_some()
         );
         let mut model = Model::with_threads(&scene, 2).unwrap();
         let mut state = stages::checkpoint_to_state(&model, &cp, "test").unwrap();
