@@ -59,10 +59,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::ParamError;
 use crate::fluid::{FluidParams, FluidSolver, Precision};
 use crate::ib::{Footprint, Grid, Stencils};
 use crate::lattice::AxisSpring;
+use crate::param::ParamError;
 
 /// The time integrator of a run: a scene field, `integrator = "explicit"` (the default, the
 /// paper's scheme bit for bit, left out of the scene's JSON so existing keys stay valid),

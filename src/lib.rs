@@ -15,10 +15,12 @@
 //! | where is ...                                   | module          |
 //! |------------------------------------------------|-----------------|
 //! | units and conversions                          | [`units`]       |
-//! | errors and parameter checks                    | [`error`]       |
+//! | parameter errors and checks (the ground floor) | [`param`]       |
+//! | the library's error type and exit codes        | [`error`]       |
 //! | the filament lattice, link table, motor, axis  | [`lattice`]     |
 //! | spring laws (4.6), (6.5), (6.6); elastic force | [`elastic`]     |
 //! | the moduli measurement of section 5            | [`elastic::moduli`] |
+//! | the thread pool of the fluid solve and the transfers | [`pool`] |
 //! | the periodic grid, 4-point kernel, spread, interpolate | [`ib`]  |
 //! | the FFT fluid solve (4.11)-(4.12)              | [`fluid`]       |
 //! | a scene: box, grid, fluid, motor, initial bend  | [`scene`]       |
@@ -57,7 +59,9 @@ pub mod integrator;
 pub mod interrupt;
 pub mod lattice;
 pub mod model;
+pub mod param;
 pub mod plot;
+pub mod pool;
 pub mod report;
 pub mod runner;
 pub mod scene;
@@ -68,4 +72,5 @@ pub mod store;
 pub mod study;
 pub mod units;
 
-pub use error::{Error, ParamError};
+pub use error::Error;
+pub use param::ParamError;

@@ -6,11 +6,11 @@
 use thiserror::Error;
 
 use crate::elastic::{add_elastic_forces, check_domain, SpringError, SpringLaw};
-use crate::error::ParamError;
 use crate::fluid::FluidSolver;
 use crate::ib::{Footprint, Grid, Stencils};
 use crate::integrator::{Integrator, TetherSolve, REMEASURE_DRIFT_H};
 use crate::lattice::{AxisSpring, Lattice, Link};
+use crate::param::ParamError;
 use crate::scene::Scene;
 use crate::units::nm;
 
@@ -183,7 +183,7 @@ impl Model {
     /// through the box's centre in x and y and its centre at the box's centre in z, moved by the
     /// scene's offset, and makes the FFT plans and all scratch.
     pub fn new(scene: &Scene) -> Result<Model, ParamError> {
-        Model::with_threads(scene, crate::fluid::default_threads())
+        Model::with_threads(scene, crate::pool::default_threads())
     }
 
     /// Like [`Model::new`], with the fluid solve on `threads` threads (1 or 2). The thread count

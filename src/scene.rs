@@ -5,10 +5,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::elastic::SpringLaw;
-use crate::error::{require_non_negative, require_positive, ParamError};
 use crate::fluid::Precision;
 use crate::integrator::Integrator;
 use crate::lattice::LatticeParams;
+use crate::param::{require_non_negative, require_positive, ParamError};
 
 /// Passive fluid markers (Figs. 10-12) on a cylinder around the filament.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
@@ -363,8 +363,8 @@ impl Scene {
             .unwrap_or(u64::MAX)
     }
 
-    /// Refuses a grid whose fields cannot fit in this machine's memory (`MemTotal` in
-    /// `/proc/meminfo`; not checked where that cannot be read), before anything allocates or
+    /// Refuses a grid whose fields cannot fit in this machine's memory (the kernel's total RAM;
+    /// not checked where that cannot be read), before anything allocates or
     /// writes: an allocation failure would abort the process instead of reporting.
     fn check_fits_in_memory(&self) -> Result<(), ParamError> {
         let Some(total) = machine_memory_bytes() else {
@@ -381,7 +381,7 @@ impl Scene {
             self.grid,
             format!(
                 "needs at least {:.1} GiB ({MIN_BYTES_PER_CELL} bytes per cell of grid^3), more \
-                 than this machine's memory, {:.1} GiB (MemTotal in /proc/meminfo); use grid <= {} \
+                 than this machine's memory, {:.1} GiB (MemTotal, the kernel's total RAM); use grid <= {} \
                  here, or run it on a machine with more memory",
                 gib(need),
                 gib(total),
@@ -391,12 +391,23 @@ impl Scene {
     }
 }
 
-/// This machine's memory (`MemTotal` of `/proc/meminfo`) in bytes, if it can be read.
+/// This machine's memory in bytes (the kernel's `sysinfo` total RAM, what `MemTotal` of
+/// `/proc/meminfo` shows), if the system call answers: a query of the kernel, not of the file
+/// system, which the physics does not touch.
 fn machine_memory_bytes() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    kib.checked_mul(1024)
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: `sysinfo` fills the zeroed struct it is given and touches nothing else.
+        let mut info: libc::sysinfo = unsafe { std::mem::zeroed() };
+        if unsafe { libc::sysinfo(&mut info) } != 0 {
+            return None;
+        }
+        (info.totalram as u64).checked_mul(u64::from(info.mem_unit))
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        None
+    }
 }
 
 /// The smallest even grid (the FFT needs an even m) of at least `cells` cells.

@@ -10,11 +10,11 @@
 use serde::Serialize;
 
 use crate::elastic::add_hessian_product;
-use crate::error::ParamError;
 use crate::fluid::{FluidParams, FluidSolver, Precision};
 use crate::ib::Stencils;
 use crate::lattice::LinkKind;
 use crate::model::{Model, State};
+use crate::param::ParamError;
 
 /// A spring that carries much of the fastest mode's energy.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -185,7 +185,7 @@ fn check(path: &str) {
         one,
         digest(&scene, 2),
         "`{path}`: 1 and 2 threads differ: the solver must be bitwise independent of its \
-         thread count (src/fluid/pool.rs); this is a bug, not a change of the numbers"
+         thread count (src/pool.rs); this is a bug, not a change of the numbers"
     );
     assert!(
         one == pinned,

@@ -28,7 +28,7 @@ impl ThreadsArg {
     /// The thread count to use.
     pub fn get(&self) -> usize {
         self.threads
-            .unwrap_or_else(crate::fluid::default_threads)
+            .unwrap_or_else(crate::pool::default_threads)
             .clamp(1, 2)
     }
 }

@@ -10,8 +10,8 @@ pub mod moduli;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::error::{require_positive, ParamError};
 use crate::lattice::{AxisSpring, Link};
+use crate::param::{require_positive, ParamError};
 
 /// The length-tension relation of every lattice spring.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]

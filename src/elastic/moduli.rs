@@ -12,8 +12,8 @@
 use serde::Serialize;
 
 use crate::elastic::{elastic_energy, SpringLaw};
-use crate::error::{require_positive, ParamError};
 use crate::lattice::Lattice;
+use crate::param::{require_positive, ParamError};
 use crate::units::nm;
 
 /// The sampling of the two energy curves of Fig. 8.

@@ -3,15 +3,13 @@
 //! - [`FluidSolver`]: one step of (4.11)-(4.12), with or without inertia and upwind advection.
 //! - [`Fft3`]: a plain 3-D real-to-complex FFT (the reference the solver's fused, pruned and
 //!   threaded transforms are benchmarked against).
-//! - [`pool`]: the solver's one or two threads.
+//! - the solver's one or two threads: [`crate::pool`], beneath both this module and [`crate::ib`].
 //! - [`divergence`], [`upwind_advection`]: the real-space difference operators.
 
 pub mod difference;
 pub mod fft;
-pub mod pool;
 pub mod solver;
 
 pub use difference::{divergence, upwind_advection};
 pub use fft::Fft3;
-pub use pool::default_threads;
 pub use solver::{FluidParams, FluidSolver, Precision};

@@ -23,9 +23,9 @@ use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 
-use super::pool::{default_threads, part, Pool, SharedSlice};
-use crate::error::{require_positive, ParamError};
 use crate::ib::{Footprint, Grid};
+use crate::param::{require_positive, ParamError};
+use crate::pool::{default_threads, part, Pool, SharedSlice};
 
 /// Lines of x per work unit of the x transforms: the unit gathers `TILE` x lines of each
 /// component (kz and TILE consecutive ky), transforms, projects and transforms them back.

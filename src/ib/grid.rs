@@ -1,7 +1,7 @@
 //! The periodic Eulerian lattice g_{h,m} of (4.1)-(4.2): points j h for j in Z_m^3, with
 //! arithmetic modulo m.
 
-use crate::error::{require_positive, ParamError};
+use crate::param::{require_positive, ParamError};
 
 /// A periodic cubic grid of `m` cells per side and mesh width `h` (cm).
 ///

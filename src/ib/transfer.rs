@@ -6,7 +6,7 @@
 
 use super::kernel::Stencil;
 use super::{Footprint, Grid};
-use crate::fluid::pool::{part, Pool, SharedSlice};
+use crate::pool::{part, Pool, SharedSlice};
 
 /// The stencils of all IB points at one configuration X^n, and the grid they live on.
 ///

@@ -20,7 +20,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{require_positive, ParamError};
+use crate::param::{require_positive, ParamError};
 use crate::units::nm;
 
 /// Geometry and stiffness of the lattice, in the units their names carry.

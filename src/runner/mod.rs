@@ -147,7 +147,7 @@ pub struct Runner<'a> {
     /// The first run the guard stopped whose scene does not allow an unstable dt: the study goes
     /// on without the nodes below it, and [`Runner::run`] returns this error at the end.
     failed: Option<Error>,
-    /// Threads of the fluid solve of each run (1 or 2); default [`crate::fluid::default_threads`].
+    /// Threads of the fluid solve of each run (1 or 2); default [`crate::pool::default_threads`].
     pub threads: usize,
     /// Leave a node whose trajectory another live process holds locked to that process and go
     /// on with the rest (the nodes below it are left too), instead of failing: several runners
@@ -175,7 +175,7 @@ impl<'a> Runner<'a> {
             stopped: Vec::new(),
             blocked: Vec::new(),
             failed: None,
-            threads: crate::fluid::default_threads(),
+            threads: crate::pool::default_threads(),
             share: false,
             busy: Vec::new(),
             speculate: false,

@@ -1,4 +1,5 @@
-//! A fork-join helper of at most two threads for the fluid solve: one persistent worker thread,
+//! A fork-join helper of at most two threads for the fluid solve and the IB transfers (beneath
+//! both [`crate::fluid`] and [`crate::ib`]): one persistent worker thread,
 //! started with the solver, so that running a job allocates nothing (the no-allocation tests
 //! count every thread's allocations).
 //!
