@@ -40,6 +40,39 @@ pub struct StabilityEstimate {
     pub stiffest: Vec<StiffSpring>,
 }
 
+impl StabilityEstimate {
+    /// Refuses a dt beyond this estimate (the one stability refusal of `whirl simulate` and
+    /// `whirl run`): a [`ParamError`] on `dt_s` naming the estimate, lambda_max, the three
+    /// stiffest springs with their share of the fastest mode's energy, and the fixes, the last
+    /// one `run_anyway` (how the caller lets an unstable dt run).
+    pub fn refuse_unstable(&self, dt_s: f64, run_anyway: &str) -> Result<(), ParamError> {
+        if self.dt_ratio <= 1.0 {
+            return Ok(());
+        }
+        let names: Vec<String> = self
+            .stiffest
+            .iter()
+            .take(3)
+            .map(|s| format!("{} ({:.0} %)", s.description, 100.0 * s.energy_share))
+            .collect();
+        Err(ParamError::new(
+            "dt_s",
+            format!("{dt_s:e}"),
+            format!(
+                "must be below the estimated largest stable dt {:.3e} s, and is {:.2} times it \
+                 (lambda_max {:.3e} /s); the stiffest springs: {}; lower dt_s below {:.3e} s or \
+                 the stiffness (lattice.axis_stiffness_per_s0, lattice.stiffness_dyne_per_cm), \
+                 or {run_anyway}",
+                self.max_stable_dt_s,
+                self.dt_ratio,
+                self.lambda_max_per_s,
+                names.join("; "),
+                self.max_stable_dt_s,
+            ),
+        ))
+    }
+}
+
 /// Estimates the largest stable dt of `model`'s scene at `state` by `iterations` power
 /// iterations (40 to 100 are enough: the leading eigenvalues of the many similar axis springs
 /// cluster, so the value converges long before the vector does).

@@ -84,7 +84,10 @@ fn simulate_refuses_a_dt_beyond_the_stability_estimate() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("dt_s") && err.contains("stability limit") && err.contains("axis spring"),
+        err.contains("dt_s")
+            && err.contains("largest stable dt")
+            && err.contains("axis spring")
+            && err.contains("--force"),
         "{err}"
     );
     // Forced, the run starts and the guard stops it with the step, the check and the point.

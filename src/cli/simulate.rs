@@ -204,22 +204,8 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
         100.0 * est.dt_ratio,
         est.stiffest.first().map_or("-", |s| s.description.as_str())
     );
-    if est.dt_ratio > 1.0 && !args.force {
-        let names: Vec<&str> = est
-            .stiffest
-            .iter()
-            .map(|s| s.description.as_str())
-            .collect();
-        return Err(crate::ParamError::new(
-            "dt_s",
-            scene.dt_s,
-            format!(
-                "must be below the estimated stability limit {:.3e} s (stiffest: {}); lower dt_s or the axis stiffness, or pass --force",
-                est.max_stable_dt_s,
-                names.join("; ")
-            ),
-        )
-        .into());
+    if !args.force {
+        est.refuse_unstable(scene.dt_s, "pass --force to run it anyway")?;
     }
     let mut samples = vec![diagnostics::sample(&model, &mut state)];
     let mut progress = Progress::new("simulate", 0, steps);

@@ -26,28 +26,16 @@ pub(super) enum Reached {
 }
 
 /// Refuses (bad input, exit code 2) a run whose dt exceeds the stability estimate at its start
-/// state, unless its scene allows it; the message names the stage, the estimate, the stiffest
-/// springs and the fix.
+/// state (step `step`), unless its scene allows it ([`StabilityEstimate::refuse_unstable`]).
 fn check_stable_dt(node: &Node, est: &StabilityEstimate, step: u64) -> Result<(), Error> {
-    if est.dt_ratio <= 1.0 || node.scene.allow_unstable_dt {
+    if node.scene.allow_unstable_dt {
         return Ok(());
     }
-    let names: Vec<String> = est
-        .stiffest
-        .iter()
-        .take(3)
-        .map(|s| format!("{} ({:.0} %)", s.description, 100.0 * s.energy_share))
-        .collect();
-    Err(Error::Input(format!(
-        "run stage `{}`: dt_s = {:e} s is {:.2} times the estimated largest stable dt {:.3e} s (lambda_max {:.3e} /s at step {step}); the stiffest springs: {}; lower dt_s below {:.3e} s or the stiffness (lattice.axis_stiffness_per_s0, lattice.stiffness_dyne_per_cm), or set allow_unstable_dt = true in the stage's scene to run it anyway (see `whirl plan`)",
-        node.id,
+    est.refuse_unstable(
         node.scene.dt_s,
-        est.dt_ratio,
-        est.max_stable_dt_s,
-        est.lambda_max_per_s,
-        names.join("; "),
-        est.max_stable_dt_s,
-    )))
+        "set allow_unstable_dt = true in the stage's scene to run it anyway (see `whirl plan`)",
+    )
+    .map_err(|e| Error::Input(format!("run stage `{}` at step {step}: {e}", node.id)))
 }
 
 /// CPU seconds this process has used, all threads (`CLOCK_PROCESS_CPUTIME_ID`); 0 where the
