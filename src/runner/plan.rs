@@ -118,11 +118,11 @@ fn run_warnings(node: &Node, wanted: bool) -> Vec<String> {
     }
 }
 
-/// The remaining time of a partial run, for `whirl plan`: `steps` more at `wall_per_step`
-/// seconds each, the wall time per step its checkpoints record so far (it varies with the
-/// thread count and the machine's load, so an estimate; an `end_at_overwhirling` run may end
-/// sooner).
-fn remaining_time(wall_per_step: f64, steps: u64) -> String {
+/// The remaining time of a partial run, for `whirl plan`: `steps` more (to its last step) at
+/// `wall_per_step` seconds each, the wall time per step its checkpoints record so far (it varies
+/// with the thread count and the machine's load, so an estimate); an upper bound where the run
+/// `may_end_sooner` (at an overwhirl, or once decided).
+fn remaining_time(wall_per_step: f64, steps: u64, may_end_sooner: bool) -> String {
     let s = wall_per_step * steps as f64;
     let (value, unit) = if s >= 7200.0 {
         (s / 3600.0, "h")
@@ -131,8 +131,18 @@ fn remaining_time(wall_per_step: f64, steps: u64) -> String {
     } else {
         (s, "s")
     };
+    let bound = if may_end_sooner {
+        "at most about"
+    } else {
+        "about"
+    };
+    let sooner = if may_end_sooner {
+        "; it may end sooner, at an overwhirl or once decided"
+    } else {
+        ""
+    };
     format!(
-        ", about {value:.1} {unit} more at the {:.2} ms of wall time per step it has taken (an estimate)",
+        ", {bound} {value:.1} {unit} more at the {:.2} ms of wall time per step it has taken (an estimate{sooner})",
         1e3 * wall_per_step
     )
 }
@@ -346,7 +356,9 @@ impl Runner<'_> {
                     _ => "done: reused".to_string(),
                 },
                 NodeState::Partial { step, total } => {
-                    self.partial_why(&key, *step, *total, wall_per_step)?
+                    let sooner =
+                        matches!(node.task, Task::Run { end, .. } if end.may_end_sooner());
+                    self.partial_why(&key, *step, *total, wall_per_step, sooner)?
                 }
                 NodeState::Stopped { step, .. } if node.scene.allow_unstable_dt => format!(
                     "stopped by the guard after step {step}: its recorded outcome (allow_unstable_dt)"
@@ -392,15 +404,19 @@ impl Runner<'_> {
 
     /// Why a partial run (trajectory `key`, its latest checkpoint at `step` of `total`) is not
     /// done: a live process holds it ("running now in process P on H"), or it resumes; with
-    /// the time its rest takes at `wall_per_step`, when known (an estimate).
+    /// the time its rest takes at `wall_per_step`, when known (an estimate; a bound where the
+    /// run `may_end_sooner`).
     fn partial_why(
         &self,
         key: &Key,
         step: u64,
         total: u64,
         wall_per_step: Option<f64>,
+        may_end_sooner: bool,
     ) -> Result<String, Error> {
-        let rest = wall_per_step.map_or(String::new(), |w| remaining_time(w, total - step));
+        let rest = wall_per_step.map_or(String::new(), |w| {
+            remaining_time(w, total - step, may_end_sooner)
+        });
         Ok(
             match self
                 .store
@@ -456,7 +472,7 @@ impl Runner<'_> {
                             .get("wall_s")
                             .and_then(|w| w.as_f64())
                             .map(|w| w / step as f64);
-                        self.partial_why(key, step, steps, wall)?
+                        self.partial_why(key, step, steps, wall, end.may_end_sooner())?
                     }
                     _ => "not started".to_string(),
                 };
@@ -477,5 +493,24 @@ impl Runner<'_> {
             .flat_map(|r| r.key.into_iter().chain(r.probe_keys))
             .filter_map(|k| k.parse().ok())
             .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::remaining_time;
+
+    #[test]
+    fn the_remaining_time_is_a_bound_where_the_run_may_end_sooner() {
+        assert_eq!(
+            remaining_time(2.5e-3, 48000, false),
+            ", about 2.0 min more at the 2.50 ms of wall time per step it has taken (an estimate)"
+        );
+        assert_eq!(
+            remaining_time(2.5e-3, 48000, true),
+            ", at most about 2.0 min more at the 2.50 ms of wall time per step it has taken (an \
+             estimate; it may end sooner, at an overwhirl or once decided)"
+        );
+        assert!(remaining_time(1e-2, 1_000_000, true).contains("at most about 2.8 h more"));
     }
 }

@@ -73,6 +73,11 @@ impl RunEnd {
         self.until_decided.map_or(self.steps, |u| u.longest_steps)
     }
 
+    /// Whether the run may end before [`RunEnd::last_step`]: at an overwhirl, or once decided.
+    pub fn may_end_sooner(&self) -> bool {
+        self.end_at_overwhirling || self.until_decided.is_some()
+    }
+
     /// Whether the outcome is looked at after `step`: a multiple of the decision cadence at or
     /// past `steps` (or the earliest end itself), before the longest duration.
     fn is_decision_point(&self, step: u64) -> bool {
