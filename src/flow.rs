@@ -14,6 +14,8 @@
 //! section is zero (the mean velocity is held at zero and u is divergence free), so fluid pumped
 //! one way near the filament returns the other way farther out.
 
+use ndarray::Array2;
+
 use crate::elastic::SpringError;
 use crate::model::{Model, State};
 
@@ -33,10 +35,11 @@ pub struct MeanFlow {
     /// Probe heights above the top of the motor part (cm): 2m levels h / 2 apart (m grid cells
     /// per side) covering one box height, centred on the middle of the filament.
     pub height: Vec<f64>,
-    /// <u_z> (cm/s), row-major [height, radius]; positive toward the free end.
-    pub axial: Vec<f64>,
-    /// <u_r> (cm/s), row-major [height, radius]; positive away from the axis.
-    pub radial: Vec<f64>,
+    /// <u_z> (cm/s), [height, radius]; positive toward the free end. Stored as it is
+    /// (`flow_axial_velocity` of an analysis).
+    pub axial: Array2<f64>,
+    /// <u_r> (cm/s), [height, radius]; positive away from the axis (`flow_radial_velocity`).
+    pub radial: Array2<f64>,
     /// The states averaged.
     pub states: usize,
 }
@@ -53,8 +56,8 @@ impl MeanFlow {
         MeanFlow {
             radius: (0..radii).map(|j| 0.5 * h * j as f64).collect(),
             height: (0..levels).map(|i| first + 0.5 * h * i as f64).collect(),
-            axial: vec![0.0; levels * radii],
-            radial: vec![0.0; levels * radii],
+            axial: Array2::zeros((levels, radii)),
+            radial: Array2::zeros((levels, radii)),
             states: 0,
         }
     }
@@ -79,15 +82,17 @@ impl MeanFlow {
         let probes = self.probes(model);
         let u = model.velocity_at(state, &probes)?;
         let n = self.states as f64;
-        for (cell, ring) in u.chunks(PROBE_AZIMUTHS).enumerate() {
+        // The probes' rings in the cells' order: [height, radius] row by row.
+        let cells = self.axial.iter_mut().zip(self.radial.iter_mut());
+        for ((axial, radial), ring) in cells.zip(u.chunks(PROBE_AZIMUTHS)) {
             let (mut uz, mut ur) = (0.0, 0.0);
             for (v, (c, s)) in ring.iter().zip(azimuths()) {
                 uz += v[2];
                 ur += v[0] * c + v[1] * s;
             }
             let k = PROBE_AZIMUTHS as f64;
-            self.axial[cell] = (n * self.axial[cell] + uz / k) / (n + 1.0);
-            self.radial[cell] = (n * self.radial[cell] + ur / k) / (n + 1.0);
+            *axial = (n * *axial + uz / k) / (n + 1.0);
+            *radial = (n * *radial + ur / k) / (n + 1.0);
         }
         self.states += 1;
         Ok(())
@@ -160,11 +165,10 @@ mod tests {
         flow.add(&mut model, &state).unwrap();
         // The periodic field is linear only inside the box: u_r is checked where the probes'
         // stencils (2 h either side) do not wrap.
-        let nr = flow.radius.len();
-        assert_eq!(flow.axial.len(), flow.height.len() * nr);
+        assert_eq!(flow.axial.dim(), (flow.height.len(), flow.radius.len()));
         for i in 0..flow.height.len() {
             for (j, &r) in flow.radius.iter().enumerate() {
-                let (uz, ur) = (flow.axial[i * nr + j], flow.radial[i * nr + j]);
+                let (uz, ur) = (flow.axial[[i, j]], flow.radial[[i, j]]);
                 assert!((uz - w).abs() < 1e-12 * w.abs(), "u_z {uz} at {i},{j}");
                 if r < 0.5 * model.grid.box_length() - 3.0 * h {
                     assert!((ur - beta * r).abs() < 1e-9 * beta * h, "u_r {ur} at r {r}");

@@ -16,6 +16,11 @@ use crate::units::nm;
 
 /// Everything a later step depends on: exactly what a checkpoint must hold to continue bit for
 /// bit.
+///
+/// Flat slices, not `ndarray` arrays: the step hands each velocity component to the FFTs and
+/// the stencils as one contiguous slice and the points as `[f64; 3]`, allocating nothing. The
+/// shapes ([points, 3], [3, m^3]) are given where a state becomes a checkpoint, one copy each
+/// way ([`crate::stages::state_to_checkpoint`], [`crate::stages::checkpoint_to_state`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct State {
     /// Steps taken.

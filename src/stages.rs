@@ -302,14 +302,10 @@ pub fn state_to_checkpoint(state: &State, attrs: &StateAttrs) -> Checkpoint {
             ArrayData::f64_1d(vec![state.time, state.motor_angle, state.tip_azimuth]),
         );
     if let Some(u) = &state.velocity {
-        let data: Vec<f64> = u.iter().flatten().copied().collect();
-        cp = cp.with(
-            "velocity",
-            ArrayData::F64 {
-                shape: vec![3, u[0].len() as u64],
-                data,
-            },
-        );
+        // One copy of the three component fields (the model steps them as three flat slices).
+        let views = u.each_ref().map(|c| ndarray::aview1(c));
+        let velocity = ndarray::stack(ndarray::Axis(0), &views).expect("equal components");
+        cp = cp.with("velocity", velocity.into());
     }
     if let Some(m) = &state.markers {
         cp = cp.with("markers", ArrayData::vec3(m));
@@ -340,7 +336,7 @@ pub fn checkpoint_to_state(
     }
     let step = cp
         .array("step")
-        .and_then(|a| a.as_u64())
+        .and_then(|a| a.as_slice::<u64>())
         .and_then(|s| s.first().copied())
         .ok_or_else(|| bad("no `step`".into()))?;
     let scalars = cp
@@ -348,19 +344,17 @@ pub fn checkpoint_to_state(
         .and_then(|a| a.as_f64())
         .filter(|s| s.len() == 3)
         .ok_or_else(|| bad("no `scalars` [time, motor angle, tip azimuth]".into()))?;
-    let velocity = match (
-        model.scene.inertia,
-        cp.array("velocity").and_then(|a| a.as_f64()),
-    ) {
-        (false, _) => None,
-        (true, Some(v)) if v.len() == 3 * model.grid.len() => {
-            let n = model.grid.len();
-            Some([v[..n].to_vec(), v[n..2 * n].to_vec(), v[2 * n..].to_vec()])
+    let velocity = match cp.array("velocity").and_then(|a| a.view2::<f64>()) {
+        _ if !model.scene.inertia => None,
+        // One copy of each component, into the flat fields the model steps.
+        Some(v) if v.dim() == (3, model.grid.len()) => Some([0, 1, 2].map(|c| v.row(c).to_vec())),
+        _ => {
+            return Err(bad(
+                "the scene has inertia but the checkpoint holds no fluid velocity \
+                 [3, m^3] of the scene's grid"
+                    .into(),
+            ))
         }
-        (true, _) => return Err(bad(
-            "the scene has inertia but the checkpoint holds no fluid velocity of the scene's grid"
-                .into(),
-        )),
     };
     let markers = match (
         &model.scene.markers,
@@ -664,11 +658,10 @@ pub fn with_mean_flow(analysis: Checkpoint, flow: MeanFlow) -> Checkpoint {
         "flow_radius": "cm", "flow_height": "cm",
         "flow_axial_velocity": "cm/s", "flow_radial_velocity": "cm/s",
     });
-    let rows = flow.height.len();
     cp.with("flow_radius", ArrayData::f64_1d(flow.radius))
         .with("flow_height", ArrayData::f64_1d(flow.height))
-        .with("flow_axial_velocity", ArrayData::f64_2d(rows, flow.axial))
-        .with("flow_radial_velocity", ArrayData::f64_2d(rows, flow.radial))
+        .with("flow_axial_velocity", flow.axial.into())
+        .with("flow_radial_velocity", flow.radial.into())
 }
 
 #[cfg(test)]

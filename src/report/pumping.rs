@@ -192,7 +192,9 @@ fn mean_flow(
     let (Some(radius), Some(height), Some(axial)) = (
         array("flow_radius"),
         array("flow_height"),
-        array("flow_axial_velocity"),
+        analysis
+            .array("flow_axial_velocity")
+            .and_then(|a| a.view2::<f64>()),
     ) else {
         report.paragraph(&format!(
             "The analysis of `{}` has no mean flow: it averages the checkpoints inside its window; give the run a `checkpoint_every_s` shorter than the window.",
@@ -204,8 +206,9 @@ fn mean_flow(
     let free = lattice.free_length();
     let radius: Vec<f64> = radius.iter().map(|&r| to_nm(r)).collect();
     // <u_z>(r) averaged over the probe heights 0 <= z <= free length (nm/s).
-    let rows: Vec<&[f64]> = axial
-        .chunks(radius.len())
+    let rows: Vec<_> = axial
+        .rows()
+        .into_iter()
         .zip(height)
         .filter(|(_, &z)| (0.0..=free).contains(&z))
         .map(|(row, _)| row)

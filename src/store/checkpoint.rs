@@ -40,10 +40,13 @@ use std::fs;
 use std::path::Path;
 use std::sync::Arc;
 
+use ndarray::{ArrayD, ArrayView2, ArrayViewD, Dimension, Ix2, IxDyn};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use zarrs::array::codec::{BytesCodec, Crc32cCodec};
-use zarrs::array::{data_type, Array, ArrayBuilder, ArrayMetadata, CodecOptions, FillValue};
+use zarrs::array::{
+    data_type, Array, ArrayBuilder, ArrayMetadata, CodecOptions, DataType, FillValue,
+};
 use zarrs::array::{ArrayMetadataOptions, Element, ElementOwned};
 use zarrs::filesystem::FilesystemStore;
 
@@ -111,7 +114,15 @@ impl DType {
     }
 }
 
-/// The values of one array, in C (row-major) order, with its shape.
+/// The values of one array, in C (row-major) order, with its shape: exactly the elements of the
+/// array's one chunk in the store.
+///
+/// This is the store's own form, a shape and a flat `Vec` (which may disagree: writing checks
+/// them and refuses the pair, [`write_group`]). Callers build and read it as `ndarray` arrays
+/// without copying: [`ArrayData::from`] an owned [`ndarray::Array`] (of any dimension, in C
+/// order) takes its buffer, and [`ArrayData::view`] / [`ArrayData::view2`] look at the values
+/// with their shape. The store hands the same arrays to zarrs ([`write_group`],
+/// [`read_checkpoint`] go through zarrs' ndarray support).
 ///
 /// Equality is bitwise: same data type, same shape, same element bits (so `NaN == NaN` with the
 /// same payload, and `0.0 != -0.0`).
@@ -182,24 +193,88 @@ macro_rules! each {
     };
 }
 
-/// Element types with a little-endian byte form.
-trait LeBytes: Copy {
+/// Runs `$body` with the type `$t` the element type of data type `$dtype` (a [`DType`]): the one
+/// place the store goes from a data type named at run time to the generic code of each
+/// element type ([`StoreElement`]).
+macro_rules! with_element {
+    ($dtype:expr, $t:ident => $body:expr) => {
+        match $dtype {
+            DType::F64 => {
+                type $t = f64;
+                $body
+            }
+            DType::U32 => {
+                type $t = u32;
+                $body
+            }
+            DType::U64 => {
+                type $t = u64;
+                $body
+            }
+            DType::I64 => {
+                type $t = i64;
+                $body
+            }
+            DType::U8 => {
+                type $t = u8;
+                $body
+            }
+        }
+    };
+}
+
+/// An element type the store holds: one per [`ArrayData`] variant, with its Zarr data type and
+/// fill value (0), its little-endian bytes (for the digests), and zarrs' encoding and decoding.
+pub trait StoreElement: Element + ElementOwned + Copy + 'static {
+    /// The data type.
+    const DTYPE: DType;
+    /// The array of this element type with this shape and C-order values (no copy).
+    fn wrap(shape: Vec<u64>, data: Vec<Self>) -> ArrayData;
+    /// The values of `a`, if its elements are of this type.
+    fn slice(a: &ArrayData) -> Option<&[Self]>;
+    /// The Zarr v3 data type.
+    fn zarr_type() -> DataType;
+    /// The fill value written in the array metadata: 0.
+    fn fill() -> FillValue;
+    /// Appends the little-endian bytes of `self` to `out`.
     fn put_le(self, out: &mut Vec<u8>);
 }
 
-macro_rules! le_bytes {
-    ($($t:ty),*) => {$(
-        impl LeBytes for $t {
+macro_rules! store_element {
+    ($($t:ty => $variant:ident, $dtype:ident, $zarr:ident;)*) => {$(
+        impl StoreElement for $t {
+            const DTYPE: DType = DType::$dtype;
+            fn wrap(shape: Vec<u64>, data: Vec<$t>) -> ArrayData {
+                ArrayData::$variant { shape, data }
+            }
+            fn slice(a: &ArrayData) -> Option<&[$t]> {
+                match a {
+                    ArrayData::$variant { data, .. } => Some(data),
+                    _ => None,
+                }
+            }
+            fn zarr_type() -> DataType {
+                data_type::$zarr()
+            }
+            fn fill() -> FillValue {
+                <$t>::default().into()
+            }
             fn put_le(self, out: &mut Vec<u8>) {
                 out.extend_from_slice(&self.to_le_bytes());
             }
         }
     )*};
 }
-le_bytes!(f64, u32, u64, i64, u8);
+store_element! {
+    f64 => F64, F64, float64;
+    u32 => U32, U32, uint32;
+    u64 => U64, U64, uint64;
+    i64 => I64, I64, int64;
+    u8 => U8, U8, uint8;
+}
 
 /// blake3 hex of the little-endian bytes of `data`.
-fn digest_le<T: LeBytes>(data: &[T]) -> String {
+fn digest_le<T: StoreElement>(data: &[T]) -> String {
     let mut h = blake3::Hasher::new();
     let mut buf = Vec::with_capacity(8 * 8192);
     for block in data.chunks(8192) {
@@ -212,66 +287,56 @@ fn digest_le<T: LeBytes>(data: &[T]) -> String {
     h.finalize().to_hex().to_string()
 }
 
+/// An owned ndarray array as the store's array: its shape, and its buffer taken as it is when
+/// the array is in C order and spans its whole buffer (every array built by ndarray's
+/// constructors, [`ndarray::stack`], or read by zarrs), else its elements copied in C order.
+impl<T: StoreElement, D: Dimension> From<ndarray::Array<T, D>> for ArrayData {
+    fn from(a: ndarray::Array<T, D>) -> ArrayData {
+        let shape = a.shape().iter().map(|&d| d as u64).collect();
+        let n = a.len();
+        let a = if a.is_standard_layout() {
+            a
+        } else {
+            a.as_standard_layout().into_owned()
+        };
+        let (mut data, offset) = a.into_raw_vec_and_offset();
+        let offset = offset.unwrap_or(0);
+        if offset != 0 || data.len() != n {
+            data = data[offset..offset + n].to_vec();
+        }
+        T::wrap(shape, data)
+    }
+}
+
 impl ArrayData {
     /// A float64 array of shape `[points.len(), 3]`.
     pub fn vec3(points: &[[f64; 3]]) -> ArrayData {
-        ArrayData::F64 {
-            shape: vec![points.len() as u64, 3],
-            data: points.iter().flatten().copied().collect(),
-        }
+        ndarray::arr2(points).into()
     }
 
     /// A 1-D float64 array.
     pub fn f64_1d(data: Vec<f64>) -> ArrayData {
-        ArrayData::F64 {
-            shape: vec![data.len() as u64],
-            data,
-        }
-    }
-
-    /// A float64 array of shape `[rows, data.len() / rows]` from row-major `data`.
-    pub fn f64_2d(rows: usize, data: Vec<f64>) -> ArrayData {
-        assert!(
-            rows > 0 && data.len() % rows == 0,
-            "{} values do not fill {rows} rows",
-            data.len()
-        );
-        ArrayData::F64 {
-            shape: vec![rows as u64, (data.len() / rows) as u64],
-            data,
-        }
+        ndarray::Array1::from(data).into()
     }
 
     /// A 1-D uint32 array.
     pub fn u32_1d(data: Vec<u32>) -> ArrayData {
-        ArrayData::U32 {
-            shape: vec![data.len() as u64],
-            data,
-        }
+        ndarray::Array1::from(data).into()
     }
 
     /// A 1-D uint64 array.
     pub fn u64_1d(data: Vec<u64>) -> ArrayData {
-        ArrayData::U64 {
-            shape: vec![data.len() as u64],
-            data,
-        }
+        ndarray::Array1::from(data).into()
     }
 
     /// A 1-D int64 array.
     pub fn i64_1d(data: Vec<i64>) -> ArrayData {
-        ArrayData::I64 {
-            shape: vec![data.len() as u64],
-            data,
-        }
+        ndarray::Array1::from(data).into()
     }
 
     /// A 1-D uint8 array.
     pub fn u8_1d(data: Vec<u8>) -> ArrayData {
-        ArrayData::U8 {
-            shape: vec![data.len() as u64],
-            data,
-        }
+        ndarray::Array1::from(data).into()
     }
 
     /// The data type.
@@ -314,54 +379,38 @@ impl ArrayData {
         }
     }
 
-    /// The float64 values, if this is a float64 array.
+    /// The values in C order, if the elements are of type `T` (whatever the shape).
+    pub fn as_slice<T: StoreElement>(&self) -> Option<&[T]> {
+        T::slice(self)
+    }
+
+    /// The float64 values in C order, if this is a float64 array: `as_slice::<f64>()`.
     pub fn as_f64(&self) -> Option<&[f64]> {
-        match self {
-            ArrayData::F64 { data, .. } => Some(data),
-            _ => None,
-        }
+        self.as_slice()
     }
 
-    /// The uint32 values, if this is a uint32 array.
-    pub fn as_u32(&self) -> Option<&[u32]> {
-        match self {
-            ArrayData::U32 { data, .. } => Some(data),
-            _ => None,
-        }
+    /// The values with their shape (no copy), if the elements are of type `T` and the shape
+    /// matches their number.
+    pub fn view<T: StoreElement>(&self) -> Option<ArrayViewD<'_, T>> {
+        let shape: Vec<usize> = self
+            .shape()
+            .iter()
+            .map(|&d| usize::try_from(d).ok())
+            .collect::<Option<_>>()?;
+        ArrayViewD::from_shape(IxDyn(&shape), self.as_slice()?).ok()
     }
 
-    /// The uint64 values, if this is a uint64 array.
-    pub fn as_u64(&self) -> Option<&[u64]> {
-        match self {
-            ArrayData::U64 { data, .. } => Some(data),
-            _ => None,
-        }
+    /// The values of a 2-D array of `T` as rows and columns (no copy).
+    pub fn view2<T: StoreElement>(&self) -> Option<ArrayView2<'_, T>> {
+        self.view()?.into_dimensionality::<Ix2>().ok()
     }
 
-    /// The int64 values, if this is an int64 array.
-    pub fn as_i64(&self) -> Option<&[i64]> {
-        match self {
-            ArrayData::I64 { data, .. } => Some(data),
-            _ => None,
-        }
-    }
-
-    /// The uint8 values, if this is a uint8 array.
-    pub fn as_u8(&self) -> Option<&[u8]> {
-        match self {
-            ArrayData::U8 { data, .. } => Some(data),
-            _ => None,
-        }
-    }
-
-    /// The points of a float64 array of shape `[n, 3]`.
+    /// The points of a float64 array of shape `[n, 3]`, in the form the model computes with.
     pub fn to_vec3(&self) -> Option<Vec<[f64; 3]>> {
-        match self {
-            ArrayData::F64 { shape, data } if shape.len() == 2 && shape[1] == 3 => {
-                Some(data.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
-            }
-            _ => None,
-        }
+        let v = self.view2::<f64>()?;
+        // A view of C-order values is contiguous.
+        let flat = v.as_slice()?;
+        (v.ncols() == 3).then(|| flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
     }
 
     /// The element count the shape implies, if it fits in memory.
@@ -387,7 +436,7 @@ impl ArrayData {
 
 impl PartialEq for ArrayData {
     fn eq(&self, other: &Self) -> bool {
-        fn bits<T: LeBytes>(a: &[T]) -> Vec<u8> {
+        fn bits<T: StoreElement>(a: &[T]) -> Vec<u8> {
             let mut v = Vec::with_capacity(a.len() * 8);
             for &x in a {
                 x.put_le(&mut v);
@@ -539,30 +588,8 @@ pub fn write_group(dir: &Path, cp: &Checkpoint, kind: &str) -> Result<(), StoreE
 
     for (name, a) in &cp.arrays {
         let path = dir.join(name);
-        let shape = a.shape().to_vec();
-        // One chunk covering the array; zero extents get chunk extent 1 (no chunks at all).
-        let chunk: Vec<u64> = shape.iter().map(|&d| d.max(1)).collect();
-        let (dt, fill): (_, FillValue) = match a {
-            ArrayData::F64 { .. } => (data_type::float64(), 0.0f64.into()),
-            ArrayData::U32 { .. } => (data_type::uint32(), 0u32.into()),
-            ArrayData::U64 { .. } => (data_type::uint64(), 0u64.into()),
-            ArrayData::I64 { .. } => (data_type::int64(), 0i64.into()),
-            ArrayData::U8 { .. } => (data_type::uint8(), 0u8.into()),
-        };
-        let array = ArrayBuilder::new(shape.clone(), chunk, dt, fill)
-            .array_to_bytes_codec(Arc::new(BytesCodec::little()))
-            .bytes_to_bytes_codecs(vec![Arc::new(Crc32cCodec::new())])
-            .build(store.clone(), &format!("/{name}"))
+        with_element!(a.dtype(), T => write_array::<T>(&store, name, a, &meta_opts, &codec_opts))
             .map_err(|e| StoreError::zarr(&path, e))?;
-        array
-            .store_metadata_opt(&meta_opts)
-            .map_err(|e| StoreError::zarr(&path, e))?;
-        if a.is_empty() {
-            continue;
-        }
-        let origin = vec![0u64; shape.len()];
-        let stored = each!(a, _s, data => store_chunk(&array, &origin, data, &codec_opts));
-        stored.map_err(|e| StoreError::zarr(&path, e))?;
     }
 
     let mut all = Map::new();
@@ -577,13 +604,29 @@ pub fn write_group(dir: &Path, cp: &Checkpoint, kind: &str) -> Result<(), StoreE
     write_plain_group(dir, all)
 }
 
-fn store_chunk<T: Element>(
-    array: &Array<FilesystemStore>,
-    origin: &[u64],
-    data: &[T],
-    opts: &CodecOptions,
-) -> Result<(), zarrs::array::ArrayError> {
-    array.store_chunk_opt(origin, data, opts)
+/// Writes array `name` of `a` (whose elements are `T`) into `store`: its metadata, and its one
+/// chunk (one chunk covering the array; zero extents get chunk extent 1, so an array without
+/// elements has no chunk), handed to zarrs as an ndarray view of `a`'s values (no copy: zarrs
+/// encodes the contiguous view's slice as it is).
+fn write_array<T: StoreElement>(
+    store: &Arc<FilesystemStore>,
+    name: &str,
+    a: &ArrayData,
+    meta_opts: &ArrayMetadataOptions,
+    codec_opts: &CodecOptions,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let shape = a.shape().to_vec();
+    let chunk: Vec<u64> = shape.iter().map(|&d| d.max(1)).collect();
+    let array = ArrayBuilder::new(shape.clone(), chunk, T::zarr_type(), T::fill())
+        .array_to_bytes_codec(Arc::new(BytesCodec::little()))
+        .bytes_to_bytes_codecs(vec![Arc::new(Crc32cCodec::new())])
+        .build(store.clone(), &format!("/{name}"))?;
+    array.store_metadata_opt(meta_opts)?;
+    if !a.is_empty() {
+        let values = a.view::<T>().ok_or("the values do not fill the shape")?;
+        array.store_chunk_opt(&vec![0u64; shape.len()], &values, codec_opts)?;
+    }
+    Ok(())
 }
 
 /// The `whirl` attribute of a group of `kind`, without its attribute digest (which
@@ -806,34 +849,24 @@ fn read_array(
             found: array.shape().to_vec(),
         });
     }
-    let shape = digest.shape.clone();
-    let n = ArrayData::shape_len(&shape)
-        .ok_or_else(|| Problem::Chunking(format!("shape {shape:?} too large")))?;
-    if n == 0 {
-        let data = match dtype {
-            DType::F64 => ArrayData::F64 {
-                shape,
-                data: vec![],
-            },
-            DType::U32 => ArrayData::U32 {
-                shape,
-                data: vec![],
-            },
-            DType::U64 => ArrayData::U64 {
-                shape,
-                data: vec![],
-            },
-            DType::I64 => ArrayData::I64 {
-                shape,
-                data: vec![],
-            },
-            DType::U8 => ArrayData::U8 {
-                shape,
-                data: vec![],
-            },
-        };
-        return check_digest(data, digest);
-    }
+    let n = ArrayData::shape_len(&digest.shape)
+        .ok_or_else(|| Problem::Chunking(format!("shape {:?} too large", digest.shape)))?;
+    let data = if n == 0 {
+        with_element!(dtype, T => T::wrap(digest.shape.clone(), Vec::new()))
+    } else {
+        with_element!(dtype, T => read_chunk::<T>(&array, &digest.shape, n)?)
+    };
+    check_digest(data, digest)
+}
+
+/// Reads and decodes the one chunk of `array` (of `n > 0` elements of `T`, shape `shape`), its
+/// crc32c checked, through zarrs' ndarray support: the decoded [`ArrayD`] becomes the
+/// [`ArrayData`] without a copy. The error is the problem found.
+fn read_chunk<T: StoreElement>(
+    array: &Array<FilesystemStore>,
+    shape: &[u64],
+    n: usize,
+) -> Result<ArrayData, Problem> {
     if array.chunk_grid_shape().iter().any(|&c| c != 1) {
         return Err(Problem::Chunking(format!(
             "chunk grid {:?}, expected one chunk",
@@ -846,7 +879,7 @@ fn read_array(
         .retrieve_encoded_chunk(&origin)
         .map_err(|e| Problem::ChunkUnreadable(e.to_string()))?
         .ok_or(Problem::ChunkMissing)?;
-    let expected = (n as u64) * dtype.size() + 4;
+    let expected = (n as u64) * T::DTYPE.size() + 4;
     if encoded.len() as u64 != expected {
         return Err(Problem::ChunkSize {
             expected,
@@ -854,48 +887,21 @@ fn read_array(
         });
     }
     drop(encoded);
-    let data = match dtype {
-        DType::F64 => ArrayData::F64 {
-            data: decode(&array, &origin)?,
-            shape,
-        },
-        DType::U32 => ArrayData::U32 {
-            data: decode(&array, &origin)?,
-            shape,
-        },
-        DType::U64 => ArrayData::U64 {
-            data: decode(&array, &origin)?,
-            shape,
-        },
-        DType::I64 => ArrayData::I64 {
-            data: decode(&array, &origin)?,
-            shape,
-        },
-        DType::U8 => ArrayData::U8 {
-            data: decode(&array, &origin)?,
-            shape,
-        },
-    };
-    if data.len() != n {
-        return Err(Problem::ChunkUnreadable(format!(
-            "decoded {} elements, expected {n}",
-            data.len()
-        )));
-    }
-    check_digest(data, digest)
-}
-
-fn decode<T: ElementOwned>(
-    array: &Array<FilesystemStore>,
-    origin: &[u64],
-) -> Result<Vec<T>, Problem> {
     let opts = CodecOptions::default().with_validate_checksums(true);
     // zarrs should not panic on bad bytes; guard anyway so damage is reported, not fatal.
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        array.retrieve_chunk_opt::<Vec<T>>(origin, &opts)
+    let decoded: ArrayD<T> = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        array.retrieve_chunk_opt::<ArrayD<T>>(&origin, &opts)
     }))
     .map_err(|_| Problem::ChunkUnreadable("the decoder panicked".into()))?
-    .map_err(|e| Problem::ChunkUnreadable(e.to_string()))
+    .map_err(|e| Problem::ChunkUnreadable(e.to_string()))?;
+    let data = ArrayData::from(decoded);
+    if data.shape() != shape {
+        return Err(Problem::ChunkUnreadable(format!(
+            "decoded shape {:?}, expected {shape:?}",
+            data.shape()
+        )));
+    }
+    Ok(data)
 }
 
 fn check_digest(data: ArrayData, digest: &ArrayDigest) -> Result<ArrayData, Problem> {

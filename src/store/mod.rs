@@ -59,6 +59,7 @@ use serde_json::Value;
 
 pub use checkpoint::{
     read_checkpoint, read_group, write_group, ArrayData, ArrayDigest, Checkpoint, DType,
+    StoreElement,
 };
 pub use error::{Damage, Problem, StoreError};
 pub use fsio::{Committed, Replace};

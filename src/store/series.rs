@@ -296,7 +296,7 @@ pub fn read_segment(dir: &Path) -> Result<(SegmentInfo, TimeSeries), StoreError>
     let mut ts = TimeSeries::new(&info.columns).map_err(|e| bad(e.to_string()))?;
     let step = cp
         .array("step")
-        .and_then(ArrayData::as_u64)
+        .and_then(ArrayData::as_slice::<u64>)
         .ok_or_else(|| bad("no uint64 `step` array".into()))?;
     let time = cp
         .array("time")
