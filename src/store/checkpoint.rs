@@ -915,3 +915,27 @@ fn check_digest(data: ArrayData, digest: &ArrayDigest) -> Result<ArrayData, Prob
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{s, Array2};
+
+    /// An array not in C order (transposed) or not spanning its buffer (sliced) comes into the
+    /// store in C order, like one that does; the view gives back its shape and values.
+    #[test]
+    fn an_ndarray_array_of_any_layout_comes_in_c_order() {
+        let a = Array2::from_shape_vec((2, 3), vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]).unwrap();
+        let f64_2d = |shape: Vec<u64>, data: Vec<f64>| ArrayData::F64 { shape, data };
+        let c = ArrayData::from(a.clone());
+        assert_eq!(c, f64_2d(vec![2, 3], vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0]));
+        assert_eq!(c.view2::<f64>().unwrap(), a);
+        let t = ArrayData::from(a.t().to_owned());
+        assert_eq!(t, f64_2d(vec![3, 2], vec![0.0, 3.0, 1.0, 4.0, 2.0, 5.0]));
+        let mut sliced = a.clone();
+        sliced.slice_collapse(s![1.., 1..]);
+        assert_eq!(ArrayData::from(sliced), f64_2d(vec![1, 2], vec![4.0, 5.0]));
+        assert!(c.view::<u64>().is_none());
+        assert!(f64_2d(vec![2, 3], vec![0.0; 5]).view::<f64>().is_none());
+    }
+}
