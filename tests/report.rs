@@ -95,6 +95,13 @@ fn the_report_reads_its_numbers_from_the_store_and_computes_nothing() {
     let study = d.study(STUDY);
     let f = study.to_str().unwrap();
     let store = d.store();
+    // Before the run: its totals are zeros (not the -0 of an empty f64 sum).
+    run_steps(&store, &[f, "--stage", "filament"]);
+    let md = report(&store, &study, &d.0.join("report-before"));
+    assert!(
+        md.contains("0 runs done of 1; in all 0.00 s simulated in 0 s of wall time (0.00 h)"),
+        "{md}"
+    );
     assert_eq!(run_steps(&store, &[f]), 400);
     let shown = whirl(&store, &["show", f, "outcome", "--json"]);
     let shown: Value = serde_json::from_slice(&shown.stdout).unwrap();

@@ -471,7 +471,9 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         }
     }
     if !rows.is_empty() {
-        let total = |of: fn(&RunInfo) -> f64| -> f64 { done.iter().map(of).sum() };
+        // From +0: an empty f64 sum is -0, which would print as "-0.00 s".
+        let total =
+            |of: fn(&RunInfo) -> f64| -> f64 { done.iter().map(of).fold(0.0, |a, b| a + b) };
         let (simulated, wall, cpu) = (
             total(|r| r.simulated_s),
             total(|r| r.wall_s),
