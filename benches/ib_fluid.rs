@@ -18,18 +18,9 @@ use whirl::units::nm;
 
 const REPETITIONS: usize = 50;
 
-/// Median wall time of `REPETITIONS` calls of `f` (after one warm-up call), in ms.
-fn median_ms(mut f: impl FnMut()) -> f64 {
-    f();
-    let mut times: Vec<f64> = (0..REPETITIONS)
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
-    times.sort_by(f64::total_cmp);
-    times[REPETITIONS / 2]
+/// The median wall time (ms) of `REPETITIONS` calls of `f`, after one warm-up call.
+fn median_ms(f: impl FnMut()) -> f64 {
+    whirl::cli::bench::median_ms(REPETITIONS, f)
 }
 
 fn main() {

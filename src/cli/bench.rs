@@ -31,8 +31,9 @@ pub struct BenchArgs {
     threads: super::ThreadsArg,
 }
 
-/// The median (ms) of `n` timed calls of `f`, after one untimed call.
-fn median_ms(n: usize, mut f: impl FnMut()) -> f64 {
+/// The median (ms) of `n` timed calls of `f`, after one untimed call: the timing of `whirl
+/// bench` and of the developer benches (`benches/`).
+pub fn median_ms(n: usize, mut f: impl FnMut()) -> f64 {
     f();
     let mut t: Vec<f64> = (0..n.max(1))
         .map(|_| {

@@ -1,7 +1,7 @@
 //! The command line: the only terminal-aware code. Each subcommand parses its arguments, calls
 //! the library, and prints; errors carry their exit code ([`crate::Error::exit_code`]).
 
-mod bench;
+pub mod bench;
 mod completions;
 mod export;
 mod moduli;
