@@ -131,15 +131,13 @@ fn remaining_time(wall_per_step: f64, steps: u64, may_end_sooner: bool) -> Strin
     } else {
         (s, "s")
     };
-    let bound = if may_end_sooner {
-        "at most about"
+    let (bound, sooner) = if may_end_sooner {
+        (
+            "at most about",
+            "; it may end sooner, at an overwhirl or once decided",
+        )
     } else {
-        "about"
-    };
-    let sooner = if may_end_sooner {
-        "; it may end sooner, at an overwhirl or once decided"
-    } else {
-        ""
+        ("about", "")
     };
     format!(
         ", {bound} {value:.1} {unit} more at the {:.2} ms of wall time per step it has taken (an estimate{sooner})",
