@@ -28,9 +28,10 @@
 //! | time integrators; the implicit axis springs    | [`integrator`]  |
 //! | the stability estimate (largest stable dt)     | [`stability`]   |
 //! | time-series diagnostics                        | [`diagnostics`] |
+//! | a run's outcome, motor frequency, growth rate (section 6) | [`analysis`] |
 //! | the mean flow around the filament (pumping)    | [`flow`]        |
 //! | study files, validation, the DAG and sweeps   | [`study`]       |
-//! | what each stage kind computes and stores       | [`stages`]      |
+//! | what each stage kind stores; typed results     | [`stages`]      |
 //! | running a study's DAG against the store; keys  | [`runner`]      |
 //! | stopping a run cleanly on a signal (exit code 3) | [`interrupt`] |
 //! | Slurm jobs of a study: scripts, submission, their states | [`slurm`] |
@@ -47,6 +48,7 @@
 //! | time series (append-only segments)             | [`store::series`] |
 //! | entry locks                                    | [`store::lock`] |
 
+pub mod analysis;
 pub mod cli;
 pub mod diagnostics;
 pub mod elastic;

@@ -8,7 +8,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// The physics' modules, from the ground up (`crate::<name>`): each names only those before it.
-const PHYSICS: [&str; 13] = [
+const PHYSICS: [&str; 14] = [
     "units",
     "param",
     "pool",
@@ -22,6 +22,7 @@ const PHYSICS: [&str; 13] = [
     "stability",
     "diagnostics",
     "flow",
+    "analysis",
 ];
 
 /// The floors above the physics.

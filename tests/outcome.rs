@@ -1,9 +1,10 @@
-//! The outcome criterion (docs/reproduction.md; `stages::OUTCOME_CRITERION`) at its
+//! The outcome criterion (docs/reproduction.md; `analysis::OUTCOME_CRITERION`) at its
 //! thresholds: each case a series just inside and just outside one bound, the rest of the
 //! series well inside every other bound, so that moving one threshold (10 degrees, half the
 //! initial bend, 45 degrees, 10 %, a tip height of 0) changes exactly the outcome asserted.
 
-use whirl::stages::{analyze, classify, series_names, Outcome};
+use whirl::analysis::{classify, Outcome};
+use whirl::stages::{analyze, series_names};
 use whirl::store::TimeSeries;
 use whirl::study::{Ending, RunEnd, UntilDecided};
 
@@ -103,18 +104,18 @@ fn series(bend: &[f64], height: &[f64]) -> TimeSeries {
 fn the_analysis_of_a_series_applies_the_criterion() {
     let relaxed = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
     let a = analyze(&series(&relaxed, &[HIGH; 8]), [0.0, 1.0]).unwrap();
-    assert_eq!(a.attrs["outcome"], "twirling", "{}", a.attrs);
-    assert_eq!(a.attrs["overwhirl_time_s"], serde_json::Value::Null);
+    assert_eq!(a.outcome, Outcome::Twirling, "{a:?}");
+    assert_eq!(a.overwhirl_time_s, None);
     // The slopes: 60 rad/s is 9.549 Hz; ln d falls at 2 /s.
-    let freq = a.attrs["motor_frequency_hz"].as_f64().unwrap();
+    let freq = a.motor_frequency_hz.unwrap();
     assert!((freq - 60.0 / std::f64::consts::TAU).abs() < 1e-9, "{freq}");
-    let sigma = a.attrs["growth_rate_per_s"].as_f64().unwrap();
+    let sigma = a.growth_rate_per_s.unwrap();
     assert!((sigma + 2.0).abs() < 1e-9, "{sigma}");
     let mut dipped = [HIGH; 8];
     dipped[5] = -0.5;
     let a = analyze(&series(&relaxed, &dipped), [0.0, 1.0]).unwrap();
-    assert_eq!(a.attrs["outcome"], "overwhirling", "{}", a.attrs);
-    assert_eq!(a.attrs["overwhirl_time_s"].as_f64(), Some(1e-3 * 5.0));
+    assert_eq!(a.outcome, Outcome::Overwhirling, "{a:?}");
+    assert_eq!(a.overwhirl_time_s, Some(1e-3 * 5.0));
 }
 
 /// A run that lasts until decided ends at its first decision point (a multiple of its

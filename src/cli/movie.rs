@@ -4,8 +4,9 @@
 
 use std::path::PathBuf;
 
+use crate::analysis::Outcome;
+use crate::stages::RunAnalysis;
 use clap::Args;
-use serde_json::Value;
 
 use crate::cli::study::{load, StoreArgs};
 use crate::report::figures::{movie, run_label, Family, RunRef};
@@ -79,15 +80,18 @@ pub fn run(args: MovieArgs, store: &StoreArgs) -> Result<(), Error> {
                 view.missing(i)
             )));
         };
-        let analysis = view.analysis_of(i)?.map_or(Value::Null, |cp| cp.attrs);
+        let analysis = match view.analysis_of(i)? {
+            Some(cp) => Some(RunAnalysis::from_attrs(&cp.attrs)?.analysis),
+            None => None,
+        };
         let run = RunRef {
             label: run_label(
                 &format!("c = {:e} dyne", node.scene.motor_force_dyne),
-                &analysis,
+                analysis.as_ref(),
             ),
             key,
             scene: node.scene.clone(),
-            family: Family::of(analysis["outcome"].as_str().unwrap_or("")),
+            family: Family::of(analysis.map_or(Outcome::Undecided, |a| a.outcome)),
         };
         runs.push((run, end));
     }

@@ -5,11 +5,11 @@
 //! `critical` (the bisection on the bend).
 
 use super::table2::{
-    case_figures, cases, cases_run, fmt_opt, outcomes_found, probes_table, theory_of, values_of,
-    GROWTH_RATE_NOTE, OUTCOME_COLUMNS,
+    case_figures, cases, cases_run, fmt_num, fmt_opt, outcomes_found, probes_table, theory_of,
+    values_of, GROWTH_RATE_NOTE, OUTCOME_COLUMNS,
 };
 use super::{paper, Report, StudyView};
-use crate::stages::TWIRL_MAX_BEND_DEG;
+use crate::analysis::{Outcome, TWIRL_MAX_BEND_DEG};
 use crate::study::{Study, Task};
 use crate::Error;
 
@@ -64,7 +64,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         .map(|c| {
             let mut row = vec![
                 format!("{:.4e}", c.value),
-                fmt_opt(c.num("initial_bend_angle_deg"), 1),
+                fmt_num(c.analysis.initial_bend_angle_deg, 1),
             ];
             row.extend(c.outcome_cells());
             row
@@ -77,19 +77,18 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     report.table(&header, &rows);
     report.paragraph(GROWTH_RATE_NOTE);
     let (relax, over, whirl) = (
-        values_of(&cases, "twirling"),
-        values_of(&cases, "overwhirling"),
-        values_of(&cases, "whirling"),
+        values_of(&cases, Outcome::Twirling),
+        values_of(&cases, Outcome::Overwhirling),
+        values_of(&cases, Outcome::Whirling),
     );
     // Two end states from one warm-up at one force: the small bend near straight (twirling, or
     // at least not leaving it), the large one in a large-amplitude motion.
     let near_straight: Vec<f64> = cases
         .iter()
         .filter(|c| {
-            c.outcome() == "twirling"
-                || (c.outcome() == "undecided"
-                    && c.num("final_bend_angle_deg")
-                        .is_some_and(|b| b < 2.0 * TWIRL_MAX_BEND_DEG))
+            c.outcome() == Outcome::Twirling
+                || (c.outcome() == Outcome::Undecided
+                    && c.analysis.final_bend_angle_deg < 2.0 * TWIRL_MAX_BEND_DEG)
         })
         .map(|c| c.value)
         .collect();
@@ -117,12 +116,10 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         }
         if let Some(r) = view.bisection(i)? {
             probes_table(report, &r, "bend (1/nm)");
-            if let Some(b) = r["bracket"].as_array() {
+            if let Some([lo, hi]) = r.bracket {
                 report.paragraph(&format!(
-                        "The critical initial bend lies between {} and {} per nm (the paper states bistability, not the critical bend).",
-                        b.first().and_then(|v| v.as_f64()).map_or("-".into(), |v| format!("{v:.4e}")),
-                        b.get(1).and_then(|v| v.as_f64()).map_or("-".into(), |v| format!("{v:.4e}")),
-                    ));
+                    "The critical initial bend lies between {lo:.4e} and {hi:.4e} per nm (the paper states bistability, not the critical bend).",
+                ));
             }
         }
     }
@@ -131,9 +128,9 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         report,
         &cases,
         ("bistability", "motor angle of the bent branches"),
-        |c| match c.num("initial_bend_angle_deg") {
-            Some(deg) => format!("bend {:e} /nm ({deg:.1} deg)", c.value),
-            None => format!("bend {:e} /nm", c.value),
+        |c| match c.analysis.initial_bend_angle_deg {
+            deg if deg.is_finite() => format!("bend {:e} /nm ({deg:.1} deg)", c.value),
+            _ => format!("bend {:e} /nm", c.value),
         },
     )?;
     Ok(())

@@ -11,7 +11,7 @@
 
 use std::path::Path;
 
-use serde_json::Value;
+use crate::analysis::{Analysis, Outcome};
 
 use super::Report;
 use crate::plot::{
@@ -37,14 +37,13 @@ pub enum Family {
 }
 
 impl Family {
-    /// The family of an analysis' `outcome` ("twirling", "overwhirling", "whirling", else
-    /// undecided).
-    pub fn of(outcome: &str) -> Family {
+    /// The family of an outcome.
+    pub fn of(outcome: Outcome) -> Family {
         match outcome {
-            "twirling" => Family::Twirling,
-            "overwhirling" => Family::Overwhirling,
-            "whirling" => Family::Whirling,
-            _ => Family::Undecided,
+            Outcome::Twirling => Family::Twirling,
+            Outcome::Overwhirling => Family::Overwhirling,
+            Outcome::Whirling => Family::Whirling,
+            Outcome::Undecided => Family::Undecided,
         }
     }
 
@@ -66,7 +65,7 @@ impl Family {
 /// The colour of each of a study's cases (ordered by their value) from their `outcomes`: its
 /// outcome's family, from a middle shade for the first case of an outcome to the darkest for
 /// the last, so that the same case has the same colour in every figure of the study.
-pub fn case_colours(outcomes: &[&str]) -> Vec<RGBColor> {
+pub fn case_colours(outcomes: &[Outcome]) -> Vec<RGBColor> {
     outcomes
         .iter()
         .enumerate()
@@ -89,12 +88,11 @@ pub fn case_colours(outcomes: &[&str]) -> Vec<RGBColor> {
 /// A run's label: its `name` (its physics, e.g. "c = 2.5e-12 dyne (0.51 M_c)") with the
 /// outcome and motor frequency of its `analysis`, where it has them: "c = 2.5e-12 dyne (0.51
 /// M_c): twirling, 6.22 Hz".
-pub fn run_label(name: &str, analysis: &Value) -> String {
-    let outcome = analysis["outcome"].as_str();
-    match (outcome, analysis["motor_frequency_hz"].as_f64()) {
-        (Some(o), Some(f)) => format!("{name}: {o}, {f:.2} Hz"),
-        (Some(o), None) => format!("{name}: {o}"),
-        _ => name.to_string(),
+pub fn run_label(name: &str, analysis: Option<&Analysis>) -> String {
+    match analysis.map(|a| (a.outcome.name(), a.motor_frequency_hz)) {
+        Some((o, Some(f))) => format!("{name}: {o}, {f:.2} Hz"),
+        Some((o, None)) => format!("{name}: {o}"),
+        None => name.to_string(),
     }
 }
 
@@ -633,7 +631,9 @@ mod tests {
 
     #[test]
     fn a_case_keeps_its_colour_and_the_colour_says_its_outcome() {
-        let colours = case_colours(&["twirling", "twirling", "overwhirling", "undecided"]);
+        use Outcome::{Overwhirling, Twirling, Undecided};
+        let outcomes = [Twirling, Twirling, Overwhirling, Undecided];
+        let colours = case_colours(&outcomes);
         let blue = |c: &RGBColor| c.2 > c.0;
         let red = |c: &RGBColor| c.0 > c.2;
         assert!(blue(&colours[0]) && blue(&colours[1]) && colours[0] != colours[1]);
@@ -641,10 +641,7 @@ mod tests {
         let grey = colours[3];
         assert!(grey.0 == grey.1 && grey.1 == grey.2, "{grey:?}");
         // The same outcomes give the same colours: one case, one colour in every figure.
-        assert_eq!(
-            colours,
-            case_colours(&["twirling", "twirling", "overwhirling", "undecided"])
-        );
+        assert_eq!(colours, case_colours(&outcomes));
     }
 
     #[test]

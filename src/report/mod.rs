@@ -19,16 +19,14 @@ pub mod pumping;
 pub mod stability;
 pub mod table2;
 
-use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::runner::{NodeState, PlanRow, Runner};
-use crate::stages::StabilityAttrs;
+use crate::stages::{BisectionResult, StabilityAttrs};
 use crate::store::{Checkpoint, Key, Lookup, Store, TimeSeries};
-use crate::study::{Bisection, Ending, ReportKind, Study, Task};
+use crate::study::{Bisection, ReportKind, Study, Task};
 use crate::Error;
-use serde::Deserialize as _;
 
 /// The report being written: Markdown text and the folder its figures go to.
 pub struct Report {
@@ -271,12 +269,12 @@ impl<'a> StudyView<'a> {
         }
     }
 
-    /// A bisect node's result attributes: the stored result when it is done, else its result
-    /// as far as the store holds its probes (the bracket so far, status "in progress: ...":
+    /// A bisect node's result: the stored result when it is done, else its result as far as
+    /// the store holds its probes (the bracket so far, status "in progress: ...":
     /// [`PlanRow::bisection`]); `None` with no probe run to its end.
-    pub fn bisection(&self, i: usize) -> Result<Option<Value>, Error> {
+    pub fn bisection(&self, i: usize) -> Result<Option<BisectionResult>, Error> {
         Ok(match self.result(i)? {
-            Some(cp) => Some(cp.attrs),
+            Some(cp) => Some(BisectionResult::from_attrs(&cp.attrs)?),
             None => self.rows[i].bisection.clone(),
         })
     }
@@ -450,23 +448,16 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         let Some(result) = view.bisection(i)? else {
             continue;
         };
-        for p in result["probes"].as_array().into_iter().flatten() {
-            let (Some(key), Some(end_s), Some(value), Ok(ending)) = (
-                p["run_key"].as_str().and_then(|k| k.parse::<Key>().ok()),
-                p["analysis"]["run_end_s"].as_f64(),
-                p["value"].as_f64(),
-                Ending::deserialize(&p["analysis"]["ending"]),
-            ) else {
-                continue;
-            };
-            let end = (end_s / node.scene.dt_s).round() as u64;
-            if !listed.insert((key.as_str().to_string(), end)) {
+        for p in &result.probes {
+            let end = (p.analysis.analysis.run_end_s / node.scene.dt_s).round() as u64;
+            if !listed.insert((p.run_key.as_str().to_string(), end)) {
                 continue;
             }
-            let cp = view.store.trajectory(&key).load(end)?;
-            let id = crate::runner::probe_id(&node.id, parameter, value);
+            let cp = view.store.trajectory(&p.run_key).load(end)?;
+            let id = crate::runner::probe_id(&node.id, parameter, p.value);
             let info = RunInfo::at(end, &cp);
-            rows.push(row(&id, &info, probe_end.why(end, ending, node.scene.dt_s)));
+            let why = probe_end.why(end, p.analysis.ending, node.scene.dt_s);
+            rows.push(row(&id, &info, why));
             done.push(info);
         }
     }
@@ -513,9 +504,7 @@ fn result_keys(view: &StudyView) -> Result<std::collections::BTreeSet<Key>, Erro
             let Some(result) = view.bisection(i)? else {
                 continue;
             };
-            for p in result["probes"].as_array().into_iter().flatten() {
-                keys.extend(p["run_key"].as_str().and_then(|k| k.parse::<Key>().ok()));
-            }
+            keys.extend(result.probes.into_iter().map(|p| p.run_key));
         }
     }
     Ok(keys)

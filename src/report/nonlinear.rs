@@ -3,8 +3,9 @@
 //! into twirling but never stabilise whirling. Reads the stage `outcome` (analyses of runs
 //! swept over `scene.spring` and the motor force).
 
-use super::table2::{cases, cases_run, fmt_opt, GROWTH_RATE_NOTE, OUTCOME_COLUMNS};
+use super::table2::{cases, cases_run, fmt_num, GROWTH_RATE_NOTE, OUTCOME_COLUMNS};
 use super::{Report, StudyView};
+use crate::analysis::Outcome;
 use crate::elastic::SpringLaw;
 use crate::Error;
 
@@ -37,17 +38,17 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     report.paragraph(GROWTH_RATE_NOTE);
     // What the runs say about the paper's two claims.
     let mut turned = Vec::new();
-    for c in cases.iter().filter(|c| c.outcome() == "twirling") {
+    for c in cases.iter().filter(|c| c.outcome() == Outcome::Twirling) {
         let linear_overwhirls = cases.iter().any(|l| {
             l.force == c.force
                 && l.scene.spring == SpringLaw::Linear
-                && l.outcome() == "overwhirling"
+                && l.outcome() == Outcome::Overwhirling
         });
         if linear_overwhirls && c.scene.spring != SpringLaw::Linear {
             turned.push(format!("{} at c = {:e}", law(&c.scene.spring), c.force));
         }
     }
-    let of = |outcome: &str| -> Vec<String> {
+    let of = |outcome: Outcome| -> Vec<String> {
         cases
             .iter()
             .filter(|c| c.outcome() == outcome)
@@ -56,12 +57,12 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                     "{} at c = {:e} (final bend {} deg)",
                     law(&c.scene.spring),
                     c.force,
-                    fmt_opt(c.num("final_bend_angle_deg"), 1)
+                    fmt_num(c.analysis.final_bend_angle_deg, 1)
                 )
             })
             .collect()
     };
-    let (undecided, whirling) = (of("undecided"), of("whirling"));
+    let (undecided, whirling) = (of(Outcome::Undecided), of(Outcome::Whirling));
     report.finding(&format!(
         "Nonlinear springs, study `{}` ({}): overwhirling turned into twirling by {}; steady whirling (the paper: never stabilised) {}; runs undecided: {}.",
         view.study.name,

@@ -32,8 +32,10 @@
 //! stored values.
 
 use super::{Report, StudyView};
+use crate::analysis::Outcome;
 use crate::plot::{log_log_plot, Axes, Axis, Series, Style};
 use crate::runner::NodeState;
+use crate::stages::RunAnalysis;
 use crate::Error;
 
 /// The relative error budgets of the recommendation.
@@ -171,7 +173,7 @@ pub struct Rung {
     /// The frequency [f] (Hz) or the tip [x, y, z] (nm).
     pub value: Vec<f64>,
     /// The outcome of the analysis (frequency rungs).
-    pub outcome: Option<String>,
+    pub outcome: Option<Outcome>,
     /// The tip at step 0 (tip rungs).
     pub start: Vec<f64>,
 }
@@ -206,7 +208,8 @@ fn frequency_rung(view: &StudyView, j: usize, grid: bool) -> Result<Result<Rung,
     let (Some(cp), Some(info)) = (view.result(j)?, view.run_info(p)?) else {
         return Ok(Err(view.missing(j)));
     };
-    let Some(f) = cp.attrs.get("motor_frequency_hz").and_then(|v| v.as_f64()) else {
+    let analysis = RunAnalysis::from_attrs(&cp.attrs)?.analysis;
+    let Some(f) = analysis.motor_frequency_hz else {
         return Ok(Err(format!(
             "`{}` has no motor frequency (too few samples in its window)",
             view.study.nodes[j].id
@@ -219,11 +222,7 @@ fn frequency_rung(view: &StudyView, j: usize, grid: bool) -> Result<Result<Rung,
         wall_s: info.wall_s,
         cpu_s: info.cpu_s,
         value: vec![f],
-        outcome: cp
-            .attrs
-            .get("outcome")
-            .and_then(|v| v.as_str())
-            .map(String::from),
+        outcome: Some(analysis.outcome),
         start: Vec::new(),
     }))
 }
@@ -404,7 +403,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             .collect();
         sizes.sort_by(|a, b| b.total_cmp(a));
         sizes.dedup();
-        let reference_outcome = freq.rungs.last().and_then(|r| r.outcome.clone());
+        let reference_outcome = freq.rungs.last().and_then(|r| r.outcome);
         for s in sizes {
             let f = freq.rungs.iter().position(|r| r.step_size == s);
             let t = tip.rungs.iter().position(|r| r.step_size == s);
@@ -447,9 +446,9 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 }),
                 cell(t, &|k| order_text(tip.conv.order[k])),
                 cell(f, &|k| {
-                    let o = freq.rungs[k].outcome.clone().unwrap_or_else(|| "-".into());
+                    let o = freq.rungs[k].outcome.map_or("-", Outcome::name);
                     if reference(freq, k) || freq.rungs[k].outcome == reference_outcome {
-                        o
+                        o.to_string()
                     } else {
                         format!("{o} (differs)")
                     }
@@ -811,11 +810,8 @@ fn full_scheme(view: &StudyView, found: &[LadderResult], report: &mut Report) ->
         report.paragraph(&format!("Full scheme: {}.", view.missing(j)));
         return Ok(());
     };
-    let f = cp
-        .attrs
-        .get("motor_frequency_hz")
-        .and_then(|v| v.as_f64())
-        .unwrap_or(f64::NAN);
+    let analysis = RunAnalysis::from_attrs(&cp.attrs)?.analysis;
+    let f = analysis.motor_frequency_hz.unwrap_or(f64::NAN);
     let label = setting(view, p);
     let stokes = found
         .iter()
@@ -832,7 +828,7 @@ fn full_scheme(view: &StudyView, found: &[LadderResult], report: &mut Report) ->
         "The paper's full scheme (inertia and upwind advection, (4.11)) at {label}: motor frequency {f:.6} Hz, {} from steady Stokes at the same setting ({:.6} Hz), outcome {}; CPU time {:.1} s against {:.1} s ({:.2} times).",
         pct((f - stokes.value[0]).abs() / stokes.value[0].abs()),
         stokes.value[0],
-        cp.attrs.get("outcome").and_then(|v| v.as_str()).unwrap_or("-"),
+        analysis.outcome.name(),
         info.cpu_s,
         stokes.cpu_s,
         info.cpu_s / stokes.cpu_s

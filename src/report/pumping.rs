@@ -4,17 +4,18 @@
 //! analysis of a run with markers measures: the fluid's own axial velocity beside the filament.
 
 use super::figures::{marker_trails, run_label, Family, RunRef};
-use super::table2::fmt_opt;
+use super::table2::{fmt_num, fmt_opt};
 use super::{Report, StudyView};
+use crate::analysis::Outcome;
 use crate::diagnostics::slope;
 use crate::flow::flow_rate;
 use crate::lattice::Lattice;
 use crate::plot::{line_plot, Axes, Axis, Series, Style};
+use crate::stages::RunAnalysis;
 use crate::store::Checkpoint;
 use crate::study::Node;
 use crate::units::to_nm;
 use crate::Error;
-use serde_json::Value;
 
 /// The section.
 pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
@@ -70,6 +71,11 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         };
         let drift: Vec<(f64, f64)> = times.iter().copied().zip(mean).collect();
         let outcome = view.analysis_of(i)?;
+        let stored = match &outcome {
+            Some(cp) => Some(RunAnalysis::from_attrs(&cp.attrs)?),
+            None => None,
+        };
+        let analysis = stored.as_ref().map(|s| &s.analysis);
         report.finding(&format!(
             "Pumping, study `{}`, `{}`: mean axial marker drift {rate:.1} nm/s ({}).",
             view.study.name,
@@ -86,10 +92,10 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             node.scene.markers.as_ref().map_or(0, |m| m.around * m.along),
             fmt_opt(drift.last().map(|d| d.1), 2),
             drift.last().map_or(0.0, |d| d.0),
-            outcome.as_ref().map_or(String::new(), |cp| format!(
+            analysis.map_or(String::new(), |a| format!(
                 "; the filament: {} (largest bend {} deg)",
-                cp.attrs["outcome"].as_str().unwrap_or("?"),
-                fmt_opt(cp.attrs["max_bend_angle_deg"].as_f64(), 1)
+                a.outcome.name(),
+                fmt_num(a.max_bend_angle_deg, 1)
             )),
         ));
         // Per ring (the markers are laid out ring by ring from the motor end, src/model.rs):
@@ -121,11 +127,11 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 &rows,
             );
         }
-        if let Some(cp) = &outcome {
-            mean_flow(report, &view.study.name, node, cp, rate, i)?;
+        if let (Some(cp), Some(stored)) = (&outcome, &stored) {
+            let states = stored.flow_states.unwrap_or(0);
+            mean_flow(report, &view.study.name, node, (cp, states), rate, i)?;
         }
         // The run in its physics, for the figures: its motor force, initial bend and outcome.
-        let analysis = outcome.as_ref().map_or(&Value::Null, |cp| &cp.attrs);
         let label = run_label(
             &format!(
                 "c = {:e} dyne, bend {:e} /nm",
@@ -166,7 +172,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 label,
                 key,
                 scene: node.scene.clone(),
-                family: Family::of(analysis["outcome"].as_str().unwrap_or("")),
+                family: Family::of(analysis.map_or(Outcome::Undecided, |a| a.outcome)),
             },
             &format!("pumping_trails_{i}.png"),
             48,
@@ -175,7 +181,8 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     Ok(())
 }
 
-/// The mean flow of the analysis `analysis` of run node `node` of study `study` (src/flow.rs):
+/// The mean flow of the stored analysis `analysis` of run node `node` of study `study`, with the
+/// number of saved states it averages (src/flow.rs):
 /// its radial profile averaged over the height of the free part, as a finding (the band of
 /// radii around the fastest flow toward the free end where the flow runs that way, the fastest
 /// flow each way, and the flow at the markers' radius beside the markers' drift `marker_rate`,
@@ -184,7 +191,7 @@ fn mean_flow(
     report: &mut Report,
     study: &str,
     node: &Node,
-    analysis: &Checkpoint,
+    (analysis, states): (&Checkpoint, usize),
     marker_rate: f64,
     i: usize,
 ) -> Result<(), Error> {
@@ -247,7 +254,7 @@ fn mean_flow(
     report.finding(&format!(
         "Pumping, study `{study}`, `{}`: the mean flow (the fluid's own velocity averaged over the azimuth, {} saved states and the free part's height) runs {upward}, and toward the motor elsewhere, fastest {down:+.1} nm/s at r = {r_down:.0} nm (the filament's radius is {a} nm). At the markers' radius ({markers_r:.0} nm) it is {at_markers:+.1} nm/s, while the markers drift {marker_rate:+.1} nm/s: a marker's drift is its own path through the flow, not the mean flow.",
         node.id,
-        analysis.attrs["flow_states"],
+        states,
     ));
     let table: Vec<Vec<String>> = (0..)
         .map(|k| k as f64 * a)

@@ -8,14 +8,14 @@ use super::figures::{
     CaseCurve, Family, RunRef,
 };
 use super::{paper, Report, StudyView};
+use crate::analysis::{Analysis, Outcome, OUTCOME_CRITERION};
 use crate::elastic::moduli::critical_frequencies;
 use crate::scene::Scene;
+use crate::stages::{BisectionResult, RunAnalysis};
 use crate::store::{Key, TimeSeries};
-use crate::study::{Ending, Task};
+use crate::study::{BisectDecide, Task};
 use crate::units::nm;
 use crate::Error;
-use serde::Deserialize as _;
-use serde_json::Value;
 
 /// The theory the runs are compared with, for one scene and the measured moduli.
 #[derive(Debug, Clone, Copy)]
@@ -117,27 +117,27 @@ pub const OUTCOME_COLUMNS: [&str; 8] = [
 /// The header of the growth rate column of a case table ([`growth_rate_cell`]).
 pub const GROWTH_RATE_COLUMN: &str = "growth rate (1/s) (over the window's halves)";
 
-/// What the growth rate column of a case table is ([`crate::stages::growth_rate`],
-/// [`crate::stages::growth_rate_halves`]).
+/// What the growth rate column of a case table is ([`crate::analysis::growth_rate`],
+/// [`crate::analysis::growth_rate_halves`]).
 pub const GROWTH_RATE_NOTE: &str = "Growth rate: the least-squares slope of ln(the tip's distance from the motor axis) over the fitted window, sigma in d ~ e^(sigma t); positive while the whirl grows, negative while the bend relaxes. In brackets the same slope over the first and over the second half of the window: where either has the other sign than sigma, the window does not fix sigma's sign, and a bisection decided by the growth rate leaves the probe on neither side.";
 
 /// A growth rate cell: sigma over the window of `analysis`, and over its halves, e.g.
 /// `+0.079 (-0.110, +0.240)`; `-` without a rate.
-pub fn growth_rate_cell(analysis: &Value) -> String {
-    let sigma = analysis["growth_rate_per_s"].as_f64();
-    match (sigma, analysis["growth_rate_halves_per_s"].as_array()) {
-        (Some(_), Some(h)) => format!(
+pub fn growth_rate_cell(analysis: &Analysis) -> String {
+    let sigma = analysis.growth_rate_per_s;
+    match (sigma, analysis.growth_rate_halves_per_s) {
+        (Some(_), Some([first, second])) => format!(
             "{} ({}, {})",
             fmt_opt(sigma, 3),
-            fmt_opt(h.first().and_then(Value::as_f64), 3),
-            fmt_opt(h.get(1).and_then(Value::as_f64), 3)
+            fmt_opt(first, 3),
+            fmt_opt(second, 3)
         ),
         _ => fmt_opt(sigma, 3),
     }
 }
 
 /// The values (see [`cases`]) of the cases whose outcome is `outcome`.
-pub fn values_of(cases: &[Case], outcome: &str) -> Vec<f64> {
+pub fn values_of(cases: &[Case], outcome: Outcome) -> Vec<f64> {
     cases
         .iter()
         .filter(|c| c.outcome() == outcome)
@@ -166,10 +166,13 @@ pub fn cases_run(cases: &[Case], missing: &[String]) -> String {
 /// dyne"; "no outcome yet" without cases.
 pub fn outcomes_found(cases: &[Case], at: impl Fn(&str) -> String) -> String {
     let found: Vec<String> = [
-        ("twirling", "twirling"),
-        ("overwhirling", "overwhirling"),
-        ("whirling", "steady whirling (never seen in the paper)"),
-        ("undecided", "undecided"),
+        (Outcome::Twirling, "twirling"),
+        (Outcome::Overwhirling, "overwhirling"),
+        (
+            Outcome::Whirling,
+            "steady whirling (never seen in the paper)",
+        ),
+        (Outcome::Undecided, "undecided"),
     ]
     .iter()
     .map(|&(outcome, name)| (name, values_of(cases, outcome)))
@@ -192,7 +195,7 @@ pub struct Case {
     /// The run's scene.
     pub scene: Scene,
     /// The analysis (as an analyze stage or a bisect probe stores it).
-    pub analysis: Value,
+    pub analysis: Analysis,
     /// The run's trajectory key.
     pub key: Key,
     /// The run's time series.
@@ -205,36 +208,31 @@ pub struct Case {
 }
 
 impl Case {
-    /// A field of the analysis as a number.
-    pub fn num(&self, k: &str) -> Option<f64> {
-        self.analysis.get(k).and_then(|v| v.as_f64())
-    }
-
     /// The outcome.
-    pub fn outcome(&self) -> &str {
-        self.analysis["outcome"].as_str().unwrap_or("?")
+    pub fn outcome(&self) -> Outcome {
+        self.analysis.outcome
     }
 
     /// The cells of [`OUTCOME_COLUMNS`] for this case.
     pub fn outcome_cells(&self) -> Vec<String> {
+        let a = &self.analysis;
         vec![
-            self.outcome().to_string(),
-            growth_rate_cell(&self.analysis),
-            fmt_opt(self.num("motor_frequency_hz"), 4),
-            fmt_opt(self.num("max_bend_angle_deg"), 1),
-            fmt_opt(self.num("final_bend_angle_deg"), 1),
-            fmt_opt(self.num("overwhirl_time_s"), 3),
-            fmt_opt(self.num("run_end_s"), 3),
+            a.outcome.name().to_string(),
+            growth_rate_cell(a),
+            fmt_opt(a.motor_frequency_hz, 4),
+            fmt_num(a.max_bend_angle_deg, 1),
+            fmt_num(a.final_bend_angle_deg, 1),
+            fmt_opt(a.overwhirl_time_s, 3),
+            fmt_num(a.run_end_s, 3),
             self.why_stopped.clone(),
         ]
     }
 
     /// The fitted frequency window and frequency, for Fig. 9.
     pub fn fit(&self) -> Option<([f64; 2], f64)> {
-        let w = self.analysis.get("frequency_window_s")?.as_array()?;
         Some((
-            [w.first()?.as_f64()?, w.get(1)?.as_f64()?],
-            self.num("motor_frequency_hz")?,
+            self.analysis.frequency_window_s?,
+            self.analysis.motor_frequency_hz?,
         ))
     }
 }
@@ -265,13 +263,15 @@ pub fn cases(
         let Task::Run { end, .. } = view.study.nodes[p].task else {
             unreachable!("validated: an analyze stage reads a run")
         };
-        let why_stopped = Ending::deserialize(&cp.attrs["ending"])
-            .map_or("-".into(), |e| end.why(end_step, e, scene.dt_s));
+        let RunAnalysis {
+            analysis, ending, ..
+        } = RunAnalysis::from_attrs(&cp.attrs)?;
+        let why_stopped = end.why(end_step, ending, scene.dt_s);
         out.push(Case {
             force: scene.motor_force_dyne,
             value: value_of(view.study, p),
             scene,
-            analysis: cp.attrs,
+            analysis,
             key,
             series,
             end_step,
@@ -294,6 +294,11 @@ fn list_e(values: &[f64]) -> String {
 /// `v` with `digits` decimals, or `-`.
 pub fn fmt_opt(v: Option<f64>, digits: usize) -> String {
     v.map_or("-".into(), |v| format!("{v:.digits$}"))
+}
+
+/// `v` with `digits` decimals, or `-` where it is not finite (a value stored as null).
+pub fn fmt_num(v: f64, digits: usize) -> String {
+    fmt_opt(v.is_finite().then_some(v), digits)
 }
 
 /// The section.
@@ -323,7 +328,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         if scene.inertia { "the paper's scheme (inertia and advection)" } else { "steady Stokes each step (the paper's regime, Re ~ 5e-9)" },
         scene.lattice.subunits_per_layer,
         serde_json::to_string(&scene.spring).unwrap_or_default(),
-        crate::stages::OUTCOME_CRITERION
+        OUTCOME_CRITERION
     ));
     let rows: Vec<Vec<String>> = cases
         .iter()
@@ -333,14 +338,14 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 format!("{:.4e}", c.force),
                 fmt_opt(torque.map(|m| m * 1e16), 3),
                 fmt_opt(torque.zip(mc).map(|(m, mc)| m / mc), 3),
-                fmt_opt(c.num("motor_frequency_hz"), 4),
+                fmt_opt(c.analysis.motor_frequency_hz, 4),
                 c.fit()
                     .map_or("-".into(), |(w, _)| format!("[{:.3}, {:.3}]", w[0], w[1])),
-                c.outcome().to_string(),
+                c.outcome().name().to_string(),
                 growth_rate_cell(&c.analysis),
-                fmt_opt(c.num("overwhirl_time_s"), 3),
-                fmt_opt(c.num("max_bend_angle_deg"), 1),
-                fmt_opt(c.num("run_end_s"), 3),
+                fmt_opt(c.analysis.overwhirl_time_s, 3),
+                fmt_num(c.analysis.max_bend_angle_deg, 1),
+                fmt_num(c.analysis.run_end_s, 3),
                 c.why_stopped.clone(),
             ]
         })
@@ -377,8 +382,12 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         })
         .collect();
     // The cases are ordered by their motor force.
-    let of = |outcome: &str| values_of(&cases, outcome);
-    let (tw, ow, wh) = (of("twirling"), of("overwhirling"), of("whirling"));
+    let of = |outcome| values_of(&cases, outcome);
+    let (tw, ow, wh) = (
+        of(Outcome::Twirling),
+        of(Outcome::Overwhirling),
+        of(Outcome::Whirling),
+    );
     let ordered = !tw.is_empty()
         && !ow.is_empty()
         && tw.iter().copied().fold(f64::MIN, f64::max)
@@ -438,9 +447,9 @@ pub fn case_figures(
 ) -> Result<(), Error> {
     let labels: Vec<String> = cases
         .iter()
-        .map(|c| run_label(&name(c), &c.analysis))
+        .map(|c| run_label(&name(c), Some(&c.analysis)))
         .collect();
-    let outcomes: Vec<&str> = cases.iter().map(Case::outcome).collect();
+    let outcomes: Vec<Outcome> = cases.iter().map(Case::outcome).collect();
     let colours = case_colours(&outcomes);
     let curves: Vec<CaseCurve> = cases
         .iter()
@@ -467,7 +476,7 @@ pub fn case_figures(
         "bend angle against time (with the tip height, what the outcome criterion reads)",
         &curves,
     )?;
-    let mut distinct: Vec<&str> = Vec::new();
+    let mut distinct: Vec<Outcome> = Vec::new();
     for &o in &outcomes {
         if !distinct.contains(&o) {
             distinct.push(o);
@@ -476,8 +485,8 @@ pub fn case_figures(
     let mut picked = Vec::new();
     for outcome in distinct {
         // The first twirling case; the last of any other outcome (the furthest from twirling).
-        let same = |o: &&str| *o == outcome;
-        let pick = if outcome == "twirling" {
+        let same = |o: &Outcome| *o == outcome;
+        let pick = if outcome == Outcome::Twirling {
             outcomes.iter().position(same)
         } else {
             outcomes.iter().rposition(same)
@@ -490,7 +499,8 @@ pub fn case_figures(
             scene: c.scene.clone(),
             family: Family::of(outcome),
         };
-        filament_views(report, view.store, &run, &format!("{prefix}_{outcome}"), 6)?;
+        let prefix = format!("{prefix}_{}", outcome.name());
+        filament_views(report, view.store, &run, &prefix, 6)?;
         picked.push((run, c.end_step));
     }
     if !picked.is_empty() {
@@ -509,36 +519,33 @@ pub fn case_figures(
 pub const MOVIE_FRAMES: usize = 60;
 
 /// The status and the probes of a bisect stage's result `r`, the parameter labelled `name`.
-pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
-    let probes: Vec<Vec<String>> = r["probes"]
-        .as_array()
-        .map(|ps| {
-            ps.iter()
-                .map(|p| {
-                    let a = &p["analysis"];
-                    vec![
-                        format!("{:.4e}", p["value"].as_f64().unwrap_or(f64::NAN)),
-                        fmt_opt(a["initial_bend_angle_deg"].as_f64(), 1),
-                        fmt_opt(a["motor_frequency_hz"].as_f64(), 4),
-                        p["outcome"].as_str().unwrap_or("?").to_string(),
-                        growth_rate_cell(a),
-                        fmt_opt(a["max_bend_angle_deg"].as_f64(), 1),
-                        fmt_opt(a["run_end_s"].as_f64(), 3),
-                        Ending::deserialize(&a["ending"]).map_or("-".into(), |e| e.short()),
-                    ]
-                })
-                .collect()
+pub fn probes_table(report: &mut Report, r: &BisectionResult, name: &str) {
+    let probes: Vec<Vec<String>> = r
+        .probes
+        .iter()
+        .map(|p| {
+            let a = &p.analysis.analysis;
+            vec![
+                format!("{:.4e}", p.value),
+                fmt_num(a.initial_bend_angle_deg, 1),
+                fmt_opt(a.motor_frequency_hz, 4),
+                p.outcome.name().to_string(),
+                growth_rate_cell(a),
+                fmt_num(a.max_bend_angle_deg, 1),
+                fmt_num(a.run_end_s, 3),
+                p.analysis.ending.short(),
+            ]
         })
-        .unwrap_or_default();
+        .collect();
     report.paragraph(&format!(
         "Bisection on `{}`, {}: {}.",
-        r["parameter"].as_str().unwrap_or("?"),
-        if decided_by_growth_rate(r) {
+        r.parameter.name(),
+        if r.decide == BisectDecide::GrowthRate {
             "each probe's side decided by the sign of its growth rate, where both halves of the window share it"
         } else {
             "each probe's side decided by its outcome"
         },
-        r["status"].as_str().unwrap_or("?")
+        r.status
     ));
     let header = format!("probe {name}");
     report.table(
@@ -556,24 +563,18 @@ pub fn probes_table(report: &mut Report, r: &Value, name: &str) {
     );
 }
 
-/// Whether bisection result `r` decided its probes by the sign of their growth rate
-/// (`decide = "growth_rate"`) rather than by their outcome.
-fn decided_by_growth_rate(r: &Value) -> bool {
-    r["decide"].as_str() == Some("growth_rate")
-}
-
 /// One case's motor force c (dyne), growth rate sigma (1/s), motor frequency (Hz), and
-/// whether its window fixes sigma's sign ([`crate::stages::growth_sign`]).
+/// whether its window fixes sigma's sign ([`crate::analysis::growth_sign`]).
 type Rate = (f64, f64, Option<f64>, bool);
 
 /// The [`Rate`] of the run at motor force `force` from its `analysis`; `None` without a
 /// growth rate.
-fn rate(force: f64, analysis: &Value) -> Option<Rate> {
+fn rate(force: f64, analysis: &Analysis) -> Option<Rate> {
     Some((
         force,
-        analysis["growth_rate_per_s"].as_f64()?,
-        analysis["motor_frequency_hz"].as_f64(),
-        crate::stages::recorded_growth_sign(analysis).is_some(),
+        analysis.growth_rate_per_s?,
+        analysis.motor_frequency_hz,
+        analysis.grows().is_some(),
     ))
 }
 
@@ -624,8 +625,8 @@ fn rates_of(view: &StudyView, cases: &[Case]) -> Result<Vec<Rate>, Error> {
             let Some(r) = view.bisection(i)? else {
                 continue;
             };
-            for p in r["probes"].as_array().into_iter().flatten() {
-                let Some(probe) = p["value"].as_f64().and_then(|c| rate(c, &p["analysis"])) else {
+            for p in &r.probes {
+                let Some(probe) = rate(p.value, &p.analysis.analysis) else {
                     continue;
                 };
                 if !rates.iter().any(|r| r.0 == probe.0) {
@@ -674,7 +675,7 @@ fn onset_finding(rates: &[Rate], theory: Option<Theory>) -> Option<String> {
 }
 
 /// The sentence naming the `rates` whose window does not fix their sign (their halves
-/// disagree with sigma: [`crate::stages::growth_sign`]), empty when there are none.
+/// disagree with sigma: [`crate::analysis::growth_sign`]), empty when there are none.
 fn unfixed_signs(rates: &[Rate]) -> String {
     let mut forces: Vec<f64> = rates.iter().filter(|r| !r.3).map(|r| r.0).collect();
     if forces.is_empty() {
@@ -731,9 +732,9 @@ fn critical(
         // The drag of steady twirling, measured: torque / omega of the twirling cases.
         let drags: Vec<(f64, f64)> = cases
             .iter()
-            .filter(|c| c.outcome() == "twirling")
+            .filter(|c| c.outcome() == Outcome::Twirling)
             .filter_map(|c| {
-                let w = c.num("motor_frequency_hz")? * std::f64::consts::TAU;
+                let w = c.analysis.motor_frequency_hz? * std::f64::consts::TAU;
                 let m = t.torque(c.force);
                 Some((m / w, t.hydrodynamic_radius(m, w)))
             })
@@ -758,24 +759,19 @@ fn critical(
     Ok(())
 }
 
-/// The bisection `r` (its result's attributes): its probes as a table, its bracket as a
-/// finding beside the paper's, and the lines that put the bracket in force, torque, twist and
-/// frequency.
+/// The bisection `r`: its probes as a table, its bracket as a finding beside the paper's, and
+/// the lines that put the bracket in force, torque, twist and frequency.
 fn bracket_lines(
     view: &StudyView,
     report: &mut Report,
     theory: Option<Theory>,
-    r: &Value,
+    r: &BisectionResult,
 ) -> Vec<String> {
-    let pair = |k: &str| -> Option<[Option<f64>; 2]> {
-        let a = r.get(k)?.as_array()?;
-        Some([a.first()?.as_f64(), a.get(1)?.as_f64()])
-    };
     probes_table(report, r, "c (dyne)");
-    let c_bracket = pair("bracket");
-    let f_bracket = pair("frequency_bracket_hz");
-    let status = r["status"].as_str().unwrap_or("?");
-    let by_rate = decided_by_growth_rate(r);
+    let c_bracket = r.bracket;
+    let f_bracket = r.frequency_bracket_hz;
+    let status = &r.status;
+    let by_rate = r.decide == BisectDecide::GrowthRate;
     report.finding(&format!(
         "{}, study `{}`: {}; the paper's critical frequency: [{}, {}] Hz.",
         if by_rate {
@@ -789,8 +785,8 @@ fn bracket_lines(
                 "ours in [{}, {}] Hz (motor force in [{:e}, {:e}] dyne; {status})",
                 fmt_opt(lo, 4),
                 fmt_opt(hi, 4),
-                c_bracket.and_then(|b| b[0]).unwrap_or(f64::NAN),
-                c_bracket.and_then(|b| b[1]).unwrap_or(f64::NAN)
+                c_bracket.map_or(f64::NAN, |b| b[0]),
+                c_bracket.map_or(f64::NAN, |b| b[1])
             ),
             None => format!("not bracketed by these runs ({status})"),
         },
@@ -798,7 +794,7 @@ fn bracket_lines(
         paper::CRITICAL_BRACKET_HZ[1]
     ));
     let mut lines = Vec::new();
-    if let Some([Some(lo), Some(hi)]) = c_bracket {
+    if let Some([lo, hi]) = c_bracket {
         lines.push(if by_rate {
             format!("- the growth rate of the bend changes sign for a motor force in [{lo:.4e}, {hi:.4e}] dyne per outer motor point")
         } else {

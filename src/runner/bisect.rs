@@ -4,16 +4,14 @@
 
 use std::collections::HashSet;
 
-use serde::Serialize;
-use serde_json::json;
-
 use super::ending::{ended_series, run_analysis};
 use super::keys::run_key;
 use super::trajectory::Reached;
 use super::{Event, Output, Runner};
+use crate::analysis::Outcome;
 use crate::model::{Model, State};
-use crate::stages::{self, Outcome};
-use crate::store::{ArrayData, Checkpoint, Key, StoreError, TimeSeries};
+use crate::stages::{self, BisectionResult, ProbeOutcome, ProbeResult};
+use crate::store::{Checkpoint, Key, StoreError, TimeSeries};
 use crate::study::{BisectDecide, BisectParameter, Bisection, Ending, Node, Study, Task};
 use crate::Error;
 
@@ -43,51 +41,18 @@ impl<'n> Probe<'n> {
     }
 }
 
-/// One probe's outcome.
-#[derive(Debug, Clone, Serialize)]
-pub(super) struct ProbeResult {
-    /// The parameter's value.
-    pub(super) value: f64,
-    /// `twirling`, `overwhirling`, `undecided`, or `failed` (the guard stopped the run).
-    outcome: String,
-    /// The guard's message, if it stopped the run.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    failure: Option<String>,
-    /// The analysis of the probe's run (as an analyze stage writes it).
-    analysis: serde_json::Value,
-    /// The key of the probe's run trajectory.
-    run_key: String,
-}
-
 impl ProbeResult {
-    /// The bend's growth rate over the window (1/s), if the analysis has one.
-    fn growth_rate(&self) -> Option<f64> {
-        self.analysis["growth_rate_per_s"].as_f64()
-    }
-
-    /// The growth rates over the window's halves (1/s), where the analysis has them.
-    fn growth_rate_halves(&self) -> [Option<f64>; 2] {
-        let halves = &self.analysis["growth_rate_halves_per_s"];
-        [halves[0].as_f64(), halves[1].as_f64()]
-    }
-
-    /// Whether the bend grows (`Some(true)`) or relaxes over the window, where the window
-    /// fixes the sign of its growth rate ([`stages::recorded_growth_sign`]).
-    fn grows(&self) -> Option<bool> {
-        stages::recorded_growth_sign(&self.analysis)
-    }
-
     /// Whether the probe lies below the boundary (`Some(true)`), above it (`Some(false)`), or
     /// neither (`None`: undecided, failed, or a growth rate whose sign the window does not fix),
     /// as `decide` reads it.
     fn below(&self, decide: BisectDecide) -> Option<bool> {
         match (decide, self.failure.is_some()) {
             (_, true) => None,
-            (BisectDecide::Outcome, false) => match self.outcome.as_str() {
-                "twirling" => Some(true),
-                o => Outcome::left_twirling(o).then_some(false),
+            (BisectDecide::Outcome, false) => match self.analysis.analysis.outcome {
+                Outcome::Twirling => Some(true),
+                o => o.left_twirling().then_some(false),
             },
-            (BisectDecide::GrowthRate, false) => match self.grows() {
+            (BisectDecide::GrowthRate, false) => match self.analysis.analysis.grows() {
                 Some(grows) => Some(!grows),
                 // Where the window does not fix the sign, a decided outcome does.
                 None => self.below(BisectDecide::Outcome),
@@ -97,29 +62,31 @@ impl ProbeResult {
 
     /// What the probe is, in the words of `decide`: its outcome, or its growth rate.
     pub(super) fn describe(&self, decide: BisectDecide) -> String {
-        match (decide, self.growth_rate()) {
+        let analysis = &self.analysis.analysis;
+        match (decide, analysis.growth_rate_per_s) {
             (BisectDecide::GrowthRate, Some(sigma)) if self.failure.is_none() => {
-                let [first, second] = self
-                    .growth_rate_halves()
+                let [first, second] = analysis
+                    .growth_rate_halves_per_s
+                    .unwrap_or([None; 2])
                     .map(|h| h.map_or("-".to_string(), |h| format!("{h:+.3}")));
                 let rates = format!(
                     "growth rate {sigma:+.3} /s, {first} and {second} over the window's halves"
                 );
-                match self.grows() {
+                match analysis.grows() {
                     Some(grows) => {
                         format!("{} ({rates})", if grows { "growing" } else { "relaxing" })
                     }
                     None => format!(
                         "{} with a growth rate of a sign the window does not fix ({rates})",
-                        self.outcome
+                        self.outcome.name()
                     ),
                 }
             }
             (BisectDecide::GrowthRate, None) if self.failure.is_none() => format!(
                 "{} without a growth rate (fewer than two samples in `window_s`)",
-                self.outcome
+                self.outcome.name()
             ),
-            _ => self.outcome.clone(),
+            _ => self.outcome.name().to_string(),
         }
     }
 }
@@ -272,7 +239,7 @@ pub(super) struct StoredBisection {
     pub(super) task: Bisection,
     /// What its result would be now ([`bisect_result`]): the final one when every probe it
     /// needs is in the store, else the bracket so far with status "in progress: ...".
-    pub(super) result: serde_json::Value,
+    pub(super) result: BisectionResult,
 }
 
 /// The id of bisect node `bisect`'s probe at `value` of `parameter`, e.g.
@@ -284,27 +251,23 @@ pub fn probe_id(bisect: &str, parameter: BisectParameter, value: f64) -> String 
 /// A bisect stage's result: every probe of `walk`, its bracket (the probe below the boundary,
 /// the probe above) if the ends straddled it, what decided the sides, and `status`. Also what
 /// `whirl plan` and the report show of a bisection in progress (the bracket so far).
-fn bisect_result(probe: &Probe, walk: &Walk, status: &str) -> Checkpoint {
-    let freq = |p: &ProbeResult| p.analysis["motor_frequency_hz"].as_f64();
+fn bisect_result(probe: &Probe, walk: &Walk, status: &str) -> BisectionResult {
     let bracket = walk
         .sides
         .map(|[lo, hi]| [&walk.probes[lo], &walk.probes[hi]]);
-    Checkpoint::new(json!({
-        "parameter": probe.task.parameter,
-        "decide": probe.task.decide,
-        "requested_bracket": probe.task.bracket,
-        "status": status,
-        "bracket": bracket.map(|[lo, hi]| [lo.value, hi.value]),
-        "frequency_bracket_hz": bracket.map(|[lo, hi]| [freq(lo), freq(hi)]),
-        "probes": walk.probes,
-        "window_s": probe.task.window_s,
-        "run_steps": probe.task.end.steps,
-        "run_s": probe.task.end.steps as f64 * probe.node.scene.dt_s,
-    }))
-    .with(
-        "values",
-        ArrayData::f64_1d(walk.probes.iter().map(|p| p.value).collect()),
-    )
+    BisectionResult {
+        parameter: probe.task.parameter,
+        decide: probe.task.decide,
+        requested_bracket: probe.task.bracket,
+        status: status.to_string(),
+        bracket: bracket.map(|[lo, hi]| [lo.value, hi.value]),
+        frequency_bracket_hz: bracket
+            .map(|ends| ends.map(|p| p.analysis.analysis.motor_frequency_hz)),
+        probes: walk.probes.clone(),
+        window_s: probe.task.window_s,
+        run_steps: probe.task.end.steps,
+        run_s: probe.task.end.steps as f64 * probe.node.scene.dt_s,
+    }
 }
 
 impl Runner<'_> {
@@ -329,7 +292,7 @@ impl Runner<'_> {
                 r => r.map(Some),
             })?;
             let next = match &w.end {
-                Ok(status) => return Ok(bisect_result(probe, &w, status)),
+                Ok(status) => return Ok(bisect_result(probe, &w, status).to_checkpoint()),
                 Err(next) => *next,
             };
             let held = held.expect("a probe is missing only while speculating, when held");
@@ -416,19 +379,16 @@ impl Runner<'_> {
         ending: Ending,
         failure: Option<String>,
     ) -> Result<ProbeResult, Error> {
-        let analysis = run_analysis(series, probe.task.window_s, ending)?.attrs;
+        let analysis = run_analysis(series, probe.task.window_s, ending)?;
         Ok(ProbeResult {
             value,
             outcome: match &failure {
-                Some(_) => "failed".to_string(),
-                None => analysis["outcome"]
-                    .as_str()
-                    .unwrap_or("undecided")
-                    .to_string(),
+                Some(_) => ProbeOutcome::Failed,
+                None => analysis.analysis.outcome.into(),
             },
             failure,
             analysis,
-            run_key: key.as_str().to_string(),
+            run_key: key.clone(),
         })
     }
 
@@ -471,7 +431,7 @@ impl Runner<'_> {
                 probe.task.parameter.name()
             ),
         };
-        let result = bisect_result(&probe, &walk, &status).attrs;
+        let result = bisect_result(&probe, &walk, &status);
         Ok(Some(StoredBisection {
             keys,
             walk,
@@ -484,6 +444,8 @@ impl Runner<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::analysis::{Analysis, Columns};
+    use crate::stages::RunAnalysis;
     use crate::study::RunEnd;
 
     /// A probe with `outcome`, growth rate `growth_rate` over the window and the same over
@@ -498,12 +460,34 @@ mod tests {
         halves: [Option<f64>; 2],
         failure: Option<&str>,
     ) -> ProbeResult {
+        let empty: &[f64] = &[];
+        let columns = Columns {
+            time_s: empty,
+            motor_angle_rad: empty,
+            tip_azimuth_rad: empty,
+            tip_height_nm: empty,
+            bend_angle_deg: empty,
+            tip_distance_from_axis_nm: empty,
+        };
+        let mut analysis = Analysis::of(&columns, [2.0, 6.0]);
+        analysis.growth_rate_per_s = growth_rate;
+        analysis.growth_rate_halves_per_s = Some(halves);
+        let read = |name: &str| serde_json::Value::String(name.to_string());
+        let outcome: ProbeOutcome = serde_json::from_value(read(outcome)).unwrap();
+        if outcome != ProbeOutcome::Failed {
+            analysis.outcome = serde_json::from_value(read(outcome.name())).unwrap();
+        }
         ProbeResult {
             value: 1e-12,
-            outcome: outcome.to_string(),
+            outcome,
             failure: failure.map(str::to_string),
-            analysis: json!({ "growth_rate_per_s": growth_rate, "growth_rate_halves_per_s": halves }),
-            run_key: String::new(),
+            analysis: RunAnalysis {
+                analysis,
+                ending: Ending::Duration,
+                flow_states: None,
+                units: None,
+            },
+            run_key: "0".repeat(64).parse().unwrap(),
         }
     }
 

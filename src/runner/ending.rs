@@ -1,10 +1,8 @@
 //! Where runs end: a run's last step as far as the store knows and why it ends there, its
 //! series up to that step, and the analysis of a run that ended.
 
-use serde_json::json;
-
-use crate::stages;
-use crate::store::{Checkpoint, Key, Store, StoreError, TimeSeries};
+use crate::stages::{self, RunAnalysis};
+use crate::store::{Key, Store, StoreError, TimeSeries};
 use crate::study::{Ending, Node, RunEnd, Task};
 use crate::Error;
 
@@ -57,8 +55,11 @@ pub(super) fn run_analysis(
     series: &TimeSeries,
     window_s: [f64; 2],
     ending: Ending,
-) -> Result<Checkpoint, Error> {
-    let mut analysis = stages::analyze(series, window_s)?;
-    analysis.attrs["ending"] = json!(ending);
-    Ok(analysis)
+) -> Result<RunAnalysis, Error> {
+    Ok(RunAnalysis {
+        analysis: stages::analyze(series, window_s)?,
+        ending,
+        flow_states: None,
+        units: None,
+    })
 }

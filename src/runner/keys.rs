@@ -101,7 +101,7 @@ impl Runner<'_> {
             Task::Bisect(b) => {
                 let mut fields = json!({
                     "kind": "bisect",
-                    "analysis": stages::ANALYSIS_VERSION,
+                    "analysis": crate::analysis::ANALYSIS_VERSION,
                     "parameter": b.parameter,
                     "bracket": b.bracket,
                     "iterations": b.iterations,
@@ -114,7 +114,7 @@ impl Runner<'_> {
                 // Absent for the default, so outcome bisections keep the keys they had.
                 if b.decide == BisectDecide::GrowthRate {
                     fields["decide"] = json!(b.decide);
-                    fields["growth_sign"] = json!(stages::GROWTH_SIGN_VERSION);
+                    fields["growth_sign"] = json!(crate::analysis::GROWTH_SIGN_VERSION);
                 }
                 key_of(fields)
             }
@@ -124,7 +124,7 @@ impl Runner<'_> {
             Task::Analyze { window_s } => {
                 let (out, _) = input.expect("analyze has an input");
                 let end = node_end(&study.nodes[node.input.expect("checked").0]);
-                let mut fields = json!({"kind": "analyze", "analysis": stages::ANALYSIS_VERSION, "window_s": window_s, "run": out.key.as_str(), "steps": end.steps});
+                let mut fields = json!({"kind": "analyze", "analysis": crate::analysis::ANALYSIS_VERSION, "window_s": window_s, "run": out.key.as_str(), "steps": end.steps});
                 end_fields(&mut fields, &end);
                 if let Some(every) = mean_flow_cadence(study, node) {
                     fields["mean_flow"] =

@@ -27,7 +27,7 @@ mod plan;
 mod schedule;
 mod trajectory;
 
-use crate::stages::Outcome;
+use crate::analysis::Outcome;
 use crate::store::{Key, Store};
 use crate::study::Study;
 use crate::Error;

@@ -12,7 +12,7 @@ use super::{Output, Runner};
 use crate::model::{Model, State};
 use crate::scene::Scene;
 use crate::stability::{self, StabilityEstimate};
-use crate::stages;
+use crate::stages::{self, BisectionResult};
 use crate::store::{Key, LockOptions, LockStatus, Lookup, Remedy, Repair};
 use crate::study::{At, Bisection, Ending, Node, Study, Task};
 use crate::Error;
@@ -78,11 +78,11 @@ pub struct PlanRow {
     /// For bisect stages: the run keys of the probes the store holds (the last one possibly
     /// partial), which `whirl gc` keeps with the stage.
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub probe_keys: Vec<String>,
+    pub probe_keys: Vec<Key>,
     /// For a bisect stage not done whose probes the store holds in part: its result as far as
     /// they go (the bracket so far, status "in progress: ..."), as `whirl run` would write it.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub bisection: Option<serde_json::Value>,
+    pub bisection: Option<BisectionResult>,
 }
 
 /// The stability estimate of one run stage, as `whirl plan` reports it.
@@ -314,11 +314,10 @@ impl Runner<'_> {
                 _ => match self.store.load_result(&key)? {
                     Lookup::Found(cp) => {
                         if matches!(node.task, Task::Bisect(_)) {
-                            probe_keys = cp.attrs["probes"]
-                                .as_array()
+                            probe_keys = BisectionResult::from_attrs(&cp.attrs)?
+                                .probes
                                 .into_iter()
-                                .flatten()
-                                .filter_map(|p| p["run_key"].as_str().map(str::to_string))
+                                .map(|p| p.run_key)
                                 .collect();
                         }
                         (NodeState::Done, Some(cp.content_digest()))
@@ -339,7 +338,7 @@ impl Runner<'_> {
                 (&node.task, &state, &input)
             {
                 if let Some(b) = self.stored_bisection(study, node, out, digest)? {
-                    probe_keys = b.keys.iter().map(|k| k.as_str().to_string()).collect();
+                    probe_keys = b.keys.clone();
                     bisection_why = self.bisection_why(&b)?;
                     bisection = (!b.walk.probes.is_empty()).then_some(b.result);
                 }
@@ -488,8 +487,10 @@ impl Runner<'_> {
         Ok(self
             .plan(study)?
             .into_iter()
-            .flat_map(|r| r.key.into_iter().chain(r.probe_keys))
-            .filter_map(|k| k.parse().ok())
+            .flat_map(|r| {
+                let key = r.key.and_then(|k| k.parse().ok());
+                key.into_iter().chain(r.probe_keys)
+            })
             .collect())
     }
 }

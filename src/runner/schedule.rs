@@ -225,7 +225,7 @@ impl Runner<'_> {
                         let flow = self.mean_flow(study, p, run, *window_s, end, every)?;
                         stages::with_mean_flow(analysis, flow)
                     }
-                    None => analysis,
+                    None => analysis.to_checkpoint(),
                 }
             }
             Task::Bisect(_) => {

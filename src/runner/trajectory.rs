@@ -286,7 +286,7 @@ impl Runner<'_> {
             rows.push(0, 0.0, &sample.values()[2..])?;
             decision_series.0.push(sample.tip_height_nm);
             decision_series.1.push(sample.bend_angle_deg);
-            if end.ends_at_overwhirling() && stages::overwhirled(sample.tip_height_nm) {
+            if end.ends_at_overwhirling() && crate::analysis::overwhirled(sample.tip_height_nm) {
                 target = 0;
             }
             traj.save(
@@ -361,7 +361,8 @@ impl Runner<'_> {
                     decision_series.0.push(sample.tip_height_nm);
                     decision_series.1.push(sample.bend_angle_deg);
                 }
-                if end.ends_at_overwhirling() && stages::overwhirled(sample.tip_height_nm) {
+                if end.ends_at_overwhirling() && crate::analysis::overwhirled(sample.tip_height_nm)
+                {
                     // The outcome is decided: end here, with a checkpoint at this step.
                     self.emit(Event::Overwhirled {
                         node: node.id.clone(),

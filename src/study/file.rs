@@ -104,15 +104,15 @@ pub enum BisectParameter {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum BisectDecide {
-    /// The probe's outcome ([`crate::stages::OUTCOME_CRITERION`]): twirling below the
+    /// The probe's outcome ([`crate::analysis::OUTCOME_CRITERION`]): twirling below the
     /// boundary, overwhirling or steady whirling above; an undecided probe (its run too short
     /// to tell) stops the bisection. The paper's bracket of the critical frequency.
     #[default]
     Outcome,
     /// The sign of the bend's growth rate sigma over `window_s`
-    /// ([`crate::stages::growth_rate`], d ~ e^(sigma t) for the tip's distance d from the motor
+    /// ([`crate::analysis::growth_rate`], d ~ e^(sigma t) for the tip's distance d from the motor
     /// axis): relaxing (sigma < 0) below, growing (sigma >= 0) above, where the rates over both
-    /// halves of the window have sigma's sign ([`crate::stages::growth_sign`]); a probe whose
+    /// halves of the window have sigma's sign ([`crate::analysis::growth_sign`]); a probe whose
     /// window does not fix the sign, or without a rate (its run overwhirled before the window),
     /// is placed by its outcome where that is decided (twirling below, overwhirling or a steady
     /// whirl above) and else stops the bisection. From a small bend

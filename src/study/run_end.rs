@@ -1,10 +1,10 @@
 //! Where a run ends: at its duration, at its first overwhirled sample, or, for a run that lasts
 //! until it is decided, at the first decision point where its outcome is decided
-//! ([`crate::stages::classify`]) or at its longest duration. The end is a function of the
+//! ([`crate::analysis::classify`]) or at its longest duration. The end is a function of the
 //! trajectory's stored series, never of how the run was interrupted or resumed, so a run that
 //! continues another (the same key, a longer duration) ends where a run made in one go would.
 
-use crate::stages::{self, Outcome};
+use crate::analysis::{self, Outcome};
 use crate::store::TimeSeries;
 
 /// How a run stage (or a bisection's probe) ends.
@@ -14,7 +14,7 @@ pub struct RunEnd {
     /// the earliest end.
     pub steps: u64,
     /// End at the first sample where the tip is below the top of the motor part
-    /// ([`stages::overwhirled`]) instead of at `steps`.
+    /// ([`analysis::overwhirled`]) instead of at `steps`.
     pub end_at_overwhirling: bool,
     /// Go on past `steps` until the outcome is decided (`until_decided`).
     pub until_decided: Option<UntilDecided>,
@@ -101,7 +101,7 @@ impl RunEnd {
             if step > self.last_step() {
                 break;
             }
-            if self.ends_at_overwhirling() && stages::overwhirled(h) {
+            if self.ends_at_overwhirling() && analysis::overwhirled(h) {
                 return (step, Ending::Overwhirled);
             }
             if let Some(ending) = self.decide(step, &height[..=n], &bend[..=n]) {
@@ -116,12 +116,12 @@ impl RunEnd {
     }
 
     /// At decision point `step`, with the samples up to it (none overwhirled): the decided
-    /// outcome, if any ([`stages::classify`], the criterion the analysis applies).
+    /// outcome, if any ([`analysis::classify`], the criterion the analysis applies).
     pub fn decide(&self, step: u64, height_nm: &[f64], bend_deg: &[f64]) -> Option<Ending> {
         if !self.is_decision_point(step) {
             return None;
         }
-        match stages::classify(height_nm, bend_deg) {
+        match analysis::classify(height_nm, bend_deg) {
             Outcome::Undecided => None,
             outcome => Some(Ending::Decided { outcome }),
         }
