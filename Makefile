@@ -8,8 +8,8 @@ OUT ?= out
 STORE ?= whirl-store
 
 # `make paper JOBS=N`: each study's runs in N whirl processes at once, one solver thread each
-# (`whirl run --share` leaves to the others the runs they are computing), then one more pass
-# for what they left. The solver uses at most 2 threads, so on more cores JOBS > 1 runs more
+# (`whirl run --share` leaves to the others the runs they are computing, and waits for them
+# where stages below them are left), then one more pass for what they left. The solver uses at most 2 threads, so on more cores JOBS > 1 runs more
 # branches at once; a bisection, one probe after another, gets the other processes' cores for
 # the probes it may need next (either side of the one being run). JOBS=1 (the default): one
 # process.
@@ -50,9 +50,11 @@ table2 bistability nonlinear pumping table2-quick bistability-quick bistability-
 	$(call RUN_STUDY,studies/$@.toml)
 	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
 
-# Table 2 first, then the cheap studies, then the long ones: an interrupted `make paper` has
-# the most of the report soonest. Its report goes into $(PAPER_REPORT).
-paper: fig8 table2 precision stability pumping bistability nonlinear report
+# Table 2 first, then the cheap studies, then the long ones (nonlinear: eight runs side by side;
+# bistability: five branches of one warm-up, then a bisection, one probe after another): an
+# interrupted `make paper` has the most of the report soonest. Its report goes into
+# $(PAPER_REPORT).
+paper: fig8 table2 precision stability pumping nonlinear bistability report
 
 paper-quick: fig8 table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick precision-quick stability-quick report-quick
 

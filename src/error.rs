@@ -44,6 +44,18 @@ pub enum Error {
         /// The step reached (and, for a run stage, saved).
         step: u64,
     },
+    /// Stopped by a signal while `whirl run --share` waited for stages another process
+    /// computes (exit code 3): this process had nothing of its own unsaved.
+    #[error(
+        "interrupted by {} while waiting for {waits_for}, which another whirl is computing; this process had nothing unsaved: run the same command again to continue",
+        crate::interrupt::signal_name(*.signal)
+    )]
+    InterruptedWaiting {
+        /// The signal number.
+        signal: i32,
+        /// The stages waited for.
+        waits_for: String,
+    },
     /// Reading or writing a file.
     #[error("{context}: {source}")]
     Io {
@@ -75,7 +87,7 @@ impl Error {
     /// ([`EXIT_INTERRUPTED`]) for a run interrupted by a signal after saving a checkpoint.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Interrupted { .. } => EXIT_INTERRUPTED,
+            Error::Interrupted { .. } | Error::InterruptedWaiting { .. } => EXIT_INTERRUPTED,
             Error::Param(_) | Error::Input(_) => 2,
             Error::Store(e) => e.exit_code(),
             Error::Spring(_) | Error::Step(_) | Error::Output(_) | Error::Io { .. } => 1,

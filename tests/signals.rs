@@ -399,3 +399,48 @@ fn a_closed_pipe_ends_whirl_by_sigpipe_without_a_panic() {
         out.status
     );
 }
+
+/// `whirl run --share` waiting for a run another process holds, which a stage of its study
+/// needs, stops on SIGINT at once with exit code 3 and says what it waited for.
+#[test]
+fn a_sharing_run_waiting_for_another_process_stops_on_sigint_with_exit_code_3() {
+    let d = Dir::new("signals-waiting");
+    let text = study_text()
+        + "\n[[stage]]\nid = \"outcome\"\nkind = \"analyze\"\nfrom = \"warmup\"\nwindow_s = [0.0, 0.05]\n";
+    let study = d.study(&text);
+    assert_eq!(
+        run_steps(
+            &d.store(),
+            &[study.to_str().unwrap(), "--stage", "filament"]
+        ),
+        0
+    );
+    // This test process holds the warm-up's trajectory, as a whirl computing it would.
+    let store = Store::open_existing(d.store()).unwrap();
+    let held = store
+        .lock(&warmup_key(&d.store(), &study), &LockOptions::default())
+        .unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .arg("--store")
+        .arg(d.store())
+        .args(["run", "--share", study.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("whirl starts");
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    while !seen.contains("`outcome` waits for its input `warmup`") {
+        let n = stderr.read_line(&mut seen).unwrap();
+        assert!(n > 0, "whirl ended instead of waiting: {seen}");
+    }
+    kill(child.id(), libc::SIGINT);
+    stderr.read_to_string(&mut seen).unwrap();
+    assert_eq!(child.wait().unwrap().code(), Some(3), "{seen}");
+    assert!(
+        seen.contains("interrupted by SIGINT while waiting for warmup, which another whirl is computing; this process had nothing unsaved: run the same command again to continue"),
+        "{seen}"
+    );
+    held.release().unwrap();
+    assert!(no_locks(&d.store()));
+}

@@ -589,8 +589,12 @@ fn two_runs_at_once_keep_the_store_consistent() {
     assert!(whirl(&d.store(), &["verify"]).status.success());
 }
 
+/// Two processes sharing a study: the one that finds a run held computes the rest, then, since
+/// a stage below the held run needs it, waits for it instead of leaving (as the second `whirl
+/// run --share` of `make paper JOBS=2` must for the branches of a warm-up the first computes),
+/// and takes the run itself when the holder lets it go unfinished.
 #[test]
-fn share_leaves_a_run_another_process_holds_to_it_and_computes_the_rest() {
+fn share_computes_the_rest_then_waits_for_a_held_run_its_stages_need_and_takes_it_when_left() {
     let d = Dir::new("share");
     let study = d.study(STUDY);
     let f = study.to_str().unwrap();
@@ -599,39 +603,61 @@ fn share_leaves_a_run_another_process_holds_to_it_and_computes_the_rest() {
     let key = key_of(&plan(&d.store(), &study), "after[bend_per_nm=0.002]");
     let store = Store::open_existing(d.store()).unwrap();
     let held = store.lock(&key, &Default::default()).unwrap();
-    let out = whirl(&d.store(), &["run", "--share", "--threads", "1", f]);
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{text}");
-    let summary = text.lines().find(|l| l.starts_with("whirl run:")).unwrap();
-    assert!(
-        summary.starts_with("whirl run: 100 steps executed"),
-        "{summary}"
-    );
-    assert!(
-        summary.contains("left to the other whirl processes")
-            && summary.contains("after[bend_per_nm=0.002]"),
-        "{summary}"
-    );
-    let states: Vec<(String, String)> = plan(&d.store(), &study)
-        .into_iter()
-        .map(|r| (r.0, r.2))
-        .collect();
-    for (node, state) in [
-        ("after[bend_per_nm=0.002]", "missing"),
-        ("outcome[bend_per_nm=0.002]", "waiting"),
-        ("after[bend_per_nm=0.005]", "done"),
-        ("outcome[bend_per_nm=0.005]", "done"),
-    ] {
-        assert!(states.contains(&(node.into(), state.into())), "{states:?}");
+    let mut sharing = Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .arg("--store")
+        .arg(d.store())
+        .args(["run", "--share", "--threads", "1", f])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let state = |node: &str| {
+        plan(&d.store(), &study)
+            .into_iter()
+            .find(|r| r.0 == node)
+            .map(|r| r.2)
+            .unwrap()
+    };
+    let start = std::time::Instant::now();
+    while state("outcome[bend_per_nm=0.005]") != "done" {
+        assert!(
+            sharing.try_wait().unwrap().is_none(),
+            "the sharing run ended before the free branch was done"
+        );
+        assert!(
+            start.elapsed().as_secs() < 300,
+            "the free branch never got done"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(200));
     }
+    // The free branch done, it waits for the held one, whose analysis it needs.
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    assert!(sharing.try_wait().unwrap().is_none(), "it waits");
+    assert_eq!(state("after[bend_per_nm=0.002]"), "missing");
     // Without --share the held run is an error that says what to do.
     let out = whirl(&d.store(), &["run", f]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("--share"), "{err}");
-    // Released, the branch left is computed, and only it.
+    // Let go unfinished, the held run is computed by the one that waited, and only it.
     held.release().unwrap();
-    assert_eq!(run_steps(&d.store(), &[f]), 100);
+    let out = sharing.wait_with_output().unwrap();
+    let (text, err) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{text}{err}");
+    let summary = text.lines().find(|l| l.starts_with("whirl run:")).unwrap();
+    assert!(
+        summary.starts_with("whirl run: 200 steps executed")
+            && !summary.contains("left to the other whirl processes"),
+        "{summary}"
+    );
+    assert_eq!(
+        err.matches("`outcome[bend_per_nm=0.002]` waits for its input `after[bend_per_nm=0.002]`, which another whirl is computing (--share)").count(),
+        1,
+        "{err}"
+    );
     assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));
 }
 

@@ -36,10 +36,10 @@ pub struct RunArgs {
     /// stage's branches) and what it needs; each task of a `whirl submit` job array runs one.
     #[arg(long, value_name = "N", requires = "stage")]
     pub branch: Option<usize>,
-    /// Leave the runs another whirl process is computing (their trajectories locked) to it, and
-    /// those below them, and compute the rest: start `whirl run --share --threads 1 STUDY` once
-    /// per core to run that many branches at once; a last `whirl run STUDY` then computes what
-    /// they left (`make JOBS=N`). When nothing else is left, a bisection whose next probe
+    /// Leave the runs another whirl process is computing (their trajectories locked) to it and
+    /// compute the rest, then wait for those runs where stages below them are left, and compute
+    /// those: start `whirl run --share --threads 1 STUDY` once per core to run that many
+    /// branches at once; a last `whirl run STUDY` then computes what they left (`make JOBS=N`). When nothing else is left, a bisection whose next probe
     /// another process computes gets this one's core for the probes it may need after it
     /// (either side of the awaited one), so two processes bisect faster than one.
     #[arg(long)]

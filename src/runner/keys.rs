@@ -17,16 +17,18 @@
 //! digest of their bytes, not by their keys, so a recomputed input with identical bytes changes
 //! nothing downstream (early cutoff).
 
-use serde_json::json;
+use serde::Serialize;
 
 use super::ending::node_end;
 use super::{Output, Runner};
+use crate::elastic::moduli::ModuliParams;
 use crate::flow;
+use crate::lattice::LatticeParams;
 use crate::model::State;
 use crate::scene::Scene;
 use crate::stages;
 use crate::store::Key;
-use crate::study::{BisectDecide, Node, RunEnd, Study, Task};
+use crate::study::{BisectDecide, BisectParameter, Node, RunEnd, Study, Task, UntilDecided};
 use crate::Error;
 
 /// The key format version: bumped when what goes into keys changes.
@@ -42,33 +44,111 @@ fn key_scene(scene: &Scene) -> Scene {
     }
 }
 
-/// The key of `value`: blake3 of its canonical JSON beside the key and solver format versions.
-fn key_of(value: serde_json::Value) -> Result<Key, Error> {
-    Ok(Key::of(
-        &json!({"whirl": KEY_VERSION, "solver": SOLVER_VERSION, "what": value}),
-    )?)
+/// What a key is the hash of: the key and solver format versions and the stage's fields.
+#[derive(Serialize)]
+struct Keyed<'a> {
+    whirl: u32,
+    solver: u32,
+    what: Fields<'a>,
+}
+
+/// The fields of a stage's key, by kind (the table above). `input` and `initial` are content
+/// digests of the input state; a field marked as skipped is absent at its default, so keys made
+/// before it existed stay as they were.
+#[derive(Serialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+enum Fields<'a> {
+    Lattice {
+        lattice: &'a LatticeParams,
+    },
+    Moduli {
+        fit: &'a ModuliParams,
+        input: Option<&'a str>,
+    },
+    Run {
+        scene: Scene,
+        initial: Option<&'a str>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        integrator_revision: Option<u32>,
+    },
+    Perturb {
+        bend_per_nm: f64,
+        scene: Scene,
+        input: Option<&'a str>,
+    },
+    Analyze {
+        analysis: u32,
+        window_s: [f64; 2],
+        run: &'a str,
+        steps: u64,
+        #[serde(flatten)]
+        end: EndFields,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        mean_flow: Option<MeanFlowFields>,
+    },
+    Bisect {
+        analysis: u32,
+        parameter: BisectParameter,
+        bracket: [f64; 2],
+        iterations: u32,
+        steps: u64,
+        window_s: [f64; 2],
+        scene: Scene,
+        input: Option<&'a str>,
+        #[serde(flatten)]
+        end: EndFields,
+        /// Only for `growth_rate`, so outcome bisections keep the keys they had.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        decide: Option<BisectDecide>,
+        #[serde(skip_serializing_if = "Option::is_none")]
+        growth_sign: Option<u32>,
+    },
+}
+
+/// The fields of a run's end rule in the key of a stage that reads where the run ends (analyze,
+/// bisect), beside its `steps`: absent for the defaults.
+#[derive(Serialize)]
+struct EndFields {
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    end_at_overwhirling: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    until_decided: Option<UntilDecided>,
+}
+
+impl EndFields {
+    fn of(end: &RunEnd) -> EndFields {
+        EndFields {
+            end_at_overwhirling: end.end_at_overwhirling,
+            until_decided: end.until_decided,
+        }
+    }
+}
+
+/// The mean flow's fields in an analyze key: its version and the run's checkpoint cadence.
+#[derive(Serialize)]
+struct MeanFlowFields {
+    version: u32,
+    checkpoint_every: u64,
+}
+
+/// The key of a stage with `fields`: blake3 of their canonical JSON beside the key and solver
+/// format versions.
+fn key_of(fields: Fields) -> Result<Key, Error> {
+    Ok(Key::of(&Keyed {
+        whirl: KEY_VERSION,
+        solver: SOLVER_VERSION,
+        what: fields,
+    })?)
 }
 
 /// The key of a run trajectory of `scene` from the state with content digest `initial`: the same
 /// for a run stage and a bisect probe, so they share trajectories.
 pub(super) fn run_key(scene: &Scene, initial: Option<&str>) -> Result<Key, Error> {
-    let mut fields = json!({"kind": "run", "scene": key_scene(scene), "initial": initial});
-    if let Some(revision) = scene.integrator.revision() {
-        fields["integrator_revision"] = revision.into();
-    }
-    key_of(fields)
-}
-
-/// The fields of a run's end rule in the key of a stage that reads where the run ends (analyze,
-/// bisect), beside its `steps`: absent for the defaults, so keys made before a field existed
-/// stay as they were.
-fn end_fields(fields: &mut serde_json::Value, end: &RunEnd) {
-    if end.end_at_overwhirling {
-        fields["end_at_overwhirling"] = json!(true);
-    }
-    if let Some(u) = end.until_decided {
-        fields["until_decided"] = json!(u);
-    }
+    key_of(Fields::Run {
+        scene: key_scene(scene),
+        initial,
+        integrator_revision: scene.integrator.revision(),
+    })
 }
 
 /// The checkpoint cadence (steps) of the run that analyze node `node` reads, if that run's scene
@@ -93,46 +173,53 @@ impl Runner<'_> {
         input: Option<(&Output, String)>,
     ) -> Result<Key, Error> {
         let node = &study.nodes[i];
-        let input_digest = input.as_ref().map(|(_, d)| d.clone());
-        match &node.task {
-            Task::Lattice => key_of(json!({"kind": "lattice", "lattice": node.scene.lattice})),
-            Task::Moduli(p) => key_of(json!({"kind": "moduli", "fit": p, "input": input_digest})),
-            Task::Run { .. } => run_key(&node.scene, input_digest.as_deref()),
+        let input_digest = input.as_ref().map(|(_, d)| d.as_str());
+        key_of(match &node.task {
+            Task::Lattice => Fields::Lattice {
+                lattice: &node.scene.lattice,
+            },
+            Task::Moduli(fit) => Fields::Moduli {
+                fit,
+                input: input_digest,
+            },
+            Task::Run { .. } => return run_key(&node.scene, input_digest),
             Task::Bisect(b) => {
-                let mut fields = json!({
-                    "kind": "bisect",
-                    "analysis": crate::analysis::ANALYSIS_VERSION,
-                    "parameter": b.parameter,
-                    "bracket": b.bracket,
-                    "iterations": b.iterations,
-                    "steps": b.end.steps,
-                    "window_s": b.window_s,
-                    "scene": key_scene(&node.scene),
-                    "input": input_digest,
-                });
-                end_fields(&mut fields, &b.end);
-                // Absent for the default, so outcome bisections keep the keys they had.
-                if b.decide == BisectDecide::GrowthRate {
-                    fields["decide"] = json!(b.decide);
-                    fields["growth_sign"] = json!(crate::analysis::GROWTH_SIGN_VERSION);
+                let by_rate = b.decide == BisectDecide::GrowthRate;
+                Fields::Bisect {
+                    analysis: crate::analysis::ANALYSIS_VERSION,
+                    parameter: b.parameter,
+                    bracket: b.bracket,
+                    iterations: b.iterations,
+                    steps: b.end.steps,
+                    window_s: b.window_s,
+                    scene: key_scene(&node.scene),
+                    input: input_digest,
+                    end: EndFields::of(&b.end),
+                    decide: by_rate.then_some(b.decide),
+                    growth_sign: by_rate.then_some(crate::analysis::GROWTH_SIGN_VERSION),
                 }
-                key_of(fields)
             }
-            Task::Perturb { bend_per_nm } => key_of(
-                json!({"kind": "perturb", "bend_per_nm": bend_per_nm, "scene": key_scene(&node.scene), "input": input_digest}),
-            ),
+            Task::Perturb { bend_per_nm } => Fields::Perturb {
+                bend_per_nm: *bend_per_nm,
+                scene: key_scene(&node.scene),
+                input: input_digest,
+            },
             Task::Analyze { window_s } => {
-                let (out, _) = input.expect("analyze has an input");
+                let (out, _) = input.as_ref().expect("analyze has an input");
                 let end = node_end(&study.nodes[node.input.expect("checked").0]);
-                let mut fields = json!({"kind": "analyze", "analysis": crate::analysis::ANALYSIS_VERSION, "window_s": window_s, "run": out.key.as_str(), "steps": end.steps});
-                end_fields(&mut fields, &end);
-                if let Some(every) = mean_flow_cadence(study, node) {
-                    fields["mean_flow"] =
-                        json!({"version": flow::MEAN_FLOW_VERSION, "checkpoint_every": every});
+                Fields::Analyze {
+                    analysis: crate::analysis::ANALYSIS_VERSION,
+                    window_s: *window_s,
+                    run: out.key.as_str(),
+                    steps: end.steps,
+                    end: EndFields::of(&end),
+                    mean_flow: mean_flow_cadence(study, node).map(|every| MeanFlowFields {
+                        version: flow::MEAN_FLOW_VERSION,
+                        checkpoint_every: every,
+                    }),
                 }
-                key_of(fields)
             }
-        }
+        })
     }
 
     pub(super) fn attrs(node: &Node, state: &State, wall_s: f64) -> stages::StateAttrs {

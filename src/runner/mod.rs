@@ -27,6 +27,8 @@ mod plan;
 mod schedule;
 mod trajectory;
 
+use std::collections::HashSet;
+
 use crate::analysis::Outcome;
 use crate::store::{Key, Store};
 use crate::study::Study;
@@ -35,6 +37,7 @@ use crate::Error;
 pub use bisect::probe_id;
 pub use keys::{KEY_VERSION, SOLVER_VERSION};
 pub use plan::{NodeState, PlanRow, PlanStability};
+use schedule::Pass;
 pub use trajectory::STABILITY_ITERATIONS;
 
 /// What the runner is doing, for progress display.
@@ -161,6 +164,8 @@ pub struct Runner<'a> {
     /// The keys of the outputs computed or reused so far: what the runs still to come may read,
     /// recorded in their locks so that `whirl gc` leaves them alone meanwhile.
     reads: Vec<Key>,
+    /// The warnings given, each once over the passes that wait for another process.
+    told: HashSet<String>,
 }
 
 impl<'a> Runner<'a> {
@@ -180,6 +185,7 @@ impl<'a> Runner<'a> {
             busy: Vec::new(),
             speculate: false,
             reads: Vec::new(),
+            told: HashSet::new(),
         }
     }
 
@@ -196,9 +202,21 @@ impl<'a> Runner<'a> {
     pub fn run(&mut self, study: &Study, targets: &[usize]) -> Result<(), Error> {
         let all: Vec<usize> = (0..study.nodes.len()).collect();
         let order = study.closure(if targets.is_empty() { &all } else { targets });
-        let outputs = self.compute_in_order(study, &order)?;
-        if self.share {
-            self.speculate_on_left_bisections(study, &order, outputs)?;
+        let mut pass = Pass::new(study.nodes.len());
+        loop {
+            pass.waiting = false;
+            self.compute_in_order(study, &order, &mut pass)?;
+            if !self.share {
+                break;
+            }
+            self.speculate_on_left_bisections(study, &order, &mut pass.outputs)?;
+            // Stages left because an input they need is another process's: wait for it, then
+            // take what it leaves (with two processes, the branches of a shared warm-up).
+            if !pass.waiting {
+                break;
+            }
+            let waits_for = self.busy.join(", ");
+            self.wait_for_held(&pass, &waits_for)?;
         }
         self.failed.take().map_or(Ok(()), Err)
     }

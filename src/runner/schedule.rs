@@ -10,9 +10,42 @@ use super::{Event, Output, Runner};
 use crate::flow;
 use crate::model::{Model, State};
 use crate::stages;
-use crate::store::{Key, Lookup, StoreError};
+use crate::store::{Key, LockOptions, LockStatus, Lookup, StoreError};
 use crate::study::{At, Node, Study, Task};
 use crate::Error;
+
+/// How often a `share` runner whose remaining stages wait for another process's looks at that
+/// process's locks again.
+const SHARE_POLL: std::time::Duration = std::time::Duration::from_secs(2);
+/// The slices of [`SHARE_POLL`] between which a stop request is looked for.
+const SHARE_POLL_SLICES: u32 = 10;
+
+/// What the passes over a study's nodes have settled so far ([`Runner::compute_in_order`]).
+pub(super) struct Pass {
+    /// Each node's output, once computed or reused (`None` also for a stopped run).
+    pub(super) outputs: Vec<Option<Output>>,
+    /// Whether a node is done with: computed, reused, stopped, or below a stopped run.
+    pub(super) settled: Vec<bool>,
+    /// Why a node without an output has none, for the messages of the nodes below it.
+    missing: Vec<Option<&'static str>>,
+    /// The lock files of the nodes the last pass left to other processes.
+    held: Vec<std::path::PathBuf>,
+    /// Whether the last pass left a node because an input it needs is another process's.
+    pub(super) waiting: bool,
+}
+
+impl Pass {
+    /// No node settled, of a study of `n` nodes.
+    pub(super) fn new(n: usize) -> Pass {
+        Pass {
+            outputs: vec![None; n],
+            settled: vec![false; n],
+            missing: vec![None; n],
+            held: Vec::new(),
+            waiting: false,
+        }
+    }
+}
 
 impl Runner<'_> {
     /// With `share`, once nothing certain is left to compute: each bisect node of `order` left
@@ -25,7 +58,7 @@ impl Runner<'_> {
         &mut self,
         study: &Study,
         order: &[usize],
-        mut outputs: Vec<Option<Output>>,
+        outputs: &mut [Option<Output>],
     ) -> Result<(), Error> {
         self.speculate = true;
         for &i in order {
@@ -33,7 +66,7 @@ impl Runner<'_> {
             if !matches!(node.task, Task::Bisect(_)) || !self.busy.contains(&node.id) {
                 continue;
             }
-            match self.compute(study, i, &outputs) {
+            match self.compute(study, i, outputs) {
                 Ok(out) => {
                     self.busy.retain(|id| id != &node.id);
                     outputs[i] = out;
@@ -49,48 +82,64 @@ impl Runner<'_> {
         Ok(())
     }
 
-    /// Computes the nodes `order` (in dependency order); the outputs, `None` for a stopped run
-    /// and the nodes below it.
+    /// One pass over the nodes `order` (in dependency order) that `pass` has not settled:
+    /// each is computed or reused into `pass.outputs` (`None` for a stopped run and the nodes
+    /// below it), and settled, unless (with `share`) another process holds it or an input it
+    /// needs: then it is left for a later pass ([`Pass::held`] has the locks to wait on), and
+    /// its warning is given once.
     pub(super) fn compute_in_order(
         &mut self,
         study: &Study,
         order: &[usize],
-    ) -> Result<Vec<Option<Output>>, Error> {
-        let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
-        // Why a node without an output has none, for the messages of the nodes below it.
-        let mut missing: Vec<Option<&str>> = vec![None; study.nodes.len()];
+        pass: &mut Pass,
+    ) -> Result<(), Error> {
+        pass.held.clear();
+        self.busy.clear();
         for &i in order {
+            if pass.settled[i] {
+                continue;
+            }
             let node = &study.nodes[i];
             if let Some((p, _)) = node.input {
-                if outputs[p].is_none() {
-                    let why = missing[p].unwrap_or(
-                        "is not computed (a run above it was stopped by the guard, or is being computed by another whirl)",
-                    );
-                    self.blocked.push(node.id.clone());
-                    self.emit(Event::Warning(format!(
-                        "`{}` is not computed: its input `{}` {why}",
-                        node.id, study.nodes[p].id
-                    )));
+                if pass.outputs[p].is_none() {
+                    let input = &study.nodes[p].id;
+                    if pass.settled[p] {
+                        pass.settled[i] = true;
+                        self.blocked.push(node.id.clone());
+                        let why = pass.missing[p].unwrap_or("is not computed");
+                        self.emit(Event::Warning(format!(
+                            "`{}` is not computed: its input `{input}` {why}",
+                            node.id
+                        )));
+                    } else {
+                        pass.waiting = true;
+                        self.warn_once(format!(
+                            "`{}` waits for its input `{input}`, which another whirl is computing (--share)",
+                            node.id
+                        ));
+                    }
                     continue;
                 }
             }
-            match self.compute(study, i, &outputs) {
+            match self.compute(study, i, &pass.outputs) {
                 Ok(out) => {
-                    missing[i] = out.is_none().then_some("was stopped by the guard");
+                    pass.missing[i] = out.is_none().then_some("was stopped by the guard");
                     if let Some(o) = &out {
                         if !self.reads.contains(&o.key) {
                             self.reads.push(o.key.clone());
                         }
                     }
-                    outputs[i] = out;
+                    pass.outputs[i] = out;
+                    pass.settled[i] = true;
                 }
-                Err(Error::Store(StoreError::Locked { holder, .. })) if self.share => {
+                Err(Error::Store(StoreError::Locked { holder, path })) if self.share => {
                     self.busy.push(node.id.clone());
-                    self.emit(Event::Warning(format!(
+                    self.warn_once(format!(
                         "`{}` needs a trajectory that pid {} on {} is computing: left to it (--share)",
                         node.id, holder.pid, holder.host
-                    )));
-                    missing[i] = Some("is being computed by another whirl");
+                    ));
+                    pass.missing[i] = Some("is being computed by another whirl");
+                    pass.held.push(path);
                 }
                 // The guard stopped a run (its last good state is kept): the branches that do
                 // not need it go on, and the run fails at the end.
@@ -99,13 +148,46 @@ impl Runner<'_> {
                         "`{}`: {e}; the study goes on without the stages below it, and `whirl run` fails at the end",
                         node.id
                     )));
-                    missing[i] = Some("was stopped by the guard");
+                    pass.missing[i] = Some("was stopped by the guard");
+                    pass.settled[i] = true;
                     self.failed.get_or_insert(e);
                 }
                 Err(e) => return Err(e),
             }
         }
-        Ok(outputs)
+        Ok(())
+    }
+
+    /// Gives warning `text` the first time only (a node left to another process is met again
+    /// by every pass that waits for it).
+    fn warn_once(&mut self, text: String) {
+        if self.told.insert(text.clone()) {
+            self.emit(Event::Warning(text));
+        }
+    }
+
+    /// Waits, with `share`, until one of the locks `pass` found held (by other live processes)
+    /// is released or goes stale, polling every [`SHARE_POLL`]; returns
+    /// [`Error::InterruptedWaiting`] on a stop request.
+    pub(super) fn wait_for_held(&mut self, pass: &Pass, waits_for: &str) -> Result<(), Error> {
+        let still_held = |path: &std::path::PathBuf| {
+            matches!(
+                crate::store::lock::status(path, LockOptions::default().stale_after),
+                Ok(LockStatus::Held(_))
+            )
+        };
+        while !pass.held.is_empty() && pass.held.iter().all(still_held) {
+            for _ in 0..SHARE_POLL_SLICES {
+                if let Some(signal) = crate::interrupt::requested() {
+                    return Err(Error::InterruptedWaiting {
+                        signal,
+                        waits_for: waits_for.to_string(),
+                    });
+                }
+                std::thread::sleep(SHARE_POLL / SHARE_POLL_SLICES);
+            }
+        }
+        Ok(())
     }
 
     /// The mean flow ([`flow::MeanFlow`]) of run node `p` over its checkpoints (every `every`
@@ -295,8 +377,9 @@ impl Runner<'_> {
 
     /// Recomputes (or finds) the output of node `q` from scratch, for a deep restart.
     pub(super) fn output_of(&mut self, study: &Study, q: usize) -> Result<Output, Error> {
-        let outputs = self.compute_in_order(study, &study.closure(&[q]))?;
-        outputs[q].clone().ok_or_else(|| {
+        let mut pass = Pass::new(study.nodes.len());
+        self.compute_in_order(study, &study.closure(&[q]), &mut pass)?;
+        pass.outputs[q].clone().ok_or_else(|| {
             Error::Input(format!(
                 "`{}` cannot be computed: a run it needs was stopped by the guard",
                 study.nodes[q].id
