@@ -28,7 +28,7 @@ pub enum Outcome {
 
 /// The version of the analysis ([`Analysis::of`], [`classify`], [`frequency_window`]): in the keys of
 /// analyze and bisect stages, bumped when what they compute changes, so old results are not reused.
-pub const ANALYSIS_VERSION: u32 = 6;
+pub const ANALYSIS_VERSION: u32 = 7;
 
 /// The criterion [`classify`] applies, as stored with every analysis.
 pub const OUTCOME_CRITERION: &str = "overwhirling if the tip falls below the top of the motor part (tip height < 0) at any sample; twirling if, over the last quarter of the run, the bend angle stays below half its initial value and below 10 degrees; whirling (steady, large amplitude) if, over the last half, the bend angle stays above 45 degrees and the mean bend of the last quarter is within 10 % of the mean of the quarter before; otherwise undecided";
@@ -178,6 +178,11 @@ pub struct Analysis {
     pub growth_rate_per_s: Option<f64>,
     /// The growth rates over the window's halves ([`growth_rate_halves`], 1/s).
     pub growth_rate_halves_per_s: Option<[Option<f64>; 2]>,
+    /// The bend's growth rate over the last half of the run, [t_end / 2, t_end] ([`growth_rate`],
+    /// 1/s): where the bend was going when the run ended.
+    pub late_growth_rate_per_s: Option<f64>,
+    /// The growth rates over the halves of the run's last half (1/s).
+    pub late_growth_rate_halves_per_s: [Option<f64>; 2],
     /// The lowest tip height above the top of the motor part (nm).
     #[serde(deserialize_with = "nan_if_null")]
     pub min_tip_height_nm: f64,
@@ -231,6 +236,9 @@ impl Analysis {
         let bend = c.bend_angle_deg;
         let window = frequency_window(t, bend, window_s);
         let slope = |y: &[f64]| window.and_then(|w| diagnostics::slope(t, y, w));
+        let end = t.last().copied().unwrap_or(0.0);
+        let late = [0.5 * end, end];
+        let distance = c.tip_distance_from_axis_nm;
         Analysis {
             window_s,
             frequency_window_s: window,
@@ -239,6 +247,8 @@ impl Analysis {
             growth_rate_per_s: window.and_then(|w| growth_rate(t, c.tip_distance_from_axis_nm, w)),
             growth_rate_halves_per_s: window
                 .map(|w| growth_rate_halves(t, c.tip_distance_from_axis_nm, w)),
+            late_growth_rate_per_s: growth_rate(t, distance, late),
+            late_growth_rate_halves_per_s: growth_rate_halves(t, distance, late),
             min_tip_height_nm: c
                 .tip_height_nm
                 .iter()
@@ -254,7 +264,7 @@ impl Analysis {
                 .map(|(&t, _)| t),
             outcome: classify(c.tip_height_nm, bend),
             samples: bend.len(),
-            run_end_s: t.last().copied().unwrap_or(0.0),
+            run_end_s: end,
             criterion: OUTCOME_CRITERION.to_string(),
         }
     }
@@ -265,6 +275,15 @@ impl Analysis {
         growth_sign(
             self.growth_rate_per_s?,
             self.growth_rate_halves_per_s.unwrap_or([None; 2]),
+        )
+    }
+
+    /// Whether the bend was growing (`Some(true)`) or relaxing over the last half of the run,
+    /// where that half fixes the sign of its growth rate ([`growth_sign`]); `None` without a rate.
+    pub fn grows_late(&self) -> Option<bool> {
+        growth_sign(
+            self.late_growth_rate_per_s?,
+            self.late_growth_rate_halves_per_s,
         )
     }
 }

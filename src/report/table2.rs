@@ -124,8 +124,16 @@ pub const GROWTH_RATE_NOTE: &str = "Growth rate: the least-squares slope of ln(t
 /// A growth rate cell: sigma over the window of `analysis`, and over its halves, e.g.
 /// `+0.079 (-0.110, +0.240)`; `-` without a rate.
 pub fn growth_rate_cell(analysis: &Analysis) -> String {
-    let sigma = analysis.growth_rate_per_s;
-    match (sigma, analysis.growth_rate_halves_per_s) {
+    rate_cell(
+        analysis.growth_rate_per_s,
+        analysis.growth_rate_halves_per_s,
+    )
+}
+
+/// A growth rate `sigma` with the rates over its window's `halves`, e.g. `+0.079 (-0.110,
+/// +0.240)`; `-` without a rate.
+fn rate_cell(sigma: Option<f64>, halves: Option<[Option<f64>; 2]>) -> String {
+    match (sigma, halves) {
         (Some(_), Some([first, second])) => format!(
             "{} ({}, {})",
             fmt_opt(sigma, 3),
@@ -531,6 +539,10 @@ pub fn probes_table(report: &mut Report, r: &BisectionResult, name: &str) {
                 fmt_opt(a.motor_frequency_hz, 4),
                 p.outcome.name().to_string(),
                 growth_rate_cell(a),
+                rate_cell(
+                    a.late_growth_rate_per_s,
+                    Some(a.late_growth_rate_halves_per_s),
+                ),
                 fmt_num(a.max_bend_angle_deg, 1),
                 fmt_num(a.run_end_s, 3),
                 p.analysis.ending.short(),
@@ -543,7 +555,7 @@ pub fn probes_table(report: &mut Report, r: &BisectionResult, name: &str) {
         if r.decide == BisectDecide::GrowthRate {
             "each probe's side decided by the sign of its growth rate, where both halves of the window share it"
         } else {
-            "each probe's side decided by its outcome"
+            "each probe's side decided by its outcome, or, for a probe still undecided at its longest duration, by the sign of its bend's growth rate over the run's last half where both halves of that share it (growing: the overwhirling side)"
         },
         r.status
     ));
@@ -555,6 +567,7 @@ pub fn probes_table(report: &mut Report, r: &BisectionResult, name: &str) {
             "motor frequency (Hz)",
             "outcome",
             GROWTH_RATE_COLUMN,
+            "growth rate over the run's last half (1/s) (over its halves)",
             "largest bend (deg)",
             "run (s)",
             "why it stopped",

@@ -8,7 +8,7 @@ use super::ending::{ended_series, run_analysis};
 use super::keys::run_key;
 use super::trajectory::Reached;
 use super::{Event, Output, Runner};
-use crate::analysis::Outcome;
+use crate::analysis::{Analysis, Outcome};
 use crate::model::{Model, State};
 use crate::stages::{self, BisectionResult, ProbeOutcome, ProbeResult};
 use crate::store::{Checkpoint, Key, StoreError, TimeSeries};
@@ -50,7 +50,13 @@ impl ProbeResult {
             (_, true) => None,
             (BisectDecide::Outcome, false) => match self.analysis.analysis.outcome {
                 Outcome::Twirling => Some(true),
-                o => o.left_twirling().then_some(false),
+                o if o.left_twirling() => Some(false),
+                // Undecided at its longest duration (`until_decided`): where its bend was going
+                // by then, growing toward overwhirling or relaxing toward twirling.
+                _ if self.analysis.ending == Ending::Longest => {
+                    self.analysis.analysis.grows_late().map(|grows| !grows)
+                }
+                _ => None,
             },
             (BisectDecide::GrowthRate, false) => match self.analysis.analysis.grows() {
                 Some(grows) => Some(!grows),
@@ -86,9 +92,31 @@ impl ProbeResult {
                 "{} without a growth rate (fewer than two samples in `window_s`)",
                 self.outcome.name()
             ),
+            (BisectDecide::Outcome, _)
+                if self.failure.is_none() && self.analysis.ending == Ending::Longest =>
+            {
+                let rates = late_rates(analysis);
+                match analysis.grows_late() {
+                    Some(true) => format!("undecided at its longest duration, its bend growing over the run's last half ({rates})"),
+                    Some(false) => format!("undecided at its longest duration, its bend relaxing over the run's last half ({rates})"),
+                    None => format!("undecided at its longest duration, its bend's growth over the run's last half of a sign the run does not fix ({rates})"),
+                }
+            }
             _ => self.outcome.name().to_string(),
         }
     }
+}
+
+/// The growth rate over a run's last half and over that half's halves, e.g. "growth rate +0.031
+/// /s, +0.029 and +0.035 over its halves".
+fn late_rates(a: &Analysis) -> String {
+    let [first, second] = a
+        .late_growth_rate_halves_per_s
+        .map(|h| h.map_or("-".to_string(), |h| format!("{h:+.3}")));
+    let sigma = a
+        .late_growth_rate_per_s
+        .map_or("-".to_string(), |s| format!("{s:+.3}"));
+    format!("growth rate {sigma} /s, {first} and {second} over its halves")
 }
 
 impl BisectDecide {
@@ -106,7 +134,7 @@ impl BisectDecide {
     /// What decides a probe that this reading leaves on neither side: a longer run.
     fn longer(self) -> &'static str {
         match self {
-            BisectDecide::Outcome => "run longer (`duration_s`)",
+            BisectDecide::Outcome => "run longer (`duration_s`, or `longest_duration_s`)",
             BisectDecide::GrowthRate => "lengthen the window (`window_s` and `duration_s`)",
         }
     }
@@ -444,7 +472,7 @@ impl Runner<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::analysis::{Analysis, Columns};
+    use crate::analysis::Columns;
     use crate::stages::RunAnalysis;
     use crate::study::RunEnd;
 
@@ -551,6 +579,37 @@ mod tests {
         assert_eq!(failed.below(by_rate), None);
         assert_eq!(failed.below(by_outcome), None);
         assert_eq!(failed.describe(by_rate), "failed");
+    }
+
+    #[test]
+    fn a_probe_undecided_at_its_longest_duration_is_placed_by_its_bend_over_the_last_half() {
+        let by_outcome = BisectDecide::Outcome;
+        let at_longest = |late: [Option<f64>; 3]| {
+            let mut p = probe("undecided", Some(0.03), None);
+            p.analysis.ending = Ending::Longest;
+            p.analysis.analysis.late_growth_rate_per_s = late[0];
+            p.analysis.analysis.late_growth_rate_halves_per_s = [late[1], late[2]];
+            p
+        };
+        // The 0.916 c_c probe of the paper's scene: 11 to 37 degrees over 40 s.
+        let growing = at_longest([Some(0.031), Some(0.029), Some(0.035)]);
+        assert_eq!(growing.below(by_outcome), Some(false));
+        assert!(growing.describe(by_outcome).starts_with(
+            "undecided at its longest duration, its bend growing over the run's last half (growth rate +0.031 /s, +0.029 and +0.035 over its halves)"
+        ));
+        let relaxing = at_longest([Some(-0.02), Some(-0.01), Some(-0.03)]);
+        assert_eq!(relaxing.below(by_outcome), Some(true));
+        // Halves that disagree, or no rate: no side.
+        assert_eq!(
+            at_longest([Some(0.01), Some(0.02), Some(-0.01)]).below(by_outcome),
+            None
+        );
+        assert_eq!(at_longest([None; 3]).below(by_outcome), None);
+        // Undecided at the end of a plain duration: run longer, no side.
+        let mut ran_its_duration = growing.clone();
+        ran_its_duration.analysis.ending = Ending::Duration;
+        assert_eq!(ran_its_duration.below(by_outcome), None);
+        assert_eq!(ran_its_duration.describe(by_outcome), "undecided");
     }
 
     /// A bisection of the motor force over [1, 2] with `iterations` midpoints decided by

@@ -105,8 +105,11 @@ pub enum BisectParameter {
 #[serde(rename_all = "snake_case")]
 pub enum BisectDecide {
     /// The probe's outcome ([`crate::analysis::OUTCOME_CRITERION`]): twirling below the
-    /// boundary, overwhirling or steady whirling above; an undecided probe (its run too short
-    /// to tell) stops the bisection. The paper's bracket of the critical frequency.
+    /// boundary, overwhirling or steady whirling above. A probe still undecided at its longest
+    /// duration (`until_decided`) is placed by where its bend was going: growing over the run's
+    /// last half above, relaxing below, where both halves of that half share the sign
+    /// ([`crate::analysis::Analysis::grows_late`]); any other undecided probe (its run too
+    /// short to tell) stops the bisection. The paper's bracket of the critical frequency.
     #[default]
     Outcome,
     /// The sign of the bend's growth rate sigma over `window_s`
