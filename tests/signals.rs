@@ -7,7 +7,7 @@ mod support;
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::{Child, ChildStderr, Command, Stdio};
 
 use support::{run_steps, whirl, Dir};
 use whirl::store::{Key, LockOptions, LockStatus, StaleReason, Store};
@@ -72,24 +72,7 @@ fn kill(pid: u32, signal: libc::c_int) {
 /// the process is stopped (SIGSTOP) while they are sent and continued (SIGCONT) after, so
 /// the second is pending before the first has been handled, whatever the machine's load.
 fn signalled_with(args: &[&str], signals: &[libc::c_int]) -> Stopped {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_whirl"))
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("whirl starts");
-    let mut stderr = BufReader::new(child.stderr.take().unwrap());
-    let mut seen = String::new();
-    let mut line = String::new();
-    loop {
-        line.clear();
-        let n = stderr.read_line(&mut line).unwrap();
-        assert!(n > 0, "whirl ended before its first progress line: {seen}");
-        seen.push_str(&line);
-        if line.contains(" steps/s") {
-            break;
-        }
-    }
+    let (mut child, mut stderr, mut seen) = started_until(args, " steps/s");
     if let [signal] = signals {
         kill(child.id(), *signal);
     } else {
@@ -105,6 +88,27 @@ fn signalled_with(args: &[&str], signals: &[libc::c_int]) -> Stopped {
         code: status.code(),
         stderr: seen,
     }
+}
+
+/// Starts `whirl ARGS` and reads its stderr until a line containing `needle`: the process, the
+/// rest of its stderr, and what it wrote up to there.
+fn started_until(args: &[&str], needle: &str) -> (Child, BufReader<ChildStderr>, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("whirl starts");
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    let mut line = String::new();
+    while !line.contains(needle) {
+        line.clear();
+        let n = stderr.read_line(&mut line).unwrap();
+        assert!(n > 0, "whirl ended before a line with `{needle}`: {seen}");
+        seen.push_str(&line);
+    }
+    (child, stderr, seen)
 }
 
 /// The step named in "saved a checkpoint at step N".
@@ -420,20 +424,16 @@ fn a_sharing_run_waiting_for_another_process_stops_on_sigint_with_exit_code_3() 
     let held = store
         .lock(&warmup_key(&d.store(), &study), &LockOptions::default())
         .unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_whirl"))
-        .arg("--store")
-        .arg(d.store())
-        .args(["run", "--share", study.to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("whirl starts");
-    let mut stderr = BufReader::new(child.stderr.take().unwrap());
-    let mut seen = String::new();
-    while !seen.contains("`outcome` waits for its input `warmup`") {
-        let n = stderr.read_line(&mut seen).unwrap();
-        assert!(n > 0, "whirl ended instead of waiting: {seen}");
-    }
+    let store_arg = d.store().display().to_string();
+    let args = [
+        "--store",
+        &store_arg,
+        "run",
+        "--share",
+        study.to_str().unwrap(),
+    ];
+    let (mut child, mut stderr, mut seen) =
+        started_until(&args, "`outcome` waits for its input `warmup`");
     kill(child.id(), libc::SIGINT);
     stderr.read_to_string(&mut seen).unwrap();
     assert_eq!(child.wait().unwrap().code(), Some(3), "{seen}");
