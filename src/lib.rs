@@ -30,6 +30,7 @@
 //! | time-series diagnostics                        | [`diagnostics`] |
 //! | a run's outcome, motor frequency, growth rate (section 6) | [`analysis`] |
 //! | the mean flow around the filament (pumping)    | [`flow`]        |
+//! | the one time loop, with callbacks around each step | [`simulation`] |
 //! | study files, validation, the DAG and sweeps   | [`study`]       |
 //! | what each stage kind stores; typed results     | [`stages`]      |
 //! | running a study's DAG against the store; keys  | [`runner`]      |
@@ -67,6 +68,7 @@ pub mod pool;
 pub mod report;
 pub mod runner;
 pub mod scene;
+pub mod simulation;
 pub mod slurm;
 pub mod stability;
 pub mod stages;

@@ -8,7 +8,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// The physics' modules, from the ground up (`crate::<name>`): each names only those before it.
-const PHYSICS: [&str; 14] = [
+const PHYSICS: [&str; 15] = [
     "units",
     "param",
     "pool",
@@ -23,6 +23,7 @@ const PHYSICS: [&str; 14] = [
     "diagnostics",
     "flow",
     "analysis",
+    "simulation",
 ];
 
 /// The floors above the physics.

@@ -7,8 +7,9 @@ use clap::Args;
 
 use crate::cli::progress::Progress;
 use crate::diagnostics::{self, Sample};
-use crate::model::Model;
+use crate::model::{Model, State};
 use crate::scene::Scene;
+use crate::simulation::{Callbacks, Control, Ended, Simulation};
 use crate::stability;
 use crate::Error;
 
@@ -143,13 +144,43 @@ fn write_csv(path: &PathBuf, samples: &[Sample]) -> Result<(), Error> {
     })
 }
 
+/// The callbacks of `whirl simulate`: stop at an interrupt request, keep every sample, show
+/// progress.
+struct Recorder {
+    samples: Vec<Sample>,
+    progress: Progress,
+}
+
+impl Callbacks for Recorder {
+    type Error = Error;
+
+    fn before_step(&mut self, state: &State) -> Result<(), Error> {
+        match crate::interrupt::requested() {
+            Some(signal) => Err(Error::Interrupted {
+                signal,
+                stage: None,
+                step: state.step,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    fn after_step(&mut self, state: &State, sample: Option<&Sample>) -> Result<Control, Error> {
+        if let Some(s) = sample {
+            self.samples.push(*s);
+            self.progress.update(state.step, state.time);
+        }
+        Ok(Control::Continue)
+    }
+}
+
 /// Runs `whirl simulate`.
 pub fn run(args: SimulateArgs) -> Result<(), Error> {
     if let Some(path) = &args.csv {
         check_writable(path)?;
     }
     let scene = scene(&args)?;
-    let mut model = Model::with_threads(&scene, args.threads.get())?;
+    let model = Model::with_threads(&scene, args.threads.get())?;
     for w in scene.warnings() {
         eprintln!("whirl: warning: {w}");
     }
@@ -179,7 +210,7 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
         )
         .into());
     }
-    let mut state = model.initial_state();
+    let state = model.initial_state();
     let est = stability::estimate(&model, &state, 60)?;
     println!(
         "scene: {}^3 grid, box {} nm, dt {:e} s, {}, {} integrator, {} transforms, c = {:e} dyne, initial bend {:e} /nm, {} steps ({:e} s)",
@@ -207,30 +238,25 @@ pub fn run(args: SimulateArgs) -> Result<(), Error> {
     if !args.force {
         est.refuse_unstable(scene.dt_s, "pass --force to run it anyway")?;
     }
-    let mut samples = vec![diagnostics::sample(&model, &mut state)];
-    let mut progress = Progress::new("simulate", 0, steps);
+    let mut sim = Simulation::new(model, state);
+    let mut recorder = Recorder {
+        samples: vec![sim.sample()],
+        progress: Progress::new("simulate", 0, steps),
+    };
     let started = std::time::Instant::now();
-    let outcome = (|| {
-        while state.step < steps {
-            if let Some(signal) = crate::interrupt::requested() {
-                // Stop at this step boundary, keeping a sample of it for the CSV.
-                if samples.last().map(|s| s.step) != Some(state.step) {
-                    samples.push(diagnostics::sample(&model, &mut state));
-                }
-                return Err(Error::Interrupted {
-                    signal,
-                    stage: None,
-                    step: state.step,
-                });
-            }
-            model.step(&mut state)?;
-            if state.step % scene.sample_every() == 0 || state.step == steps {
-                samples.push(diagnostics::sample(&model, &mut state));
-                progress.update(state.step, state.time);
-            }
-        }
-        Ok::<(), Error>(())
-    })();
+    let ended = sim.run_until(steps, &mut recorder);
+    // The last step is sampled too: the CSV ends at the run's end, or where an interrupt
+    // stopped it.
+    let failed = matches!(ended, Ok(Ended::Failed(_)));
+    if !failed && recorder.samples.last().map(|s| s.step) != Some(sim.state.step) {
+        recorder.samples.push(sim.sample());
+    }
+    let Recorder { samples, progress } = recorder;
+    let outcome = match ended {
+        Ok(Ended::Target | Ended::Early) => Ok(()),
+        Ok(Ended::Failed(e)) => Err(e.into()),
+        Err(e) => Err(e),
+    };
     progress.finish();
     let wall = started.elapsed().as_secs_f64();
     if let Some(path) = &args.csv {

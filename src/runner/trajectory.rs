@@ -5,11 +5,13 @@
 
 use super::ending::{node_end, run_end};
 use super::{Event, Output, Runner};
+use crate::diagnostics::Sample;
 use crate::model::{Model, State};
+use crate::simulation::{Callbacks, Control, Ended, Simulation};
 use crate::stability::{self, StabilityEstimate};
 use crate::stages;
-use crate::store::{Checkpoint, Key, LockOptions, Remedy, TimeSeries};
-use crate::study::{Ending, Node, Study, Task};
+use crate::store::{Checkpoint, Key, LockOptions, Remedy, StoreLock, TimeSeries, Trajectory};
+use crate::study::{Ending, Node, RunEnd, Study, Task};
 use crate::Error;
 
 /// Power iterations of the stability estimates of `whirl plan` and `whirl run`: the value
@@ -59,6 +61,108 @@ fn process_cpu_s() -> f64 {
 /// `checkpoint_every`, and the last.
 fn is_checkpoint_step(step: u64, steps: u64, checkpoint_every: u64) -> bool {
     step == steps || step % checkpoint_every == 0
+}
+
+/// The callbacks of a run's trajectory: stop cleanly at an interrupt request; after each step,
+/// sample the series, end the run at its overwhirl or once decided, save the checkpoints and
+/// beat the lock's heart.
+struct Saver<'r, 'a, 'n, A: Fn(&State) -> stages::StateAttrs> {
+    runner: &'r mut Runner<'a>,
+    node: &'n Node,
+    /// How the run ends.
+    end: RunEnd,
+    traj: &'n Trajectory,
+    lock: &'n mut StoreLock,
+    /// The checkpoint attributes of a state.
+    attrs: &'n A,
+    /// The series rows since the last save.
+    rows: TimeSeries,
+    /// A run that lasts until decided judges its whole series (tip heights, bend angles) at
+    /// each decision point.
+    decision_series: (Vec<f64>, Vec<f64>),
+    /// The step the run ends at: its end, or where it was decided.
+    target: u64,
+    checkpoint_every: u64,
+    /// The step of the last checkpoint saved or resumed from.
+    saved: u64,
+    last_beat: std::time::Instant,
+}
+
+impl<A: Fn(&State) -> stages::StateAttrs> Callbacks for Saver<'_, '_, '_, A> {
+    type Error = Error;
+
+    fn before_step(&mut self, state: &State) -> Result<(), Error> {
+        let Some(signal) = crate::interrupt::requested() else {
+            return Ok(());
+        };
+        // Stop cleanly at this step boundary: save the state and the series rows since the last
+        // save, so that rerunning continues from here with nothing lost.
+        if self.saved != state.step {
+            let cp = stages::state_to_checkpoint(state, &(self.attrs)(state));
+            self.traj.save(self.lock, state.step, &cp, &self.rows)?;
+        }
+        Err(Error::Interrupted {
+            signal,
+            stage: Some(self.node.id.clone()),
+            step: state.step,
+        })
+    }
+
+    fn after_step(&mut self, state: &State, sample: Option<&Sample>) -> Result<Control, Error> {
+        self.runner.steps_executed += 1;
+        let node = self.node;
+        if let Some(sample) = sample {
+            self.rows
+                .push(state.step, state.time, &sample.values()[2..])?;
+            self.runner.emit(Event::Progress {
+                node: node.id.clone(),
+                step: state.step,
+                total: self.target,
+                time: state.time,
+            });
+            let end = &self.end;
+            if end.until_decided.is_some() {
+                self.decision_series.0.push(sample.tip_height_nm);
+                self.decision_series.1.push(sample.bend_angle_deg);
+            }
+            if end.ends_at_overwhirling() && crate::analysis::overwhirled(sample.tip_height_nm) {
+                // The outcome is decided: end here, with a checkpoint at this step.
+                self.runner.emit(Event::Overwhirled {
+                    node: node.id.clone(),
+                    step: state.step,
+                    total: self.target,
+                    time: state.time,
+                });
+                self.target = state.step;
+            } else if let Some(Ending::Decided { outcome }) =
+                end.decide(state.step, &self.decision_series.0, &self.decision_series.1)
+            {
+                // `until_decided`: end at this decision point, with a checkpoint here.
+                self.runner.emit(Event::Decided {
+                    node: node.id.clone(),
+                    step: state.step,
+                    outcome,
+                    time: state.time,
+                });
+                self.target = state.step;
+            }
+        }
+        if is_checkpoint_step(state.step, self.target, self.checkpoint_every) {
+            let cp = stages::state_to_checkpoint(state, &(self.attrs)(state));
+            self.traj.save(self.lock, state.step, &cp, &self.rows)?;
+            self.rows.clear();
+            self.saved = state.step;
+        }
+        if self.last_beat.elapsed().as_secs() >= 60 {
+            self.lock.heartbeat()?;
+            self.last_beat = std::time::Instant::now();
+        }
+        Ok(if state.step == self.target {
+            Control::End
+        } else {
+            Control::Continue
+        })
+    }
 }
 
 impl Runner<'_> {
@@ -223,7 +327,7 @@ impl Runner<'_> {
                 return Ok(Reached::Target(cp.content_digest()));
             }
         }
-        let mut model = Model::with_threads(&node.scene, self.threads)?;
+        let model = Model::with_threads(&node.scene, self.threads)?;
         let names = stages::series_names();
         let mut rows = TimeSeries::new(names)?;
         let mut state = match &resume.from {
@@ -301,34 +405,41 @@ impl Runner<'_> {
             node: node.id.clone(),
             steps: Some((state.step, target)),
         });
-        let every = node.scene.sample_every();
-        let mut last_beat = std::time::Instant::now();
-        // The step of the last checkpoint saved or resumed from: the current state, if equal.
-        let mut saved = state.step;
-        while state.step < target {
-            if let Some(signal) = crate::interrupt::requested() {
-                // Stop cleanly at this step boundary: save the state and the series rows since
-                // the last save, so that rerunning continues from here with nothing lost.
-                if saved != state.step {
-                    let cp = stages::state_to_checkpoint(&state, &attrs(&state));
-                    traj.save(&lock, state.step, &cp, &rows)?;
-                }
+        let saved = state.step;
+        let mut sim = Simulation::new(model, state);
+        let mut saver = Saver {
+            runner: self,
+            node,
+            end,
+            traj: &traj,
+            lock: &mut lock,
+            attrs: &attrs,
+            rows,
+            decision_series,
+            target,
+            checkpoint_every,
+            saved,
+            last_beat: std::time::Instant::now(),
+        };
+        let ended = sim.run_until(target, &mut saver);
+        let (target, rows) = (saver.target, saver.rows);
+        match ended {
+            Ok(Ended::Target | Ended::Early) => {}
+            Err(e @ Error::Interrupted { .. }) => {
                 lock.release()?;
-                return Err(Error::Interrupted {
-                    signal,
-                    stage: Some(node.id.clone()),
-                    step: state.step,
-                });
+                return Err(e);
             }
-            if let Err(e) = model.step(&mut state) {
+            Err(e) => return Err(e),
+            Ok(Ended::Failed(e)) => {
                 // Keep what was computed: the series up to the failure and the last good state,
                 // with what stopped it.
+                let state = &sim.state;
                 let stop = stages::StopAttrs::new(target, &e);
                 let cp = stages::state_to_checkpoint(
-                    &state,
+                    state,
                     &stages::StateAttrs {
                         stopped: Some(stop.clone()),
-                        ..attrs(&state)
+                        ..attrs(state)
                     },
                 );
                 traj.save(&lock, state.step, &cp, &rows)?;
@@ -346,53 +457,6 @@ impl Runner<'_> {
                     recorded: false,
                 });
                 return Ok(Reached::Stopped(state.step));
-            }
-            self.steps_executed += 1;
-            if state.step % every == 0 {
-                let sample = crate::diagnostics::sample(&model, &mut state);
-                rows.push(state.step, state.time, &sample.values()[2..])?;
-                self.emit(Event::Progress {
-                    node: node.id.clone(),
-                    step: state.step,
-                    total: target,
-                    time: state.time,
-                });
-                if end.until_decided.is_some() {
-                    decision_series.0.push(sample.tip_height_nm);
-                    decision_series.1.push(sample.bend_angle_deg);
-                }
-                if end.ends_at_overwhirling() && crate::analysis::overwhirled(sample.tip_height_nm)
-                {
-                    // The outcome is decided: end here, with a checkpoint at this step.
-                    self.emit(Event::Overwhirled {
-                        node: node.id.clone(),
-                        step: state.step,
-                        total: target,
-                        time: state.time,
-                    });
-                    target = state.step;
-                } else if let Some(Ending::Decided { outcome }) =
-                    end.decide(state.step, &decision_series.0, &decision_series.1)
-                {
-                    // `until_decided`: end at this decision point, with a checkpoint here.
-                    self.emit(Event::Decided {
-                        node: node.id.clone(),
-                        step: state.step,
-                        outcome,
-                        time: state.time,
-                    });
-                    target = state.step;
-                }
-            }
-            if is_checkpoint_step(state.step, target, checkpoint_every) {
-                let cp = stages::state_to_checkpoint(&state, &attrs(&state));
-                traj.save(&lock, state.step, &cp, &rows)?;
-                rows.clear();
-                saved = state.step;
-            }
-            if last_beat.elapsed().as_secs() >= 60 {
-                lock.heartbeat()?;
-                last_beat = std::time::Instant::now();
             }
         }
         lock.release()?;
