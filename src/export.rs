@@ -108,7 +108,7 @@ pub fn run_stage_nodes(study: &Study, stage: &str, command: &str) -> Result<Vec<
         return Err(Error::Input(format!(
             "{}: stage `{stage}` is a {} stage; `{command}` reads the checkpoints of run stages, and this study's are: {}",
             study.path.display(),
-            study.nodes[nodes[0]].kind.name(),
+            study.nodes[nodes[0]].kind().name(),
             if runs.is_empty() { "(none)".to_string() } else { runs.join(", ") }
         )));
     }

@@ -274,8 +274,8 @@ pub fn plan(
             continue;
         }
         let input_stage = study.nodes[nodes[0]]
-            .input
-            .map(|(p, _)| study.nodes[p].stage.as_str());
+            .input()
+            .map(|from| study.nodes[from.node].stage.as_str());
         let after: Vec<usize> = input_stage
             .and_then(|s| job_of_stage.get(s).copied())
             .into_iter()

@@ -23,7 +23,7 @@ const PINNED: &str = "tests/keys/shipped.txt";
 fn keys_of(store: &Store, study_file: &Path) -> Vec<String> {
     let study = whirl::study::load(study_file).unwrap();
     let lattices: Vec<usize> = (0..study.nodes.len())
-        .filter(|&i| study.nodes[i].kind == StageKind::Lattice)
+        .filter(|&i| study.nodes[i].kind() == StageKind::Lattice)
         .collect();
     let mut ignore = |_| {};
     Runner::new(store, &mut ignore)

@@ -61,14 +61,15 @@ fn a_good_study_expands_into_a_dag_with_sweeps() {
         (1, 1, 3, 6, 6)
     );
     for (i, n) in s.nodes.iter().enumerate() {
-        if let Some((p, _)) = n.input {
-            assert!(p < i, "inputs come first");
+        if let Some(from) = n.input() {
+            assert!(from.node < i, "inputs come first");
         }
+        assert_eq!(n.input().is_none(), n.kind() == study::StageKind::Lattice);
     }
     let bent = &s.nodes[s.nodes_of("bent")[1]];
     assert_eq!(bent.id, "bent[bend_per_nm=0.002]");
-    assert_eq!(bent.input.unwrap().1, At::Step(100));
-    assert!(matches!(bent.task, Task::Perturb { bend_per_nm } if bend_per_nm == 2e-3));
+    assert!(matches!(bent.task, Task::Perturb { from, bend_per_nm }
+        if from.at == At::Step(100) && s.nodes[from.node].stage == "warmup" && bend_per_nm == 2e-3));
     let after = &s.nodes[s.nodes_of("after")[3]];
     assert_eq!(after.id, "after[bend_per_nm=0.002,motor_force_dyne=2e-12]");
     assert_eq!(after.scene.motor_force_dyne, 2e-12);

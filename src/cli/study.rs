@@ -323,7 +323,7 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
     for i in nodes {
         let node = &study.nodes[i];
         let row = &rows[i];
-        let mut v = serde_json::json!({"node": node.id, "kind": node.kind.name(), "key": row.key, "state": row.state});
+        let mut v = serde_json::json!({"node": node.id, "kind": node.kind().name(), "key": row.key, "state": row.state});
         if let (Some(key), false) = (&row.key, matches!(node.task, Task::Run { .. })) {
             let key = key
                 .parse()

@@ -15,8 +15,11 @@ use crate::Error;
 
 /// The bend (1/nm) of the perturb stage run node `p` starts from (0 if none).
 fn bend_of(study: &Study, p: usize) -> f64 {
-    match study.nodes[p].input.map(|(q, _)| &study.nodes[q].task) {
-        Some(Task::Perturb { bend_per_nm }) => *bend_per_nm,
+    match study.nodes[p]
+        .input()
+        .map(|from| &study.nodes[from.node].task)
+    {
+        Some(Task::Perturb { bend_per_nm, .. }) => *bend_per_nm,
         _ => 0.0,
     }
 }

@@ -261,7 +261,7 @@ impl<'a> StudyView<'a> {
     pub fn analysis_of(&self, i: usize) -> Result<Option<Checkpoint>, Error> {
         let reads_i = |a: &usize| {
             let node = &self.study.nodes[*a];
-            matches!(node.task, Task::Analyze { .. }) && node.input.map(|x| x.0) == Some(i)
+            matches!(node.task, Task::Analyze { from, .. } if from.node == i)
         };
         match (0..self.study.nodes.len()).find(reads_i) {
             Some(a) => self.result(a),
@@ -437,11 +437,15 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         );
     }
     for (i, node) in view.study.nodes.iter().enumerate() {
-        let Task::Bisect(Bisection {
-            parameter,
-            end: probe_end,
+        let Task::Bisect {
+            bisection:
+                Bisection {
+                    parameter,
+                    end: probe_end,
+                    ..
+                },
             ..
-        }) = node.task
+        } = node.task
         else {
             continue;
         };
@@ -500,7 +504,7 @@ fn result_keys(view: &StudyView) -> Result<std::collections::BTreeSet<Key>, Erro
     let mut keys = std::collections::BTreeSet::new();
     for (i, node) in view.study.nodes.iter().enumerate() {
         keys.extend(view.run_key(i));
-        if let Task::Bisect(_) = node.task {
+        if let Task::Bisect { .. } = node.task {
             let Some(result) = view.bisection(i)? else {
                 continue;
             };

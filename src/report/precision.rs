@@ -36,6 +36,7 @@ use crate::analysis::Outcome;
 use crate::plot::{log_log_plot, Axes, Axis, Series, Style};
 use crate::runner::NodeState;
 use crate::stages::RunAnalysis;
+use crate::study::Input;
 use crate::Error;
 
 /// The relative error budgets of the recommendation.
@@ -199,7 +200,7 @@ fn setting(view: &StudyView, i: usize) -> String {
 
 /// The frequency rung of the analysis node `j` (of a motor run), or what is missing.
 fn frequency_rung(view: &StudyView, j: usize, grid: bool) -> Result<Result<Rung, String>, Error> {
-    let Some((p, _)) = view.study.nodes[j].input else {
+    let Some(Input { node: p, .. }) = view.study.nodes[j].input() else {
         return Ok(Err(format!(
             "`{}` has no input run",
             view.study.nodes[j].id
@@ -803,7 +804,7 @@ fn full_scheme(view: &StudyView, found: &[LadderResult], report: &mut Report) ->
     let Some(&j) = outcome.first() else {
         return Ok(());
     };
-    let Some((p, _)) = view.study.nodes[j].input else {
+    let Some(Input { node: p, .. }) = view.study.nodes[j].input() else {
         return Ok(());
     };
     let (Some(cp), Some(info)) = (view.result(j)?, view.run_info(p)?) else {

@@ -257,7 +257,10 @@ pub fn cases(
     let mut missing = Vec::new();
     for i in view.nodes(stage) {
         let node = &view.study.nodes[i];
-        let Some((p, _)) = node.input else { continue };
+        let Task::Analyze { from, .. } = node.task else {
+            continue;
+        };
+        let p = from.node;
         let (Some(cp), Some(key), Some(series), Some(end_step)) = (
             view.result(i)?,
             view.done_key(p),
@@ -322,8 +325,8 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     let scene = view
         .nodes("outcome")
         .first()
-        .and_then(|&i| view.study.nodes[i].input)
-        .map(|(p, _)| view.study.nodes[p].scene.clone())
+        .and_then(|&i| view.study.nodes[i].input())
+        .map(|from| view.study.nodes[from.node].scene.clone())
         .unwrap_or_default();
     let theory = theory_of(view, &scene)?;
     let mc = theory.map(|t| t.critical_torque());

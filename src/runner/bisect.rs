@@ -29,7 +29,10 @@ impl<'n> Probe<'n> {
     /// The probes of bisect node `node`, from its input state `initial` (content digest
     /// `input_digest`).
     pub(super) fn of(node: &'n Node, initial: &'n State, input_digest: &'n str) -> Probe<'n> {
-        let Task::Bisect(task) = node.task else {
+        let Task::Bisect {
+            bisection: task, ..
+        } = node.task
+        else {
             unreachable!("a bisect node")
         };
         Probe {
@@ -363,16 +366,20 @@ impl Runner<'_> {
         };
         scene.validate()?;
         let key = run_key(&scene, Some(&digest))?;
+        let Task::Bisect { from, .. } = node.task else {
+            unreachable!("a bisect node")
+        };
+        // The probe's input is its bisection's (a bend probe starts from that state bent); its
+        // start state is the one returned here, never read through `from`.
         let run = Node {
             id: probe_id(&node.id, probe.task.parameter, value),
             stage: node.stage.clone(),
-            kind: crate::study::StageKind::Run,
             scene,
             task: Task::Run {
+                from,
                 end: probe.task.end,
                 checkpoint_every: probe.task.checkpoint_every,
             },
-            input: None,
         };
         Ok((run, key, state))
     }

@@ -155,8 +155,7 @@ pub(super) fn run_key(scene: &Scene, initial: Option<&str>) -> Result<Key, Error
 /// has fluid markers: then the analysis also measures the mean flow over the run's checkpoints
 /// in its window, and the cadence, which picks those checkpoints, enters its key.
 pub(super) fn mean_flow_cadence(study: &Study, node: &Node) -> Option<u64> {
-    let (p, _) = node.input?;
-    let run = &study.nodes[p];
+    let run = &study.nodes[node.input()?.node];
     match run.task {
         Task::Run {
             checkpoint_every, ..
@@ -178,12 +177,12 @@ impl Runner<'_> {
             Task::Lattice => Fields::Lattice {
                 lattice: &node.scene.lattice,
             },
-            Task::Moduli(fit) => Fields::Moduli {
+            Task::Moduli { params: fit, .. } => Fields::Moduli {
                 fit,
                 input: input_digest,
             },
             Task::Run { .. } => return run_key(&node.scene, input_digest),
-            Task::Bisect(b) => {
+            Task::Bisect { bisection: b, .. } => {
                 let by_rate = b.decide == BisectDecide::GrowthRate;
                 Fields::Bisect {
                     analysis: crate::analysis::ANALYSIS_VERSION,
@@ -199,14 +198,14 @@ impl Runner<'_> {
                     growth_sign: by_rate.then_some(crate::analysis::GROWTH_SIGN_VERSION),
                 }
             }
-            Task::Perturb { bend_per_nm } => Fields::Perturb {
+            Task::Perturb { bend_per_nm, .. } => Fields::Perturb {
                 bend_per_nm: *bend_per_nm,
                 scene: key_scene(&node.scene),
                 input: input_digest,
             },
-            Task::Analyze { window_s } => {
+            Task::Analyze { from, window_s } => {
                 let (out, _) = input.as_ref().expect("analyze has an input");
-                let end = node_end(&study.nodes[node.input.expect("checked").0]);
+                let end = node_end(&study.nodes[from.node]);
                 Fields::Analyze {
                     analysis: crate::analysis::ANALYSIS_VERSION,
                     window_s: *window_s,

@@ -14,7 +14,7 @@ use crate::scene::Scene;
 use crate::stability::{self, StabilityEstimate};
 use crate::stages::{self, BisectionResult};
 use crate::store::{Key, LockOptions, LockStatus, Lookup, Remedy, Repair};
-use crate::study::{At, Bisection, Ending, Node, Study, Task};
+use crate::study::{At, Bisection, Ending, Input, Node, Study, Task};
 use crate::Error;
 
 /// A node's state in the store, for `whirl plan`.
@@ -158,14 +158,17 @@ impl Runner<'_> {
         self.plan_rows(study, true)
     }
 
-    /// The start state of run `node` if its input `out` is in the store (never computing).
+    /// The start state of `node` (a run or a bisection) if its input `out` is in the store
+    /// (never computing); `None` for a lattice, which starts from nothing.
     pub(super) fn stored_start_state(
         &self,
         study: &Study,
         node: &Node,
         out: &Output,
     ) -> Result<Option<State>, Error> {
-        let (p, at) = node.input.expect("runs have inputs");
+        let Some(Input { node: p, at }) = node.input() else {
+            return Ok(None);
+        };
         let input = &study.nodes[p];
         let cp = match (&input.task, at) {
             (Task::Lattice, _) => return Ok(Some(Model::new(&node.scene)?.initial_state())),
@@ -220,10 +223,12 @@ impl Runner<'_> {
         let mut outputs: Vec<Option<Output>> = vec![None; study.nodes.len()];
         let mut rows: Vec<PlanRow> = Vec::with_capacity(study.nodes.len());
         for (i, node) in study.nodes.iter().enumerate() {
-            let input = match node.input {
-                None => Some(None),
-                Some((p, at)) => match &outputs[p] {
-                    None => None,
+            // The input's output and the digest read from it; `Err(p)` while input `p` (or the
+            // step read from it) is not in the store.
+            let input = match node.input() {
+                None => Ok(None),
+                Some(Input { node: p, at }) => match &outputs[p] {
+                    None => Err(p),
                     Some(out) => {
                         let digest = match (at, &study.nodes[p].task) {
                             (At::Step(s), Task::Run { .. }) => self
@@ -234,33 +239,35 @@ impl Runner<'_> {
                                 .map(|cp| cp.content_digest()),
                             _ => Some(out.digest.clone()),
                         };
-                        digest.map(|d| Some((out.clone(), d)))
+                        digest.map(|d| Some((out.clone(), d))).ok_or(p)
                     }
                 },
             };
-            let Some(input) = input else {
-                let p = node.input.expect("a node without an input has one").0;
-                let why = match &rows[p].state {
-                    NodeState::Stopped { .. } => format!(
-                        "waits for its input `{}`, which the guard stopped",
-                        study.nodes[p].id
-                    ),
-                    _ => "waits for its input".to_string(),
-                };
-                rows.push(PlanRow {
-                    node: node.id.clone(),
-                    kind: node.kind.name().into(),
-                    key: None,
-                    state: NodeState::Waiting,
-                    end_step: None,
-                    ending: None,
-                    why,
-                    warnings: run_warnings(node, with_stability),
-                    stability: estimate(self, node, None)?,
-                    probe_keys: Vec::new(),
-                    bisection: None,
-                });
-                continue;
+            let input = match input {
+                Ok(input) => input,
+                Err(p) => {
+                    let why = match &rows[p].state {
+                        NodeState::Stopped { .. } => format!(
+                            "waits for its input `{}`, which the guard stopped",
+                            study.nodes[p].id
+                        ),
+                        _ => "waits for its input".to_string(),
+                    };
+                    rows.push(PlanRow {
+                        node: node.id.clone(),
+                        kind: node.kind().name().into(),
+                        key: None,
+                        state: NodeState::Waiting,
+                        end_step: None,
+                        ending: None,
+                        why,
+                        warnings: run_warnings(node, with_stability),
+                        stability: estimate(self, node, None)?,
+                        probe_keys: Vec::new(),
+                        bisection: None,
+                    });
+                    continue;
+                }
             };
             let stability = estimate(self, node, input.as_ref().map(|(o, d)| (o, d.as_str())))?;
             let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
@@ -313,7 +320,7 @@ impl Runner<'_> {
                 }
                 _ => match self.store.load_result(&key)? {
                     Lookup::Found(cp) => {
-                        if matches!(node.task, Task::Bisect(_)) {
+                        if matches!(node.task, Task::Bisect { .. }) {
                             probe_keys = BisectionResult::from_attrs(&cp.attrs)?
                                 .probes
                                 .into_iter()
@@ -334,7 +341,7 @@ impl Runner<'_> {
             };
             // A bisection not done: how far the store holds its probes.
             let (mut bisection_why, mut bisection) = (None, None);
-            if let (Task::Bisect(_), NodeState::Missing, Some((out, digest))) =
+            if let (Task::Bisect { .. }, NodeState::Missing, Some((out, digest))) =
                 (&node.task, &state, &input)
             {
                 if let Some(b) = self.stored_bisection(study, node, out, digest)? {
@@ -384,7 +391,7 @@ impl Runner<'_> {
             }
             rows.push(PlanRow {
                 node: node.id.clone(),
-                kind: node.kind.name().into(),
+                kind: node.kind().name().into(),
                 key: Some(key.as_str().to_string()),
                 state,
                 end_step: end.map(|(e, _)| e),

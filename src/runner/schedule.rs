@@ -11,7 +11,7 @@ use crate::flow;
 use crate::model::{Model, State};
 use crate::stages;
 use crate::store::{Key, LockOptions, LockStatus, Lookup, StoreError};
-use crate::study::{At, Node, Study, Task};
+use crate::study::{At, Input, Node, Study, Task};
 use crate::Error;
 
 /// How often a `share` runner whose remaining stages wait for another process's looks at that
@@ -63,7 +63,7 @@ impl Runner<'_> {
         self.speculate = true;
         for &i in order {
             let node = &study.nodes[i];
-            if !matches!(node.task, Task::Bisect(_)) || !self.busy.contains(&node.id) {
+            if !matches!(node.task, Task::Bisect { .. }) || !self.busy.contains(&node.id) {
                 continue;
             }
             match self.compute(study, i, outputs) {
@@ -100,7 +100,7 @@ impl Runner<'_> {
                 continue;
             }
             let node = &study.nodes[i];
-            if let Some((p, _)) = node.input {
+            if let Some(Input { node: p, .. }) = node.input() {
                 if pass.outputs[p].is_none() {
                     let input = &study.nodes[p].id;
                     if pass.settled[p] {
@@ -220,17 +220,12 @@ impl Runner<'_> {
         Ok(mean)
     }
 
-    /// The digest of node `p`'s output at `at`, computing a run's step if it is not saved.
-    fn input_digest(
-        &mut self,
-        study: &Study,
-        p: usize,
-        at: At,
-        out: &Output,
-    ) -> Result<String, Error> {
-        match (at, &study.nodes[p].task) {
+    /// The digest of what a node reads `from` (output `out`), computing a run's step if it is
+    /// not saved.
+    fn input_digest(&mut self, study: &Study, from: Input, out: &Output) -> Result<String, Error> {
+        match (from.at, &study.nodes[from.node].task) {
             (At::Step(s), Task::Run { .. }) => {
-                let cp = self.run_checkpoint(study, p, out, s)?;
+                let cp = self.run_checkpoint(study, from.node, out, s)?;
                 Ok(cp.content_digest())
             }
             _ => Ok(out.digest.clone()),
@@ -246,24 +241,30 @@ impl Runner<'_> {
         outputs: &[Option<Output>],
     ) -> Result<Option<Output>, Error> {
         let node = &study.nodes[i];
-        let input = match node.input {
-            Some((p, at)) => {
-                let out = outputs[p].clone().expect("inputs are computed first");
-                let digest = self.input_digest(study, p, at, &out)?;
+        // The input's output, and the digest of the state (or result) read from it.
+        let input = match node.input() {
+            Some(from) => {
+                let out = outputs[from.node]
+                    .clone()
+                    .expect("inputs are computed first");
+                let digest = self.input_digest(study, from, &out)?;
                 Some((out, digest))
             }
             None => None,
         };
         let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
-        if let Task::Run {
-            end,
-            checkpoint_every,
-        } = node.task
+        if let (
+            Task::Run {
+                from,
+                end,
+                checkpoint_every,
+            },
+            Some((out, _)),
+        ) = (&node.task, &input)
         {
-            let initial =
-                self.input_state(study, node, &input.as_ref().expect("runs have inputs").0)?;
+            let initial = self.input_state(study, node, *from, out)?;
             return Ok(
-                match self.advance(node, &key, initial, end.last_step(), checkpoint_every)? {
+                match self.advance(node, &key, initial, end.last_step(), *checkpoint_every)? {
                     Reached::Target(digest) => Some(Output { key, digest }),
                     Reached::Stopped(_) => None,
                 },
@@ -283,23 +284,20 @@ impl Runner<'_> {
             node: node.id.clone(),
             steps: None,
         });
-        let cp = match &node.task {
-            Task::Lattice => stages::lattice_output(&node.scene.lattice)?,
-            Task::Moduli(p) => stages::moduli_output(&node.scene.lattice, p)?,
-            Task::Perturb { bend_per_nm } => {
-                let state = self.input_state(study, node, &input.as_ref().expect("checked").0)?;
+        let cp = match (&node.task, &input) {
+            (Task::Lattice, _) => stages::lattice_output(&node.scene.lattice)?,
+            (Task::Moduli { params, .. }, _) => stages::moduli_output(&node.scene.lattice, params)?,
+            (Task::Perturb { from, bend_per_nm }, Some((out, _))) => {
+                let state = self.input_state(study, node, *from, out)?;
                 let model = Model::new(&node.scene)?;
-                {
-                    let bent = stages::perturb(&model, &state, *bend_per_nm);
-                    stages::state_to_checkpoint(
-                        &bent,
-                        &stages::StateAttrs::new(&node.id, &node.scene, &bent, 0.0),
-                    )
-                }
+                let bent = stages::perturb(&model, &state, *bend_per_nm);
+                stages::state_to_checkpoint(
+                    &bent,
+                    &stages::StateAttrs::new(&node.id, &node.scene, &bent, 0.0),
+                )
             }
-            Task::Analyze { window_s } => {
-                let (p, _) = node.input.expect("checked");
-                let run = &input.as_ref().expect("checked").0;
+            (Task::Analyze { from, window_s }, Some((run, _))) => {
+                let p = from.node;
                 let (end, ending, series) = ended_series(self.store, &study.nodes[p], &run.key)?;
                 let analysis = run_analysis(&series, *window_s, ending)?;
                 match mean_flow_cadence(study, node) {
@@ -310,12 +308,13 @@ impl Runner<'_> {
                     None => analysis.to_checkpoint(),
                 }
             }
-            Task::Bisect(_) => {
-                let (input_out, input_digest) = input.as_ref().expect("checked");
-                let initial = self.input_state(study, node, input_out)?;
+            (Task::Bisect { from, .. }, Some((input_out, input_digest))) => {
+                let initial = self.input_state(study, node, *from, input_out)?;
                 self.bisect(&Probe::of(node, &initial, input_digest))?
             }
-            Task::Run { .. } => unreachable!("handled above"),
+            (Task::Run { .. }, _) | (_, None) => {
+                unreachable!("a run is handled above; every kind but a lattice has an input")
+            }
         };
         self.store.write_result(&key, &cp)?;
         self.computed += 1;
@@ -337,15 +336,17 @@ impl Runner<'_> {
         }
     }
 
-    /// The state node `consumer` starts from: from a lattice, the initial state of the
-    /// consumer's own scene (with its initial bend); a perturb's result; or a run's checkpoint.
+    /// The state node `consumer` starts from, read `from` its input (output `out`): from a
+    /// lattice, the initial state of the consumer's own scene (with its initial bend); a
+    /// perturb's result; or a run's checkpoint.
     pub(super) fn input_state(
         &mut self,
         study: &Study,
         consumer: &Node,
+        from: Input,
         out: &Output,
     ) -> Result<State, Error> {
-        let (p, at) = consumer.input.expect("a node with a state input");
+        let (p, at) = (from.node, from.at);
         let input = &study.nodes[p];
         let model = Model::new(&input.scene)?;
         match (&input.task, at) {

@@ -181,14 +181,15 @@ impl Runner<'_> {
         }
         let node = &study.nodes[p];
         let Task::Run {
-            checkpoint_every, ..
+            from,
+            checkpoint_every,
+            ..
         } = node.task
         else {
             unreachable!("a run")
         };
-        let (q, _) = node.input.expect("runs have inputs");
-        let q_out = self.output_of(study, q)?;
-        let initial = self.input_state(study, node, &q_out)?;
+        let q_out = self.output_of(study, from.node)?;
+        let initial = self.input_state(study, node, from, &q_out)?;
         match self.advance(node, &out.key, initial, step, checkpoint_every)? {
             Reached::Target(_) if traj.load(step).is_err() => {
                 let (end, ending) = run_end(self.store, node, &out.key)?;

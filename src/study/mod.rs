@@ -41,15 +41,32 @@ pub enum At {
     Step(u64),
 }
 
-/// What a node computes.
+/// Where a node starts: the node it reads (an index into [`Study::nodes`], always smaller than
+/// the reader's own) and where in it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Input {
+    /// The node read.
+    pub node: usize,
+    /// Where in it.
+    pub at: At,
+}
+
+/// What a node computes, and from which input: every kind but a lattice has one.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Task {
     /// Build the lattice.
     Lattice,
-    /// Measure the moduli.
-    Moduli(ModuliParams),
+    /// Measure the moduli of the input lattice.
+    Moduli {
+        /// The lattice stage.
+        from: Input,
+        /// The measurement's parameters.
+        params: ModuliParams,
+    },
     /// Integrate to where `end` says, saving a checkpoint every `checkpoint_every` steps.
     Run {
+        /// The start state: a lattice's, a perturb's or a run's.
+        from: Input,
         /// Where the run ends.
         end: RunEnd,
         /// Steps between checkpoints.
@@ -57,17 +74,52 @@ pub enum Task {
     },
     /// Bend the free part of the input state.
     Perturb {
+        /// The state bent: a lattice's, a perturb's or a run's.
+        from: Input,
         /// Curvature (1/nm).
         bend_per_nm: f64,
     },
     /// Analyse the input run over a window.
     Analyze {
+        /// The run stage.
+        from: Input,
         /// The window [start, end] (s).
         window_s: [f64; 2],
     },
     /// Bisect the twirling / overwhirling boundary (or the bend's growth rate's sign) in one
     /// parameter, each probe an ordinary run.
-    Bisect(Bisection),
+    Bisect {
+        /// The lattice (or state) each probe starts from.
+        from: Input,
+        /// The bracket, the probes and what decides them.
+        bisection: Bisection,
+    },
+}
+
+impl Task {
+    /// The stage kind this task belongs to.
+    pub fn kind(&self) -> StageKind {
+        match self {
+            Task::Lattice => StageKind::Lattice,
+            Task::Moduli { .. } => StageKind::Moduli,
+            Task::Run { .. } => StageKind::Run,
+            Task::Perturb { .. } => StageKind::Perturb,
+            Task::Analyze { .. } => StageKind::Analyze,
+            Task::Bisect { .. } => StageKind::Bisect,
+        }
+    }
+
+    /// The input it reads: `None` only for a lattice.
+    pub fn input(&self) -> Option<Input> {
+        match *self {
+            Task::Lattice => None,
+            Task::Moduli { from, .. }
+            | Task::Run { from, .. }
+            | Task::Perturb { from, .. }
+            | Task::Analyze { from, .. }
+            | Task::Bisect { from, .. } => Some(from),
+        }
+    }
 }
 
 /// A bisect stage's task: what it varies over which bracket, how its probes run and what
@@ -97,14 +149,22 @@ pub struct Node {
     pub id: String,
     /// The stage id as written.
     pub stage: String,
-    /// The stage's kind.
-    pub kind: StageKind,
     /// The resolved scene: the study's `[scene]`, the stage's overrides, the branch's values.
     pub scene: Scene,
-    /// What it computes.
+    /// What it computes, from which input.
     pub task: Task,
-    /// Its input node (an index into [`Study::nodes`], always smaller than its own) and where.
-    pub input: Option<(usize, At)>,
+}
+
+impl Node {
+    /// The stage's kind.
+    pub fn kind(&self) -> StageKind {
+        self.task.kind()
+    }
+
+    /// Its input: `None` only for a lattice.
+    pub fn input(&self) -> Option<Input> {
+        self.task.input()
+    }
 }
 
 /// A validated study: its nodes in dependency order.
@@ -156,7 +216,7 @@ impl Study {
             let mut i = Some(t);
             while let Some(k) = i {
                 need[k] = true;
-                i = self.nodes[k].input.map(|(p, _)| p);
+                i = self.nodes[k].input().map(|from| from.node);
             }
         }
         (0..self.nodes.len()).filter(|&i| need[i]).collect()
@@ -495,22 +555,23 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, StudyError> {
                 let parent_node = parent.map(|p| &nodes[p]);
                 let label = branch_label(parent_node, branch);
                 let input = match (parent, &spec.from) {
-                    (Some(p), Some(f)) => Some((p, at_step(&src, &spec, f, &nodes[p])?)),
+                    (Some(p), Some(f)) => Some(Input {
+                        node: p,
+                        at: at_step(&src, &spec, f, &nodes[p])?,
+                    }),
                     _ => None,
                 };
-                if let Some((p, _)) = input {
-                    check_compatible(&src, &spec, &scene, &nodes[p])?;
+                if let Some(from) = input {
+                    check_compatible(&src, &spec, &scene, &nodes[from.node])?;
                 }
-                let task = task::task(&src, &spec, &scene)?;
-                check_window_in_run(&src, &spec, &task, &scene, input.map(|(p, _)| &nodes[p]))?;
+                let task = task::task(&src, &spec, &scene, input)?;
+                check_window_in_run(&src, &spec, &task, &scene, &nodes)?;
                 nodes_of_stage[i].push(nodes.len());
                 nodes.push(Node {
                     id: format!("{}{label}", spec.id.get_ref()),
                     stage: spec.id.get_ref().clone(),
-                    kind: spec.kind,
                     scene,
                     task,
-                    input,
                 });
             }
         }
@@ -787,7 +848,7 @@ fn check_compatible(
         return Ok(());
     }
     let a = &input.scene;
-    let differs: Vec<(&str, bool)> = if input.kind == StageKind::Lattice {
+    let differs: Vec<(&str, bool)> = if input.kind() == StageKind::Lattice {
         vec![("lattice", a.lattice.geometry() != scene.lattice.geometry())]
     } else {
         vec![
@@ -815,25 +876,31 @@ fn check_compatible(
 /// Refuses an analysis window that ends a sample interval or more after the run it reads (an
 /// analyze stage's input run, a bisection's own probe runs): no sample could lie there, and the
 /// result would be recorded as if measured over the whole window. (Less is allowed: a window may
-/// reach half a sample beyond the samples it holds, as precision studies set it.)
+/// reach half a sample beyond the samples it holds, as precision studies set it.) `nodes` are
+/// the nodes before this one.
 fn check_window_in_run(
     src: &Source,
     spec: &StageSpec,
     task: &Task,
     scene: &Scene,
-    input: Option<&Node>,
+    nodes: &[Node],
 ) -> Result<(), StudyError> {
-    let (window_s, steps, run_scene, run) = match (task, input) {
-        (Task::Analyze { window_s }, Some(node)) => match node.task {
-            Task::Run { end, .. } => (
-                *window_s,
-                end.steps,
-                &node.scene,
-                format!("its run `{}`", node.stage),
-            ),
-            _ => return Ok(()),
-        },
-        (Task::Bisect(b), _) => (b.window_s, b.end.steps, scene, "its probe runs".to_string()),
+    let (window_s, steps, run_scene, run) = match task {
+        Task::Analyze { from, window_s } => {
+            let node = &nodes[from.node];
+            match node.task {
+                Task::Run { end, .. } => (
+                    *window_s,
+                    end.steps,
+                    &node.scene,
+                    format!("its run `{}`", node.stage),
+                ),
+                _ => return Ok(()),
+            }
+        }
+        Task::Bisect { bisection: b, .. } => {
+            (b.window_s, b.end.steps, scene, "its probe runs".to_string())
+        }
         _ => return Ok(()),
     };
     let run_end_s = steps as f64 * run_scene.dt_s;

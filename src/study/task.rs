@@ -3,7 +3,7 @@
 //! Every error names the key's line and column and says what would be valid.
 
 use super::file::{BisectDecide, BisectParameter, StageKind, StageSpec};
-use super::{Bisection, RunEnd, Source, StudyError, Task, UntilDecided};
+use super::{Bisection, Input, RunEnd, Source, StudyError, Task, UntilDecided};
 use crate::scene::Scene;
 
 /// A run's (or a bisect probe's) end and checkpoint cadence from `duration_s`,
@@ -110,16 +110,31 @@ fn window(src: &Source, spec: &StageSpec) -> Result<[f64; 2], StudyError> {
     Ok(w)
 }
 
-/// The node's task, with its parameters checked.
-pub(super) fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task, StudyError> {
+/// The node's task from `input` (present for every kind but a lattice: checked), with its
+/// parameters checked.
+pub(super) fn task(
+    src: &Source,
+    spec: &StageSpec,
+    scene: &Scene,
+    input: Option<Input>,
+) -> Result<Task, StudyError> {
     let id = spec.id.get_ref();
     let at = |name: &str| src.key_in_block(spec.id.span().start, name);
+    let from = match (spec.kind, input) {
+        (StageKind::Lattice, _) => return Ok(Task::Lattice),
+        (_, Some(from)) => from,
+        (kind, None) => unreachable!("checked: a {} stage has `from`", kind.name()),
+    };
     Ok(match spec.kind {
-        StageKind::Lattice => Task::Lattice,
-        StageKind::Moduli => Task::Moduli(spec.moduli.clone().unwrap_or_default()),
+        StageKind::Lattice => unreachable!("returned above"),
+        StageKind::Moduli => Task::Moduli {
+            from,
+            params: spec.moduli.clone().unwrap_or_default(),
+        },
         StageKind::Run => {
             let (end, checkpoint_every) = run_end(src, spec, scene)?;
             Task::Run {
+                from,
                 end,
                 checkpoint_every,
             }
@@ -136,9 +151,13 @@ pub(super) fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task
             if let Err(e) = scene.check_bend_does_not_fold("bend_per_nm", b) {
                 return Err(src.error(at("bend_per_nm"), format!("stage `{id}`: {e}")));
             }
-            Task::Perturb { bend_per_nm: b }
+            Task::Perturb {
+                from,
+                bend_per_nm: b,
+            }
         }
         StageKind::Analyze => Task::Analyze {
+            from,
             window_s: window(src, spec)?,
         },
         StageKind::Bisect => {
@@ -162,15 +181,18 @@ pub(super) fn task(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<Task
             if decide == BisectDecide::GrowthRate && end.until_decided.is_some() {
                 return Err(src.error(at("until_decided"), format!("stage `{id}`: `until_decided` waits for an outcome, but a `decide = \"growth_rate\"` bisection is decided by the growth rate over `window_s`; remove `until_decided` and `longest_duration_s`")));
             }
-            Task::Bisect(Bisection {
-                parameter,
-                bracket: [lo, hi],
-                iterations,
-                decide,
-                end,
-                checkpoint_every,
-                window_s: window(src, spec)?,
-            })
+            Task::Bisect {
+                from,
+                bisection: Bisection {
+                    parameter,
+                    bracket: [lo, hi],
+                    iterations,
+                    decide,
+                    end,
+                    checkpoint_every,
+                    window_s: window(src, spec)?,
+                },
+            }
         }
     })
 }
