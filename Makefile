@@ -18,7 +18,8 @@ RUN_STUDY = $(if $(filter-out 1,$(JOBS)),for i in $$(seq $(JOBS)); do $(WHIRL) -
 	$(WHIRL) --store $(STORE) run $(1)
 
 .PHONY: build demo test slurm-test check fmt clippy fig8 precision precision-quick stability stability-quick schemas clean paper paper-quick report report-quick \
-	table2 table2-quick bistability bistability-quick bistability-three-quarter nonlinear nonlinear-quick pumping pumping-quick
+	table2 table2-quick bistability bistability-quick bistability-three-quarter nonlinear nonlinear-quick pumping pumping-quick \
+	convergence convergence-quick
 
 # The reproduction of the paper: full variants (the paper's scene and run length: hours to
 # days on two cores, resumable) and quick variants (a few minutes each: the half-length
@@ -46,7 +47,12 @@ fig8: build
 	$(WHIRL) --store $(STORE) run studies/moduli.toml
 	$(WHIRL) --store $(STORE) report studies/moduli.toml --out $(OUT)/fig8
 
-table2 bistability nonlinear pumping table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick: build
+# Each study and its report in $(OUT)/<study>. `make convergence`: what the onset depends on
+# (beyond the paper; not part of `make paper`), the growth-rate bisection of Table 2 on grids
+# 48^3 to 128^3, in a larger box, with softer and stiffer axis springs and other initial bends:
+# a multi-day run on two cores (estimates in the study's header; `whirl submit` runs it on
+# Slurm); the quick variant a few minutes.
+table2 bistability nonlinear pumping convergence table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick convergence-quick: build
 	$(call RUN_STUDY,studies/$@.toml)
 	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
 

@@ -84,7 +84,7 @@ pub struct Scene {
     /// moves points by about 1e-3 h per step.
     pub max_step_fraction_of_h: f64,
     /// Run even if dt_s exceeds the stability estimate (the largest eigenvalue of the IB
-    /// mobility times the springs' Hessian, physics.md section 4). Default false: `whirl run`
+    /// mobility times the springs' Hessian, docs/model.md). Default false: `whirl run`
     /// refuses such a run stage before its first step, as `whirl simulate` does without
     /// `--force`. The guard still stops a forced run that blows up. Not physics: it is left out
     /// of a run's key (and out of the scene's JSON when false).

@@ -1,4 +1,4 @@
-//! The stability estimate of the explicit IB step (physics.md section 4).
+//! The stability estimate of the explicit IB step (docs/model.md).
 //!
 //! At the paper's Reynolds number the step is forward Euler on dX/dt = M F(X), with M = J L^-1 S
 //! the IB mobility (spread, Stokes solve, interpolate) and F = -K dX near a configuration, K the

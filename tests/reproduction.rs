@@ -607,3 +607,76 @@ fn pumping_quick_fluid_flows_toward_the_free_end_while_markers_sink_beside_it() 
         assert!(bytes.starts_with(b"\x89PNG"), "{fig}");
     }
 }
+
+/// What the onset depends on, quick variant: the half-length filament's growth-rate bisection
+/// on 32^3 and 48^3 in its 230 nm box, and on 48^3 in a 345 nm box (the 32^3 mesh width).
+/// What is asserted is what we measured (docs/results/convergence.md): the finer mesh makes
+/// the filament thinner to the fluid (the motor frequency at 2.5e-12 dyne rises 1.6 times, the
+/// twirl's hydrodynamic radius falls from 20.3 to 15.9 nm) and moves the onset torque above
+/// the theory's 8.865 A / L, which the coarse bracket holds; the wider box changes the
+/// frequency by 0.2 %. A change here is a change in the model's grid dependence.
+#[test]
+fn convergence_quick_the_onset_follows_the_mesh_width_not_the_box() {
+    let dir = Dir::new("convergence-quick");
+    let store = dir.store();
+    let file = study("convergence-quick.toml");
+    let f = file.to_str().unwrap();
+    // Three bisections: both ends and one or two midpoints each.
+    assert_eq!(run(&store, &[f]), 10 * 10_000);
+    let grid = show(&store, &file, "onset_grid");
+    let (coarse, fine) = (result(&grid, "grid=32"), result(&grid, "grid=48"));
+    let wide = &show(&store, &file, "onset_box")[0]["result"];
+    let low_frequency = |r: &Value| {
+        let p = &r["probes"][0];
+        assert_eq!(num(p, "value"), 2.5e-12, "{r}");
+        num(&p["analysis"], "motor_frequency_hz")
+    };
+    let (fc, ff, fw) = (
+        low_frequency(coarse),
+        low_frequency(fine),
+        low_frequency(wide),
+    );
+    assert!(ff > 1.4 * fc, "32^3 {fc} Hz, 48^3 {ff} Hz");
+    assert!(
+        (fw / fc - 1.0).abs() < 0.01,
+        "230 nm box {fc} Hz, 345 nm {fw} Hz"
+    );
+    assert_eq!(fine["status"], "bracketed", "{fine}");
+
+    let (out, md) = report(&dir, &store, &file);
+    // The finding: "[lo, hi] at `stage` (h = .. nm, a_eff = .. nm)" per bisection.
+    let finding = |stage: &str| -> ([f64; 2], f64) {
+        let line = md
+            .lines()
+            .find(|l| l.starts_with("- What the onset depends on"))
+            .unwrap_or_else(|| panic!("no finding in the report:\n{md}"));
+        let part = line
+            .split("; ")
+            .find(|p| p.contains(&format!("at `{stage}`")))
+            .unwrap_or_else(|| panic!("no {stage} in {line}"));
+        let (before, after) = part.split_once(" at `").unwrap();
+        let bracket = before.rsplit_once('[').unwrap().1.trim_end_matches(']');
+        let m: Vec<f64> = bracket.split(", ").map(|x| x.parse().unwrap()).collect();
+        let a_eff = after
+            .split("a_eff = ")
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap();
+        ([m[0], m[1]], a_eff.parse().unwrap())
+    };
+    let (torque_coarse, a_coarse) = finding("onset_grid[grid=32]");
+    let (torque_fine, a_fine) = finding("onset_grid[grid=48]");
+    assert!(
+        torque_coarse[0] < 8.865 && 8.865 < torque_coarse[1],
+        "{torque_coarse:?}"
+    );
+    assert!(torque_fine[0] > 1.2 * 8.865, "{torque_fine:?}");
+    assert!(a_fine < 0.85 * a_coarse, "a_eff {a_coarse} and {a_fine} nm");
+    assert!(md.contains("| `onset_box` | 48^3 | 345 | 7.19 |"), "{md}");
+    assert!(out
+        .join("convergence-quick")
+        .join("convergence_onset_torque.png")
+        .is_file());
+}

@@ -21,7 +21,7 @@ const RADIUS_NM: f64 = 11.5;
 /// The fluid viscosity mu of Table 1 (poise).
 const VISCOSITY_POISE: f64 = 0.01;
 /// The two lengths (nm) for (6.1)-(6.2): the paper's stated L_f, and the free length that its
-/// (6.3) actually used (physics.md section 2).
+/// (6.3) actually used (docs/model.md).
 const THEORY_LENGTHS_NM: [f64; 2] = [278.2, 231.4];
 
 /// Arguments of `whirl moduli`.

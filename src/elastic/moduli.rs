@@ -22,7 +22,7 @@ use crate::units::nm;
 pub struct ModuliParams {
     /// Largest twist density sampled, |Omega| <= this (rad/nm). Default 0.01 rad/nm: a total
     /// twist of 2.8 rad over the filament, below the onset twist of about 6.8 rad
-    /// (physics.md section 2) and small enough that quartic terms change C by well under 1 %.
+    /// (docs/model.md) and small enough that quartic terms change C by well under 1 %.
     pub twist_max_rad_per_nm: f64,
     /// Largest curvature sampled, |kappa| <= this (1/nm). Default 1e-3 /nm: radius of curvature
     /// 1 um, tip deflection about 39 nm = 1.7 diameters.

@@ -49,7 +49,7 @@ pub struct LatticeParams {
     pub stiffness_dyne_per_cm: f64,
     /// Stiffness of the radial axis springs of the motor part, in units of S0. Default 10: stiff
     /// enough to hold the motor on its axis, and at the paper's dt = 5e-6 s at 39 % of the
-    /// explicit scheme's stability limit (physics.md section 4; 25 S0 is about the limit).
+    /// explicit scheme's stability limit (docs/model.md; 25 S0 is about the limit).
     pub axis_stiffness_per_s0: f64,
 }
 

@@ -10,6 +10,7 @@
 //! of a study go to a subfolder named after it ([`Report::study`]).
 
 pub mod bistability;
+pub mod convergence;
 pub mod figures;
 pub mod moduli;
 pub mod nonlinear;
@@ -388,6 +389,7 @@ fn section(kind: ReportKind, view: &StudyView, report: &mut Report) -> Result<()
         ReportKind::Nonlinear => nonlinear::section(view, report),
         ReportKind::Pumping => pumping::section(view, report),
         ReportKind::Precision => precision::section(view, report),
+        ReportKind::Convergence => convergence::section(view, report),
         ReportKind::Stability => stability::section(view, report),
     }
 }

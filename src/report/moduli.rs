@@ -69,7 +69,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             .unwrap_or_default()
     };
     report.paragraph(&format!(
-        "Least-squares fits through the origin over curvature {:?} /cm and twist {:?} rad/cm (relative rms residuals {:.1e} and {:.1e}; the twist energy has quartic terms, so C depends a little on the range). The lattice is the reconstruction of physics.md section 1; the differences are the lattice's (inner radius 4.45 nm, the half of the paper's \"about 8.9 nm\" channel), not tuned.",
+        "Least-squares fits through the origin over curvature {:?} /cm and twist {:?} rad/cm (relative rms residuals {:.1e} and {:.1e}; the twist energy has quartic terms, so C depends a little on the range). The lattice is the reconstruction of docs/model.md; the differences are the lattice's (inner radius 4.45 nm, the half of the paper's \"about 8.9 nm\" channel), not tuned.",
         range("bend_fit_range_per_cm"),
         range("twist_fit_range_rad_per_cm"),
         num("bend_fit_relative_rms_residual"),

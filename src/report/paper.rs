@@ -6,7 +6,7 @@ pub const BEND_MODULUS_PER_S0_CM3: f64 = 6.1278e-18;
 /// (5.13): the twist modulus per unit spring stiffness, C / S0 (cm^3).
 pub const TWIST_MODULUS_PER_S0_CM3: f64 = 3.9753e-18;
 /// (6.3): the critical angular frequency of Wolgemuth, Powers and Goldstein's theory (1/s), as
-/// the paper evaluates it (reproduced with L = 231.4 nm, physics.md section 2).
+/// the paper evaluates it (reproduced with L = 231.4 nm, docs/model.md).
 pub const THEORY_OMEGA_C_PER_S: f64 = 62.0299;
 /// (6.4): the crankshafting rate at onset of the same theory (1/s).
 pub const THEORY_CHI_C_PER_S: f64 = 3.2020;

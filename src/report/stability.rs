@@ -4,7 +4,7 @@
 //! goes on). For each stage:
 //!
 //! - predicted: the estimate dt_max = 2 / lambda_max(M K) (forward Euler on dX/dt = M F(X),
-//!   physics.md section 4) that each run recorded at its start state in its step-0 checkpoint;
+//!   docs/model.md) that each run recorded at its start state in its step-0 checkpoint;
 //! - observed: the largest dt that ran to the end (the guard never tripped: no point moved more
 //!   than `max_step_fraction_of_h` h in a step, the energy stayed below the runaway limit) and
 //!   the smallest dt the guard stopped; the true limit lies between them.
@@ -32,7 +32,7 @@ struct Probe {
 /// The section; reads every run stage.
 pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     report.heading(3, "Stability: the estimate against runs");
-    report.paragraph("Predicted: the largest stable dt 2 / lambda_max(M K) of forward Euler on dX/dt = M F(X) (M the IB mobility, K the springs' Hessian; physics.md section 4), by power iteration at each run's start state, as the run recorded it. Observed: each stage's runs differ only in dt; the largest dt that ran to the end (the guard never tripped) and the smallest the guard stopped bracket the true limit.");
+    report.paragraph("Predicted: the largest stable dt 2 / lambda_max(M K) of forward Euler on dX/dt = M F(X) (M the IB mobility, K the springs' Hessian; docs/model.md), by power iteration at each run's start state, as the run recorded it. Observed: each stage's runs differ only in dt; the largest dt that ran to the end (the guard never tripped) and the smallest the guard stopped bracket the true limit.");
     let mut stages: Vec<&str> = Vec::new();
     for n in &view.study.nodes {
         if matches!(n.task, Task::Run { .. }) && !stages.contains(&n.stage.as_str()) {

@@ -36,6 +36,14 @@ pub struct Theory {
     pub motor_points: usize,
 }
 
+/// The critical base torque of the re-derived resistive-force stability analysis, in units of
+/// A / L (docs/model.md, "The critical torque and frequency").
+pub const CRITICAL_TORQUE_A_OVER_L: f64 = 8.865;
+
+/// The base-to-tip twist at onset, in units of A / C: half the torque's number, for the torque
+/// falling linearly from M_c at the base to 0 at the tip.
+pub const CRITICAL_TWIST_A_OVER_C: f64 = 4.43;
+
 impl Theory {
     /// The theory of `scene` with the moduli per unit S0 of the `moduli` stage (cm^3).
     pub fn new(scene: &Scene, bend_per_s0: f64, twist_per_s0: f64) -> Theory {
@@ -57,16 +65,16 @@ impl Theory {
     }
 
     /// The critical base torque M_c = 8.865 A / L of the re-derived resistive-force stability
-    /// analysis (physics.md section 2), with L the free length (dyne cm). It does not depend
-    /// on the drag coefficient.
+    /// analysis (docs/model.md), with L the free length (dyne cm). It does not depend on the
+    /// drag coefficient.
     pub fn critical_torque(&self) -> f64 {
-        8.865 * self.bend_modulus / self.free_length_cm
+        CRITICAL_TORQUE_A_OVER_L * self.bend_modulus / self.free_length_cm
     }
 
     /// The base-to-tip twist at onset, 4.43 A / C (rad): M_c L / (2 C) for the torque falling
     /// linearly from M_c at the base to 0 at the tip in steady twirling.
     pub fn critical_twist(&self) -> f64 {
-        4.43 * self.bend_modulus / self.twist_modulus
+        CRITICAL_TWIST_A_OVER_C * self.bend_modulus / self.twist_modulus
     }
 
     /// omega_c of (6.1) (rad/s) with radius `a` and length `l` (cm).

@@ -60,6 +60,9 @@ pub enum ReportKind {
     Precision,
     /// Predicted against observed stability limits.
     Stability,
+    /// What the onset depends on: every bisect stage decided by the growth rate's sign, each
+    /// with its grid, box, axis springs or initial bend.
+    Convergence,
 }
 
 /// The kinds of stage.
