@@ -1,7 +1,8 @@
 //! The floors of the library (docs/architecture.md), read from its sources: the physics, ground
 //! floor, touches neither the file system, the terminal nor the processes, and names nothing of
 //! the floors above it (the store, the workflow, the report, the CLI); the store names nothing
-//! of the crate but itself; and within the physics no import runs in a circle. A `use` or path
+//! of the crate but itself; within the physics no import runs in a circle, nor between the
+//! files of any module folder. A `use` or path
 //! in code counts, a doc comment does not.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -89,9 +90,14 @@ fn code(text: &str) -> String {
 /// The crate modules a source names in its code (`crate::x`, `crate::{x, ...}` counted once
 /// per `x`).
 fn named_modules(code: &str) -> BTreeSet<String> {
+    named_after(code, "crate::")
+}
+
+/// The names that follow `prefix` in `code` (`prefix x`, `prefix{x, ...}` counted once per `x`).
+fn named_after(code: &str, prefix: &str) -> BTreeSet<String> {
     let mut out = BTreeSet::new();
-    for (i, _) in code.match_indices("crate::") {
-        let rest = &code[i + "crate::".len()..];
+    for (i, _) in code.match_indices(prefix) {
+        let rest = &code[i + prefix.len()..];
         if let Some(group) = rest.strip_prefix('{') {
             let group = &group[..group.find('}').unwrap_or(group.len())];
             for part in group.split(',') {
@@ -178,10 +184,64 @@ fn within_the_physics_every_import_points_down() {
     assert!(found.is_empty(), "{}", found.join("\n"));
 }
 
+/// The files of a module folder import each other without a circle: `super::x` or
+/// `crate::<folder>::x` from file `y` is an arrow y -> x. Aside: `mod.rs`, the folder's root, and
+/// `error.rs`, the folder's error type, which every file returns and whose variants carry the
+/// types of the files that fail (a lock's holder, a key).
+#[test]
+fn no_circle_between_the_files_of_a_folder() {
+    let mut found = Vec::new();
+    for folder in [
+        "cli", "store", "runner", "report", "study", "lattice", "elastic", "ib", "fluid",
+    ] {
+        let files: BTreeMap<String, String> = sources(folder)
+            .into_iter()
+            .filter_map(|(path, text)| {
+                let p = Path::new(&path);
+                let stem = p.file_stem()?.to_str()?.to_string();
+                (p.parent()? == Path::new("src").join(folder)
+                    && !["mod", "error"].contains(&stem.as_str()))
+                .then(|| (stem, code(&text)))
+            })
+            .collect();
+        let arrows: BTreeMap<&str, BTreeSet<String>> = files
+            .iter()
+            .map(|(stem, code)| {
+                let mut to = named_after(code, "super::");
+                to.extend(named_after(code, &format!("crate::{folder}::")));
+                to.retain(|t| t != stem && files.contains_key(t));
+                (stem.as_str(), to)
+            })
+            .collect();
+        // A circle: a file that reaches itself along the arrows.
+        for start in arrows.keys() {
+            let mut seen = BTreeSet::new();
+            let mut todo: Vec<&str> = arrows[start].iter().map(String::as_str).collect();
+            while let Some(f) = todo.pop() {
+                if f == *start {
+                    found.push(format!(
+                        "src/{folder}/{start}.rs reaches itself through {seen:?}"
+                    ));
+                    break;
+                }
+                if seen.insert(f) {
+                    todo.extend(arrows[f].iter().map(String::as_str));
+                }
+            }
+        }
+    }
+    assert!(found.is_empty(), "{}", found.join("\n"));
+}
+
 /// The checks above are checks: the parser finds what they look for.
 #[test]
 fn the_source_reader_finds_imports_and_skips_comments() {
     let text = "use crate::{fluid::Grid, ib};\n/// crate::store\nlet x = crate::units::nm(1.0); // crate::cli\n";
     let named = named_modules(&code(text));
     assert_eq!(named, ["fluid", "ib", "units"].map(String::from).into());
+    let siblings = named_after(
+        &code("use super::{lock, fsio::X};\nsuper::key::Key"),
+        "super::",
+    );
+    assert_eq!(siblings, ["fsio", "key", "lock"].map(String::from).into());
 }

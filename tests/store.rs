@@ -791,7 +791,7 @@ fn gc_keeps_what_is_kept() {
     }
     let busy_lock = lock(&store, &busy);
     // Leftovers: one of a dead process on this host, one of our own (live) process.
-    let host = whirl::store::lock::hostname();
+    let host = whirl::store::host::hostname();
     let dead_tmp = store.tmp_dir().join(format!("{}.1.0.{host}", dead_pid()));
     fs::create_dir_all(dead_tmp.join("x")).unwrap();
     let live_tmp = store.tmp_dir().join(fsio::unique_name());

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::cli::study::{load, StoreArgs};
+use crate::cli::{load, StoreArgs};
 use crate::report::StudyView;
 use crate::store::Store;
 use crate::Error;

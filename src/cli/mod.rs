@@ -12,7 +12,30 @@ mod simulate;
 mod study;
 mod submit;
 
+use std::path::{Path, PathBuf};
+
 use clap::{Args, Parser, Subcommand};
+
+use crate::study::Study;
+use crate::Error;
+
+/// Where the store is: `--store DIR`, else `WHIRL_STORE`, else `./whirl-store`.
+#[derive(Debug, Args)]
+pub struct StoreArgs {
+    /// The store folder.
+    #[arg(
+        long,
+        env = "WHIRL_STORE",
+        default_value = "whirl-store",
+        global = true
+    )]
+    pub store: PathBuf,
+}
+
+/// Reads and validates a study file (an input error, exit code 2, if it is not valid).
+pub(crate) fn load(path: &Path) -> Result<Study, Error> {
+    crate::study::load(path).map_err(|e| Error::Input(e.to_string()))
+}
 
 /// `--threads N` (or `WHIRL_THREADS`): the fluid solve's threads, shared by the commands that
 /// step a scene.
@@ -54,7 +77,7 @@ Examples:
 pub struct Cli {
     /// The store.
     #[command(flatten)]
-    pub store: study::StoreArgs,
+    pub store: StoreArgs,
     /// What to do.
     #[command(subcommand)]
     pub command: Command,

@@ -8,7 +8,7 @@ use crate::analysis::Outcome;
 use crate::stages::RunAnalysis;
 use clap::Args;
 
-use crate::cli::study::{load, StoreArgs};
+use crate::cli::{load, StoreArgs};
 use crate::report::figures::{movie, run_label, Family, RunRef};
 use crate::report::StudyView;
 use crate::store::Store;

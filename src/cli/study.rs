@@ -6,23 +6,11 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 
 use crate::cli::progress::Progress;
+use crate::cli::{load, StoreArgs};
 use crate::runner::{Event, NodeState, Runner};
 use crate::store::{Lookup, Store};
-use crate::study::{self, Study, Task};
+use crate::study::Task;
 use crate::Error;
-
-/// Where the store is: `--store DIR`, else `WHIRL_STORE`, else `./whirl-store`.
-#[derive(Debug, Args)]
-pub struct StoreArgs {
-    /// The store folder.
-    #[arg(
-        long,
-        env = "WHIRL_STORE",
-        default_value = "whirl-store",
-        global = true
-    )]
-    pub store: PathBuf,
-}
 
 /// `whirl run STUDY`.
 #[derive(Debug, Args)]
@@ -87,11 +75,6 @@ pub struct SchemaArgs {
     /// Write `study.schema.json` and `checkpoint.schema.json` into DIR instead of printing the study schema.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-}
-
-/// Reads and validates a study file (an input error, exit code 2, if it is not valid).
-pub(super) fn load(path: &Path) -> Result<Study, Error> {
-    study::load(path).map_err(|e| Error::Input(e.to_string()))
 }
 
 /// Runs `whirl run`.

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::cli::study::{load, StoreArgs};
+use crate::cli::{load, StoreArgs};
 use crate::runner::{Event, NodeState, Runner};
 use crate::slurm::{self, Queue};
 use crate::store::Store;

@@ -15,6 +15,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use super::error::{io_err, StoreError};
+use super::host::{hostname, pid_alive};
 
 /// What [`commit_dir`] does when the final folder already exists.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -130,7 +131,7 @@ pub fn unique_name() -> String {
     format!(
         "{}.{nanos}.{n}.{}",
         std::process::id(),
-        sanitize(&super::lock::hostname())
+        sanitize(&hostname())
     )
 }
 
@@ -161,7 +162,7 @@ pub fn parse_owner(name: &str) -> Option<(u32, String)> {
 /// process on this host, or it is older than `stale_after` (other hosts, unparsable names).
 pub fn is_abandoned(path: &Path, stale_after: Duration) -> bool {
     if let Some(pid) = local_writer(path) {
-        return !super::lock::pid_alive(pid);
+        return !pid_alive(pid);
     }
     let age = fs::symlink_metadata(path)
         .and_then(|m| m.modified())
@@ -174,14 +175,14 @@ pub fn is_abandoned(path: &Path, stale_after: Duration) -> bool {
 /// Whether `path` (named by [`unique_name`]) was written by a process of this host that is gone:
 /// a leftover no live writer can be using.
 pub fn written_by_dead_process(path: &Path) -> bool {
-    local_writer(path).is_some_and(|pid| !super::lock::pid_alive(pid))
+    local_writer(path).is_some_and(|pid| !pid_alive(pid))
 }
 
 /// The pid of the writer of `path` (named by [`unique_name`]), if it ran on this host.
 fn local_writer(path: &Path) -> Option<u32> {
     let name = path.file_name()?.to_str()?;
     let (pid, host) = parse_owner(name)?;
-    (host == sanitize(&super::lock::hostname())).then_some(pid)
+    (host == sanitize(&hostname())).then_some(pid)
 }
 
 /// Removes the file or folder `path`; `Ok(false)` if it was already gone.

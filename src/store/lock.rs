@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{io_err, StoreError};
 use super::fsio::{fsync_dir, unique_name};
+use super::host::{hostname, pid_alive};
 use super::key::Key;
 
 /// Who holds a lock. Stored as JSON in the lock file.
@@ -409,48 +410,4 @@ fn now_ms() -> u64 {
         .duration_since(UNIX_EPOCH)
         .map(|d| d.as_millis() as u64)
         .unwrap_or(0)
-}
-
-/// This machine's host name ("localhost" if it cannot be read).
-pub fn hostname() -> String {
-    #[cfg(unix)]
-    {
-        let mut buf = [0u8; 256];
-        // SAFETY: the buffer is valid for buf.len() bytes; gethostname writes at most that many.
-        let rc = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
-        if rc == 0 {
-            let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
-            let name = String::from_utf8_lossy(&buf[..end]).into_owned();
-            if !name.is_empty() {
-                return name;
-            }
-        }
-    }
-    "localhost".to_string()
-}
-
-/// Whether a process with this pid exists on this host. A pid that cannot name a single process
-/// (0, or beyond `i32::MAX`) is reported as not alive.
-pub fn pid_alive(pid: u32) -> bool {
-    #[cfg(unix)]
-    {
-        let Ok(p) = i32::try_from(pid) else {
-            return false;
-        };
-        if p <= 0 {
-            return false;
-        }
-        // SAFETY: kill with signal 0 sends nothing; it only checks the pid.
-        let rc = unsafe { libc::kill(p, 0) };
-        if rc == 0 {
-            return true;
-        }
-        // EPERM: exists but belongs to someone else.
-        io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = pid;
-        true
-    }
 }

@@ -44,6 +44,7 @@
 pub mod checkpoint;
 pub mod error;
 pub mod fsio;
+pub mod host;
 pub mod key;
 pub mod lock;
 pub mod provenance;

@@ -16,6 +16,8 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use super::host::hostname;
+
 /// The source commit whirl was built from (40 hex digits), or `unknown`.
 pub const COMMIT: &str = env!("WHIRL_GIT_COMMIT");
 
@@ -142,24 +144,6 @@ pub fn tally<'a>(records: impl IntoIterator<Item = &'a Option<Provenance>>) -> V
     }
     out.sort_by(|a, b| (&a.first, &a.build).cmp(&(&b.first, &b.build)));
     out
-}
-
-/// This host's name (`gethostname`, else `/etc/hostname`), or `unknown`.
-fn hostname() -> String {
-    let mut buf = [0u8; 256];
-    // SAFETY: the buffer is valid for `buf.len()` bytes; gethostname writes at most that many.
-    let rc = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
-    if rc == 0 {
-        let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
-        if end > 0 {
-            return String::from_utf8_lossy(&buf[..end]).into_owned();
-        }
-    }
-    std::fs::read_to_string("/etc/hostname")
-        .ok()
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .unwrap_or_else(|| "unknown".into())
 }
 
 /// `secs` seconds after the Unix epoch as UTC ISO 8601, `1970-01-01T00:00:00Z`: the civil date of
