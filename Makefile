@@ -50,8 +50,8 @@ fig8: build
 # Each study and its report in $(OUT)/<study>. `make convergence`: what the onset depends on
 # (beyond the paper; not part of `make paper`), the growth-rate bisection of Table 2 on grids
 # 48^3 to 128^3, in a larger box, with softer and stiffer axis springs and other initial bends:
-# a multi-day run on two cores (estimates in the study's header; `whirl submit` runs it on
-# Slurm); the quick variant a few minutes.
+# about a day of one core (the study's header; `whirl submit` runs it on Slurm); the quick
+# variant a few minutes.
 table2 bistability nonlinear pumping convergence table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick convergence-quick: build
 	$(call RUN_STUDY,studies/$@.toml)
 	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
