@@ -65,7 +65,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         None => None,
     };
     report.paragraph(&format!(
-        "Study `{}`: each row a bisection on the motor force c decided by the sign of the bend's growth rate (both halves of the window agreeing). Torque: the base torque M = c R N of the bracket's ends in units of A / L (the theory's critical torque 8.865 A / L does not depend on the drag); twist: the base-to-tip twist at onset M L / (2 C) in units of A / C (the theory's {CRITICAL_TWIST_A_OVER_C}); a_eff: the radius of a rigid cylinder of the whole length with the drag M / omega of the twirl at the bracket's lower end. A and C are the `moduli` stage's{}.",
+        "Study `{}`: each row a bisection on the motor force c decided by the sign of the bend's growth rate (both halves of the window agreeing). Torque: the base torque M = c R N of the bracket's ends in units of A / L (the theory's critical torque {CRITICAL_TORQUE_A_OVER_L} A / L does not depend on the drag); twist: the base-to-tip twist at onset M L / (2 C) in units of A / C (the theory's {CRITICAL_TWIST_A_OVER_C}); a_eff: the radius of a rigid cylinder of the whole length with the drag M / omega of the twirl at the bracket's lower end. A and C are the `moduli` stage's{}.",
         view.study.name,
         match theory {
             Some(t) => format!(
