@@ -11,6 +11,7 @@ use std::process::{Command, Stdio};
 use serde_json::Value;
 use support::{run_steps as run, whirl, Dir};
 use whirl::store::{Key, Lookup, Store};
+use whirl::units::value_text;
 
 /// A study file of the repository.
 fn study(name: &str) -> PathBuf {
@@ -253,8 +254,8 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     assert!(halves.iter().any(|&h| (h < 0.0) != (sigma < 0.0)), "{last}");
     assert!(
         onset["status"].as_str().unwrap().starts_with(&format!(
-            "stopped: scene.motor_force_dyne = {:e} is undecided with a growth rate of a sign the window does not fix",
-            num(last, "value")
+            "stopped: scene.motor_force_dyne = {} is undecided with a growth rate of a sign the window does not fix",
+            value_text(num(last, "value"))
         )),
         "{onset}"
     );
@@ -355,12 +356,19 @@ fn table2_quick_twirls_below_onset_overwhirls_above_and_the_bisection_resumes() 
     // the shared midpoint the outcome bisection's.
     let mid = onset_probes[2]["value"].as_f64().unwrap();
     assert!(md.contains(&format!(
-        "| `critical[scene.motor_force_dyne={mid:e}]` | 50000 |"
+        "| `critical[scene.motor_force_dyne={}]` | 50000 |",
+        value_text(mid)
     )));
-    assert!(!md.contains(&format!("`onset[scene.motor_force_dyne={mid:e}]`")));
+    assert!(!md.contains(&format!(
+        "`onset[scene.motor_force_dyne={}]`",
+        value_text(mid)
+    )));
     for p in &onset_probes[3..] {
         let v = p["value"].as_f64().unwrap();
-        let line = format!("| `onset[scene.motor_force_dyne={v:e}]` | 50000 |");
+        let line = format!(
+            "| `onset[scene.motor_force_dyne={}]` | 50000 |",
+            value_text(v)
+        );
         assert!(md.contains(&line), "{line} missing from the report:\n{md}");
     }
 

@@ -10,6 +10,7 @@ use std::process::Command;
 use support::{run_steps, snapshot, whirl, Dir};
 
 use whirl::store::{Key, Store};
+use whirl::units::value_text;
 
 /// A small study (32^3 grid, a 56 nm filament, the paper's scheme with inertia, so checkpoints
 /// hold the fluid velocity): a warm-up, two bend branches, runs and analyses.
@@ -727,7 +728,7 @@ fn share_runs_the_probes_a_bisection_may_need_next_while_another_process_holds_i
     assert!(out.status.success(), "{text}");
     // The two ends, then the midpoints of both halves the held probe splits the bracket into:
     // the one the bisection needs next, whichever side the held probe falls on.
-    let probe = |v: f64| format!("onset[scene.motor_force_dyne={v:e}]");
+    let probe = |v: f64| format!("onset[scene.motor_force_dyne={}]", value_text(v));
     assert!(
         text.contains(&format!(
             "onset: its next probe `{}` is another whirl's (--share)",
@@ -769,8 +770,8 @@ fn share_runs_the_probes_a_bisection_may_need_next_while_another_process_holds_i
     assert!(
         status == "bracketed"
             || status.starts_with(&format!(
-                "stopped: scene.motor_force_dyne = {:e} is",
-                values[3]
+                "stopped: scene.motor_force_dyne = {} is",
+                value_text(values[3])
             )),
         "{result}"
     );

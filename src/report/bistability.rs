@@ -11,6 +11,7 @@ use super::table2::{
 use super::{paper, Report, StudyView};
 use crate::analysis::{Outcome, TWIRL_MAX_BEND_DEG};
 use crate::study::{Study, Task};
+use crate::units::value_text;
 use crate::Error;
 
 /// The bend (1/nm) of the perturb stage run node `p` starts from (0 if none).
@@ -132,8 +133,8 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         &cases,
         ("bistability", "motor angle of the bent branches"),
         |c| match c.analysis.initial_bend_angle_deg {
-            deg if deg.is_finite() => format!("bend {:e} /nm ({deg:.1} deg)", c.value),
-            _ => format!("bend {:e} /nm", c.value),
+            deg if deg.is_finite() => format!("bend {} /nm ({deg:.1} deg)", value_text(c.value)),
+            _ => format!("bend {} /nm", value_text(c.value)),
         },
     )?;
     Ok(())

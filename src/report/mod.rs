@@ -462,7 +462,7 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             let cp = view.store.trajectory(&p.run_key).load(end)?;
             let id = crate::runner::probe_id(&node.id, parameter, p.value);
             let info = RunInfo::at(end, &cp);
-            let why = probe_end.why(end, p.analysis.ending, node.scene.dt_s);
+            let why = p.why(&probe_end, end, node.scene.dt_s);
             rows.push(row(&id, &info, why));
             done.push(info);
         }

@@ -14,7 +14,7 @@ use crate::scene::Scene;
 use crate::stages::{BisectionResult, RunAnalysis};
 use crate::store::{Key, TimeSeries};
 use crate::study::{BisectDecide, Task};
-use crate::units::nm;
+use crate::units::{nm, value_text};
 use crate::Error;
 
 /// The theory the runs are compared with, for one scene and the measured moduli.
@@ -305,7 +305,7 @@ pub fn cases(
 fn list_e(values: &[f64]) -> String {
     values
         .iter()
-        .map(|v| format!("{v:e}"))
+        .map(|&v| value_text(v))
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -441,11 +441,11 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         ),
         |c| match theory {
             Some(t) => format!(
-                "c = {:e} dyne ({:.2} M_c)",
-                c.force,
+                "c = {} dyne ({:.2} M_c)",
+                value_text(c.force),
                 t.torque(c.force) / t.critical_torque()
             ),
-            None => format!("c = {:e} dyne", c.force),
+            None => format!("c = {} dyne", value_text(c.force)),
         },
     )?;
     Ok(())
@@ -806,11 +806,11 @@ fn bracket_lines(
         view.study.name,
         match f_bracket {
             Some([lo, hi]) => format!(
-                "ours in [{}, {}] Hz (motor force in [{:e}, {:e}] dyne; {status})",
+                "ours in [{}, {}] Hz (motor force in [{}, {}] dyne; {status})",
                 fmt_opt(lo, 4),
                 fmt_opt(hi, 4),
-                c_bracket.map_or(f64::NAN, |b| b[0]),
-                c_bracket.map_or(f64::NAN, |b| b[1])
+                value_text(c_bracket.map_or(f64::NAN, |b| b[0])),
+                value_text(c_bracket.map_or(f64::NAN, |b| b[1]))
             ),
             None => format!("not bracketed by these runs ({status})"),
         },

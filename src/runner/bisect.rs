@@ -12,7 +12,8 @@ use crate::analysis::{Analysis, Outcome};
 use crate::model::{Model, State};
 use crate::stages::{self, BisectionResult, ProbeOutcome, ProbeResult};
 use crate::store::{Checkpoint, Key, StoreError, TimeSeries};
-use crate::study::{BisectDecide, BisectParameter, Bisection, Ending, Node, Study, Task};
+use crate::study::{BisectDecide, BisectParameter, Bisection, Ending, Node, RunEnd, Study, Task};
+use crate::units::value_text;
 use crate::Error;
 
 /// What a bisect node probes: its node, the start state, and its task (what it varies, how
@@ -47,10 +48,16 @@ impl<'n> Probe<'n> {
 impl ProbeResult {
     /// Whether the probe lies below the boundary (`Some(true)`), above it (`Some(false)`), or
     /// neither (`None`: undecided, failed, or a growth rate whose sign the window does not fix),
-    /// as `decide` reads it.
+    /// as `decide` reads it. A probe the guard stopped counts as growing when its bend grew over
+    /// the part of the window it reached (the rate and both halves positive): the stop came
+    /// after the growth that places it.
     fn below(&self, decide: BisectDecide) -> Option<bool> {
         match (decide, self.failure.is_some()) {
-            (_, true) => None,
+            (BisectDecide::GrowthRate, true) => match self.analysis.analysis.grows() {
+                Some(true) => Some(false),
+                _ => None,
+            },
+            (BisectDecide::Outcome, true) => None,
             (BisectDecide::Outcome, false) => match self.analysis.analysis.outcome {
                 Outcome::Twirling => Some(true),
                 o if o.left_twirling() => Some(false),
@@ -69,18 +76,30 @@ impl ProbeResult {
         }
     }
 
+    /// Why the probe's run (ending by `end`, dt `dt_s`) stopped at step `step`: where the guard
+    /// stopped it, or [`RunEnd::why`].
+    pub fn why(&self, end: &RunEnd, step: u64, dt_s: f64) -> String {
+        match &self.failure {
+            Some(failure) => format!("{failure} ({:.2} s)", step as f64 * dt_s),
+            None => end.why(step, self.analysis.ending, dt_s),
+        }
+    }
+
     /// What the probe is, in the words of `decide`: its outcome, or its growth rate.
     pub(super) fn describe(&self, decide: BisectDecide) -> String {
         let analysis = &self.analysis.analysis;
+        if let Some(failure) = &self.failure {
+            return match (decide, analysis.grows()) {
+                (BisectDecide::GrowthRate, Some(true)) => format!(
+                    "failed ({failure}) after growing over the window it reached ({})",
+                    window_rates(analysis)
+                ),
+                _ => format!("failed ({failure})"),
+            };
+        }
         match (decide, analysis.growth_rate_per_s) {
-            (BisectDecide::GrowthRate, Some(sigma)) if self.failure.is_none() => {
-                let [first, second] = analysis
-                    .growth_rate_halves_per_s
-                    .unwrap_or([None; 2])
-                    .map(|h| h.map_or("-".to_string(), |h| format!("{h:+.3}")));
-                let rates = format!(
-                    "growth rate {sigma:+.3} /s, {first} and {second} over the window's halves"
-                );
+            (BisectDecide::GrowthRate, Some(_)) => {
+                let rates = window_rates(analysis);
                 match analysis.grows() {
                     Some(grows) => {
                         format!("{} ({rates})", if grows { "growing" } else { "relaxing" })
@@ -91,13 +110,11 @@ impl ProbeResult {
                     ),
                 }
             }
-            (BisectDecide::GrowthRate, None) if self.failure.is_none() => format!(
+            (BisectDecide::GrowthRate, None) => format!(
                 "{} without a growth rate (fewer than two samples in `window_s`)",
                 self.outcome.name()
             ),
-            (BisectDecide::Outcome, _)
-                if self.failure.is_none() && self.analysis.ending == Ending::Longest =>
-            {
+            (BisectDecide::Outcome, _) if self.analysis.ending == Ending::Longest => {
                 let rates = late_rates(analysis);
                 match analysis.grows_late() {
                     Some(true) => format!("undecided at its longest duration, its bend growing over the run's last half ({rates})"),
@@ -108,6 +125,19 @@ impl ProbeResult {
             _ => self.outcome.name().to_string(),
         }
     }
+}
+
+/// The growth rate over the analysis window and over its halves, e.g. "growth rate +0.031 /s,
+/// +0.029 and +0.035 over the window's halves".
+fn window_rates(a: &Analysis) -> String {
+    let [first, second] = a
+        .growth_rate_halves_per_s
+        .unwrap_or([None; 2])
+        .map(|h| h.map_or("-".to_string(), |h| format!("{h:+.3}")));
+    let sigma = a
+        .growth_rate_per_s
+        .map_or("-".to_string(), |s| format!("{s:+.3}"));
+    format!("growth rate {sigma} /s, {first} and {second} over the window's halves")
 }
 
 /// The growth rate over a run's last half and over that half's halves, e.g. "growth rate +0.031
@@ -195,8 +225,8 @@ fn walk(
     for (i, (end, is_below, side, fix)) in ends.into_iter().enumerate() {
         if probes[i].below(decide) != Some(is_below) {
             let status = format!(
-                "the {end} end {name} = {:e} is {}, not {side}: {fix} it or {longer}",
-                bracket[i],
+                "the {end} end {name} = {} is {}, not {side}: {fix} it or {longer}",
+                value_text(bracket[i]),
                 probes[i].describe(decide)
             );
             return Ok(Walk {
@@ -225,7 +255,8 @@ fn walk(
             Some(false) => high = probes.len() - 1,
             None => {
                 status = format!(
-                    "stopped: {name} = {mid:e} is {what}; the boundary lies between the decided probes around it; {longer} to narrow it"
+                    "stopped: {name} = {} is {what}; the boundary lies between the decided probes around it; {longer} to narrow it",
+                    value_text(mid)
                 );
                 break;
             }
@@ -276,7 +307,7 @@ pub(super) struct StoredBisection {
 /// The id of bisect node `bisect`'s probe at `value` of `parameter`, e.g.
 /// `critical[scene.motor_force_dyne=1.5e-11]`: in progress lines and the report's runs table.
 pub fn probe_id(bisect: &str, parameter: BisectParameter, value: f64) -> String {
-    format!("{bisect}[{}={value:e}]", parameter.name())
+    format!("{bisect}[{}={}]", parameter.name(), value_text(value))
 }
 
 /// A bisect stage's result: every probe of `walk`, its bracket (the probe below the boundary,
@@ -461,9 +492,10 @@ impl Runner<'_> {
         let status = match &walk.end {
             Ok(status) => status.clone(),
             Err(next) => format!(
-                "in progress: {} probe(s) run to their end; the next at {} = {next:e}",
+                "in progress: {} probe(s) run to their end; the next at {} = {}",
                 walk.probes.len(),
-                probe.task.parameter.name()
+                probe.task.parameter.name(),
+                value_text(*next)
             ),
         };
         let result = bisect_result(&probe, &walk, &status);
@@ -481,7 +513,6 @@ mod tests {
     use super::*;
     use crate::analysis::Columns;
     use crate::stages::RunAnalysis;
-    use crate::study::RunEnd;
 
     /// A probe with `outcome`, growth rate `growth_rate` over the window and the same over
     /// each of its halves, and `failure`.
@@ -581,11 +612,37 @@ mod tests {
             Some(false)
         );
         assert_eq!(probe("undecided", None, None).below(by_rate), None);
-        // A run the guard stopped lies on no side, whatever its analysis says.
-        let failed = probe("failed", Some(-0.2), Some("stopped by the guard at step 7"));
+        // A run the guard stopped lies on no side, unless its bend grew clearly over the
+        // window it reached (the 1 S0 tethers' high end of the paper's scene, stopped at a
+        // 104 degree bend): then it grew.
+        let stop = Some("stopped by the guard at step 7");
+        let failed = probe("failed", Some(-0.2), stop);
         assert_eq!(failed.below(by_rate), None);
         assert_eq!(failed.below(by_outcome), None);
-        assert_eq!(failed.describe(by_rate), "failed");
+        assert_eq!(
+            failed.describe(by_rate),
+            "failed (stopped by the guard at step 7)"
+        );
+        let grew = probe("failed", Some(0.3), stop);
+        assert_eq!(grew.below(by_rate), Some(false));
+        assert_eq!(grew.below(by_outcome), None);
+        assert_eq!(
+            grew.describe(by_rate),
+            "failed (stopped by the guard at step 7) after growing over the window it reached \
+             (growth rate +0.300 /s, +0.300 and +0.300 over the window's halves)"
+        );
+        let grew_unclearly = with_halves("failed", Some(0.3), [Some(0.5), Some(-0.1)], stop);
+        assert_eq!(grew_unclearly.below(by_rate), None);
+        // Why it stopped: the guard, not its duration (the report's runs table).
+        let end = task(1, by_rate).end;
+        assert_eq!(
+            grew.why(&end, 7, 0.5),
+            "stopped by the guard at step 7 (3.50 s)"
+        );
+        assert_eq!(
+            probe("undecided", Some(0.3), None).why(&end, 10, 0.5),
+            "ran its duration, 5.00 s"
+        );
     }
 
     #[test]

@@ -15,6 +15,7 @@ use crate::stability::{self, StabilityEstimate};
 use crate::stages::{self, BisectionResult};
 use crate::store::{Key, LockOptions, LockStatus, Lookup, Remedy, Repair};
 use crate::study::{At, Bisection, Ending, Input, Node, Study, Task};
+use crate::units::value_text;
 use crate::Error;
 
 /// A node's state in the store, for `whirl plan`.
@@ -452,7 +453,7 @@ impl Runner<'_> {
             .walk
             .probes
             .iter()
-            .map(|p| format!("{:e} {}", p.value, p.describe(decide)))
+            .map(|p| format!("{} {}", value_text(p.value), p.describe(decide)))
             .collect();
         let held = if done.is_empty() {
             "no probe run to its end yet".to_string()
@@ -481,8 +482,9 @@ impl Runner<'_> {
                     _ => "not started".to_string(),
                 };
                 format!(
-                    "in progress: {held}; the next, at {} = {next:e}: {state}",
-                    parameter.name()
+                    "in progress: {held}; the next, at {} = {}: {state}",
+                    parameter.name(),
+                    value_text(next)
                 )
             }
         }))
