@@ -171,6 +171,27 @@ fn a_probe_below_the_estimate_runs_one_twice_above_is_stopped_and_the_report_sho
     assert!(out.status.success(), "{}", text(&out));
     let md = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
     eprintln!("{md}");
+    assert!(
+        md.contains("lies within the observed bracket (largest dt that ran, smallest stopped) for 1 of 1 stiffnesses."),
+        "{md}"
+    );
+    // Before any run the estimate is placed for no stiffness, and the finding says why.
+    let empty = d.0.join("empty-store");
+    let out = whirl(
+        &empty,
+        &[
+            "report",
+            study_arg,
+            "--out",
+            d.0.join("empty-report").to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let md_empty = std::fs::read_to_string(d.0.join("empty-report/report.md")).unwrap();
+    assert!(
+        md_empty.contains("for 0 of 0 stiffnesses (1 of 1 not placed by their runs: not run yet, or no run on one side of it)."),
+        "{md_empty}"
+    );
     let summary = md
         .lines()
         .find(|l| l.starts_with("| `axis_10` |"))

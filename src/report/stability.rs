@@ -104,10 +104,19 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         }
     }
     let within = summary.iter().filter(|r| r[6] == "within").count();
+    // A stiffness whose runs place the prediction (within, below or above) is judged; the rest
+    // have no runs yet, or none on one side of the prediction.
+    let judged = summary.iter().filter(|r| r[6] != "-").count();
+    let unjudged = match summary.len() - judged {
+        0 => String::new(),
+        n => format!(
+            " ({n} of {} not placed by their runs: not run yet, or no run on one side of it)",
+            summary.len()
+        ),
+    };
     report.finding(&format!(
-        "Stability estimate, study `{}`: the predicted largest stable dt lies within the observed bracket (largest dt that ran, smallest stopped) for {within} of {} stiffnesses.",
+        "Stability estimate, study `{}`: the predicted largest stable dt lies within the observed bracket (largest dt that ran, smallest stopped) for {within} of {judged} stiffnesses{unjudged}.",
         view.study.name,
-        summary.len()
     ));
     report.table(
         &[
