@@ -81,6 +81,35 @@ fn a_good_study_expands_into_a_dag_with_sweeps() {
             ..
         }
     ));
+    // The order of computing: inputs first, each analysis right after the run it reads.
+    let order = s.closure(&[]);
+    let all = s.closure(&(0..s.nodes.len()).collect::<Vec<_>>());
+    assert!(order.is_empty());
+    let mut seen = vec![false; s.nodes.len()];
+    for (k, &i) in all.iter().enumerate() {
+        if let Some(from) = s.nodes[i].input() {
+            assert!(seen[from.node], "{} before its input", s.nodes[i].id);
+        }
+        if let Task::Analyze { from, .. } = s.nodes[i].task {
+            assert_eq!(
+                all[k - 1],
+                from.node,
+                "{} right after its run",
+                s.nodes[i].id
+            );
+        }
+        seen[i] = true;
+    }
+    assert!(seen.iter().all(|&s| s), "every node once");
+    assert_eq!(all.len(), s.nodes.len());
+    // One analysis asked for: its run and what that needs, nothing else.
+    let one = s.nodes_of("outcome")[2];
+    let needs: Vec<&str> = s
+        .closure(&[one])
+        .iter()
+        .map(|&i| s.nodes[i].stage.as_str())
+        .collect();
+    assert_eq!(needs, ["filament", "warmup", "bent", "after", "outcome"]);
 }
 
 #[test]

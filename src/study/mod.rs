@@ -209,7 +209,9 @@ impl Study {
         Ok(nodes)
     }
 
-    /// Node `i` and everything it needs, in dependency order.
+    /// The nodes `targets` and everything they need, in dependency order, each analysis right
+    /// after the run it reads: an analysis costs little beside its run, so a study interrupted
+    /// between runs keeps the analyses of the runs it finished (and the report shows them).
     pub fn closure(&self, targets: &[usize]) -> Vec<usize> {
         let mut need = vec![false; self.nodes.len()];
         for &t in targets {
@@ -219,7 +221,18 @@ impl Study {
                 i = self.nodes[k].input().map(|from| from.node);
             }
         }
-        (0..self.nodes.len()).filter(|&i| need[i]).collect()
+        let analysis_of = |i: usize| match self.nodes[i].task {
+            Task::Analyze { from, .. } => Some(from.node),
+            _ => None,
+        };
+        let mut order = Vec::new();
+        for i in (0..self.nodes.len()).filter(|&i| need[i] && analysis_of(i).is_none()) {
+            order.push(i);
+            order.extend(
+                (i + 1..self.nodes.len()).filter(|&j| need[j] && analysis_of(j) == Some(i)),
+            );
+        }
+        order
     }
 }
 
