@@ -221,3 +221,23 @@ fn a_study_resumed_by_another_build_is_flagged_with_both_builds() {
         .collect();
     assert_eq!(builds, [older.as_str(), this], "{}", shown[0]["builds"]);
 }
+
+#[test]
+fn the_runs_totals_count_a_trajectory_that_runs_share_once() {
+    let d = Dir::new("report-shared");
+    // A second run stage on the same trajectory (same scene and start), half as long: its run
+    // is the first one's prefix.
+    let text = STUDY.replace(
+        "[[stage]]\nid = \"outcome\"",
+        "[[stage]]\nid = \"short\"\nkind = \"run\"\nfrom = \"filament\"\nduration_s = 0.001\n\n[[stage]]\nid = \"outcome\"",
+    );
+    assert_ne!(text, STUDY);
+    let study = d.study(&text);
+    let store = d.store();
+    assert_eq!(run_steps(&store, &[study.to_str().unwrap()]), 400);
+    let md = report(&store, &study, &d.0.join("report"));
+    assert!(
+        md.contains("2 runs done of 2; in all") && md.contains("summed over their 1 trajectories"),
+        "{md}"
+    );
+}

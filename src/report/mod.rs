@@ -159,7 +159,7 @@ pub struct StudyView<'a> {
 }
 
 /// What a run node's trajectory holds at its target step.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunInfo {
     /// The steps of the trajectory.
     pub steps: u64,
@@ -411,8 +411,17 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         ]
     };
     let mut rows = Vec::new();
-    // The runs done, listed once each: what the totals sum.
-    let mut done: Vec<RunInfo> = Vec::new();
+    // The runs done, and each of their trajectories at its longest run (a shorter run on it is
+    // its prefix): what the totals sum, each trajectory once.
+    let mut done = 0;
+    let mut longest: std::collections::HashMap<String, RunInfo> = Default::default();
+    let mut count = |key: &Key, r: RunInfo| {
+        done += 1;
+        let l = longest.entry(key.as_str().to_string()).or_insert(r);
+        if r.steps > l.steps {
+            *l = r;
+        }
+    };
     let mut listed = std::collections::HashSet::new();
     for (i, node) in view.study.nodes.iter().enumerate() {
         let Task::Run { end, .. } = node.task else {
@@ -423,7 +432,7 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
                 (Some(r), Some(key), Some(ending)) => {
                     listed.insert((key.as_str().to_string(), r.steps));
                     let cells = row(&node.id, &r, end.why(r.steps, ending, node.scene.dt_s));
-                    done.push(r);
+                    count(&key, r);
                     cells
                 }
                 _ => vec![
@@ -464,13 +473,13 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
             let info = RunInfo::at(end, &cp);
             let why = p.why(&probe_end, end, node.scene.dt_s);
             rows.push(row(&id, &info, why));
-            done.push(info);
+            count(&p.run_key, info);
         }
     }
     if !rows.is_empty() {
         // From +0: an empty f64 sum is -0, which would print as "-0.00 s".
         let total =
-            |of: fn(&RunInfo) -> f64| -> f64 { done.iter().map(of).fold(0.0, |a, b| a + b) };
+            |of: fn(&RunInfo) -> f64| -> f64 { longest.values().map(of).fold(0.0, |a, b| a + b) };
         let (simulated, wall, cpu) = (
             total(|r| r.simulated_s),
             total(|r| r.wall_s),
@@ -478,11 +487,11 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
         );
         report.heading(3, "Runs");
         report.paragraph(&format!(
-            "{} runs done of {}; in all {simulated:.2} s simulated in {wall:.0} s of wall time ({:.2} h) and {cpu:.0} s of CPU time ({:.2} h), summed over the done runs as their checkpoints record them (all sessions).",
-            done.len(),
+            "{done} runs done of {}; in all {simulated:.2} s simulated in {wall:.0} s of wall time ({:.2} h) and {cpu:.0} s of CPU time ({:.2} h), summed over their {} trajectories as their checkpoints record them (all sessions; a trajectory that runs of different lengths share, counted once, to its longest).",
             rows.len(),
             wall / 3600.0,
-            cpu / 3600.0
+            cpu / 3600.0,
+            longest.len()
         ));
         report.table(
             &[
