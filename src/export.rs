@@ -70,25 +70,30 @@ pub struct BranchExport {
 /// must lie outside the store.
 pub fn export_vtk(view: &StudyView, stage: &str, out: &Path) -> Result<Vec<BranchExport>, Error> {
     let nodes = run_stage_nodes(view.study, stage, "whirl export")?;
+    let mut ends = Vec::with_capacity(nodes.len());
     for &i in &nodes {
-        if view.done_key(i).is_none() {
-            return Err(Error::Input(format!(
-                "cannot export stage `{stage}`: {}",
-                view.missing(i)
-            )));
+        match (view.done_key(i), view.run_end(i)) {
+            (Some(_), Some(end)) => ends.push(end),
+            _ => {
+                return Err(Error::Input(format!(
+                    "cannot export stage `{stage}`: {}",
+                    view.missing(i)
+                )))
+            }
         }
     }
     check_outside_store(view.store.root(), out)?;
     let folders = branch_folders(view, &nodes);
     nodes
         .iter()
+        .zip(ends)
         .zip(folders)
-        .map(|(&i, sub)| {
+        .map(|((&i, end), sub)| {
             let dir = match sub {
                 Some(s) => out.join(s),
                 None => out.to_path_buf(),
             };
-            export_node(view, i, &dir)
+            export_node(view, i, end, &dir)
         })
         .collect()
 }
@@ -98,7 +103,7 @@ pub fn export_vtk(view: &StudyView, stage: &str, out: &Path) -> Result<Vec<Branc
 /// `command` (e.g. "whirl export"), which reads run stages' checkpoints.
 pub fn run_stage_nodes(study: &Study, stage: &str, command: &str) -> Result<Vec<usize>, Error> {
     let nodes = study.stage_nodes(stage)?;
-    let is_run = |i: usize| matches!(study.nodes[i].task, Task::Run { .. });
+    let is_run = |i: usize| matches!(study.nodes[i].task, Task::Run(_));
     if !is_run(nodes[0]) {
         let runs: Vec<&str> = study
             .stage_ids()
@@ -240,12 +245,9 @@ impl Topology {
     }
 }
 
-/// Exports node `i` (a done run node) into `dir`.
-fn export_node(view: &StudyView, i: usize, dir: &Path) -> Result<BranchExport, Error> {
+/// Exports the checkpoints of node `i` (a done run node ending at step `target`) into `dir`.
+fn export_node(view: &StudyView, i: usize, target: u64, dir: &Path) -> Result<BranchExport, Error> {
     let node = &view.study.nodes[i];
-    let Some(target) = view.run_end(i) else {
-        unreachable!("export_vtk checks that the run is done")
-    };
     // One thread: the thread count is not physics, and export solves no fluid.
     let model = Model::with_threads(&node.scene, 1)?;
     let topology = Topology::of(&model);

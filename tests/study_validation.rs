@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use whirl::study::{self, At, Task};
+use whirl::study::{self, At, RunTask, Task};
 
 const GOOD: &str = r#"
 version = 1
@@ -76,10 +76,10 @@ fn a_good_study_expands_into_a_dag_with_sweeps() {
     assert_eq!(after.scene.grid, 32, "inherits the study's scene");
     assert!(matches!(
         after.task,
-        Task::Run {
+        Task::Run(RunTask {
             end: study::RunEnd { steps: 400, .. },
             ..
-        }
+        })
     ));
     // The order of computing: inputs first, each analysis right after the run it reads.
     let order = s.closure(&[]);
@@ -336,7 +336,7 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
         s.nodes
             .iter()
             .map(|n| match n.task {
-                Task::Run { end, .. } => end.steps,
+                Task::Run(RunTask { end, .. }) => end.steps,
                 _ => 0,
             })
             .sum()
@@ -378,7 +378,7 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
             let durations: Vec<f64> = nodes
                 .iter()
                 .map(|n| match n.task {
-                    Task::Run { end, .. } => end.steps as f64 * n.scene.dt_s,
+                    Task::Run(RunTask { end, .. }) => end.steps as f64 * n.scene.dt_s,
                     _ => unreachable!(),
                 })
                 .collect();
@@ -410,11 +410,7 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
         let s = study::load(&dir.join(name)).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(s.report, Some(study::ReportKind::Stability), "{name}");
         let mut stiffness = Vec::new();
-        for n in s
-            .nodes
-            .iter()
-            .filter(|n| matches!(n.task, Task::Run { .. }))
-        {
+        for n in s.nodes.iter().filter(|n| matches!(n.task, Task::Run(_))) {
             assert!(n.scene.allow_unstable_dt, "{name}: `{}` is a probe", n.id);
             let first = &s.nodes[s.nodes_of(&n.stage)[0]].scene;
             assert_eq!(

@@ -307,7 +307,7 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
         let node = &study.nodes[i];
         let row = &rows[i];
         let mut v = serde_json::json!({"node": node.id, "kind": node.kind().name(), "key": row.key, "state": row.state});
-        if let (Some(key), false) = (&row.key, matches!(node.task, Task::Run { .. })) {
+        if let (Some(key), false) = (&row.key, matches!(node.task, Task::Run(_))) {
             let key = key
                 .parse()
                 .map_err(|e: crate::store::StoreError| Error::Store(e))?;
@@ -323,7 +323,7 @@ pub fn show(args: ShowArgs, store: &StoreArgs) -> Result<(), Error> {
                 .parse()
                 .map_err(|e: crate::store::StoreError| Error::Store(e))?;
             match node.task {
-                Task::Run { .. } => {
+                Task::Run(_) => {
                     let steps = row.end_step.expect("a done run has an end step");
                     let traj = store.trajectory(&key);
                     let series = traj.series(Some(steps))?;

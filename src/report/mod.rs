@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 use crate::runner::{NodeState, PlanRow, Runner};
 use crate::stages::{BisectionResult, StabilityAttrs};
 use crate::store::{Checkpoint, Key, Lookup, Store, TimeSeries};
-use crate::study::{Bisection, ReportKind, Study, Task};
+use crate::study::{Bisection, ReportKind, RunTask, Study, Task};
 use crate::Error;
 
 /// The report being written: Markdown text and the folder its figures go to.
@@ -222,8 +222,8 @@ impl<'a> StudyView<'a> {
     /// or stopped (its last good step).
     pub fn run_end(&self, i: usize) -> Option<u64> {
         match (&self.rows[i].state, &self.study.nodes[i].task) {
-            (NodeState::Done, Task::Run { .. }) => self.rows[i].end_step,
-            (NodeState::Stopped { step, .. }, Task::Run { .. }) => Some(*step),
+            (NodeState::Done, Task::Run(_)) => self.rows[i].end_step,
+            (NodeState::Stopped { step, .. }, Task::Run(_)) => Some(*step),
             _ => None,
         }
     }
@@ -424,7 +424,7 @@ fn runs_table(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     };
     let mut listed = std::collections::HashSet::new();
     for (i, node) in view.study.nodes.iter().enumerate() {
-        let Task::Run { end, .. } = node.task else {
+        let Task::Run(RunTask { end, .. }) = node.task else {
             continue;
         };
         rows.push(

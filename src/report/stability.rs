@@ -16,7 +16,7 @@
 use super::{Report, StudyView};
 use crate::runner::NodeState;
 use crate::stages::StopAttrs;
-use crate::study::Task;
+use crate::study::{RunTask, Task};
 use crate::Error;
 
 /// One probe as stored.
@@ -35,7 +35,7 @@ pub fn section(view: &StudyView, report: &mut Report) -> Result<(), Error> {
     report.paragraph("Predicted: the largest stable dt 2 / lambda_max(M K) of forward Euler on dX/dt = M F(X) (M the IB mobility, K the springs' Hessian; docs/model.md), by power iteration at each run's start state, as the run recorded it. Observed: each stage's runs differ only in dt; the largest dt that ran to the end (the guard never tripped) and the smallest the guard stopped bracket the true limit.");
     let mut stages: Vec<&str> = Vec::new();
     for n in &view.study.nodes {
-        if matches!(n.task, Task::Run { .. }) && !stages.contains(&n.stage.as_str()) {
+        if matches!(n.task, Task::Run(_)) && !stages.contains(&n.stage.as_str()) {
             stages.push(&n.stage);
         }
     }
@@ -161,7 +161,7 @@ fn probe(view: &StudyView, i: usize, missing: &mut Vec<String>) -> Result<Probe,
     let (ran, fate) = match view.state(i) {
         NodeState::Done => {
             let steps = match node.task {
-                Task::Run { end, .. } => end.steps,
+                Task::Run(RunTask { end, .. }) => end.steps,
                 _ => 0,
             };
             (Some(true), format!("ran all {steps} steps"))

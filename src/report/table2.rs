@@ -13,7 +13,7 @@ use crate::elastic::moduli::critical_frequencies;
 use crate::scene::Scene;
 use crate::stages::{BisectionResult, RunAnalysis};
 use crate::store::{Key, TimeSeries};
-use crate::study::{BisectDecide, Task};
+use crate::study::{BisectDecide, RunTask, Task};
 use crate::units::{nm, value_text};
 use crate::Error;
 
@@ -265,7 +265,12 @@ pub fn cases(
     let mut missing = Vec::new();
     for i in view.nodes(stage) {
         let node = &view.study.nodes[i];
-        let Task::Analyze { from, .. } = node.task else {
+        let Task::Analyze {
+            from,
+            run: RunTask { end, .. },
+            ..
+        } = node.task
+        else {
             continue;
         };
         let p = from.node;
@@ -279,9 +284,6 @@ pub fn cases(
             continue;
         };
         let scene = view.study.nodes[p].scene.clone();
-        let Task::Run { end, .. } = view.study.nodes[p].task else {
-            unreachable!("validated: an analyze stage reads a run")
-        };
         let RunAnalysis {
             analysis, ending, ..
         } = RunAnalysis::from_attrs(&cp.attrs)?;

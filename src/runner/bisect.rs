@@ -12,14 +12,19 @@ use crate::analysis::{Analysis, Outcome};
 use crate::model::{Model, State};
 use crate::stages::{self, BisectionResult, ProbeOutcome, ProbeResult};
 use crate::store::{Checkpoint, Key, StoreError, TimeSeries};
-use crate::study::{BisectDecide, BisectParameter, Bisection, Ending, Node, RunEnd, Study, Task};
+use crate::study::{
+    BisectDecide, BisectParameter, Bisection, Ending, Input, Node, RunEnd, RunTask, Study, Task,
+};
 use crate::units::value_text;
 use crate::Error;
 
-/// What a bisect node probes: its node, the start state, and its task (what it varies, how
-/// each probe runs).
+/// What a bisect node probes: its node, its input and start state, and its task (what it
+/// varies, how each probe runs).
 pub(super) struct Probe<'n> {
     node: &'n Node,
+    /// The bisection's input.
+    from: Input,
+    /// The state read from it: the probes' start state (bent, for a bend bisection).
     initial: &'n State,
     /// The content digest of the input, as a run stage from the same input would have it.
     input_digest: &'n str,
@@ -27,20 +32,29 @@ pub(super) struct Probe<'n> {
 }
 
 impl<'n> Probe<'n> {
-    /// The probes of bisect node `node`, from its input state `initial` (content digest
-    /// `input_digest`).
-    pub(super) fn of(node: &'n Node, initial: &'n State, input_digest: &'n str) -> Probe<'n> {
-        let Task::Bisect {
-            bisection: task, ..
-        } = node.task
-        else {
-            unreachable!("a bisect node")
-        };
+    /// The probes of bisect node `node` (its task's `from` and `task`), from the state
+    /// `initial` read from that input (content digest `input_digest`).
+    pub(super) fn of(
+        node: &'n Node,
+        (from, task): (Input, Bisection),
+        initial: &'n State,
+        input_digest: &'n str,
+    ) -> Probe<'n> {
         Probe {
             node,
+            from,
             initial,
             input_digest,
             task,
+        }
+    }
+
+    /// The task of each probe's run: the bisection's input, its probes' end and cadence.
+    fn run_task(&self) -> RunTask {
+        RunTask {
+            from: self.from,
+            end: self.task.end,
+            checkpoint_every: self.task.checkpoint_every,
         }
     }
 }
@@ -397,20 +411,13 @@ impl Runner<'_> {
         };
         scene.validate()?;
         let key = run_key(&scene, Some(&digest))?;
-        let Task::Bisect { from, .. } = node.task else {
-            unreachable!("a bisect node")
-        };
         // The probe's input is its bisection's (a bend probe starts from that state bent); its
         // start state is the one returned here, never read through `from`.
         let run = Node {
             id: probe_id(&node.id, probe.task.parameter, value),
             stage: node.stage.clone(),
             scene,
-            task: Task::Run {
-                from,
-                end: probe.task.end,
-                checkpoint_every: probe.task.checkpoint_every,
-            },
+            task: Task::Run(probe.run_task()),
         };
         Ok((run, key, state))
     }
@@ -421,17 +428,17 @@ impl Runner<'_> {
         let (run, key, state) = Self::probe_run(probe, value)?;
         let failure = match self.advance(
             &run,
+            &probe.run_task(),
             &key,
             state,
             probe.task.end.last_step(),
-            probe.task.checkpoint_every,
         ) {
             Ok(Reached::Target(_)) => None,
             Ok(Reached::Stopped(step)) => Some(format!("stopped by the guard at step {step}")),
             Err(Error::Step(e)) => Some(e.to_string()),
             Err(e) => return Err(e),
         };
-        let (_, ending, series) = ended_series(self.store, &run, &key)?;
+        let (_, ending, series) = ended_series(self.store, &key, &probe.task.end)?;
         Self::analysed_probe(probe, value, &key, &series, ending, failure)
     }
 
@@ -458,28 +465,29 @@ impl Runner<'_> {
         })
     }
 
-    /// How far the store holds bisect node `node`'s probes, computing nothing: the bisection
-    /// replayed on the probes whose runs have reached their end, up to the first that has not
-    /// (a probe the guard stopped counts as not at its end; `whirl run` records it as failed).
-    /// `None` when its input state is not in the store.
+    /// How far the store holds the probes of bisect node `node` (its input and bisection,
+    /// `task`), computing nothing: the bisection replayed on the probes whose runs have reached
+    /// their end, up to the first that has not (a probe the guard stopped counts as not at its
+    /// end; `whirl run` records it as failed). `None` when its input state is not in the store.
     pub(super) fn stored_bisection(
         &self,
         study: &Study,
         node: &Node,
+        task: (Input, Bisection),
         input: &Output,
         input_digest: &str,
     ) -> Result<Option<StoredBisection>, Error> {
         let Some(initial) = self.stored_start_state(study, node, input)? else {
             return Ok(None);
         };
-        let probe = Probe::of(node, &initial, input_digest);
+        let probe = Probe::of(node, task, &initial, input_digest);
         let mut keys = Vec::new();
         let walk = walk(probe.task, |value| {
-            let (run, key, _) = Self::probe_run(&probe, value)?;
+            let (_, key, _) = Self::probe_run(&probe, value)?;
             keys.push(key.clone());
             // The series read once, for where the run ends and for its analysis; a damaged
             // one counts as not at its end: resuming the bisection repairs it.
-            let (end, ending, series) = match ended_series(self.store, &run, &key) {
+            let (end, ending, series) = match ended_series(self.store, &key, &probe.task.end) {
                 Ok(ended) => ended,
                 Err(Error::Store(StoreError::Corrupt(_))) => return Ok(None),
                 Err(e) => return Err(e),

@@ -3,13 +3,13 @@
 
 use crate::stages::{self, RunAnalysis};
 use crate::store::{Key, Store, StoreError, TimeSeries};
-use crate::study::{Ending, Node, RunEnd, Task};
+use crate::study::{Ending, RunEnd};
 use crate::Error;
 
 /// Where a run ending by `end` on the trajectory `key` ends, as far as the store knows, and why
 /// ([`RunEnd::end_of`] on its stored series): without a series to look at (none yet, or a
 /// damaged one, which resuming repairs), [`RunEnd::last_step`].
-fn end_step(store: &Store, key: &Key, end: &RunEnd) -> Result<(u64, Ending), Error> {
+pub(super) fn run_end(store: &Store, key: &Key, end: &RunEnd) -> Result<(u64, Ending), Error> {
     if !end.ends_at_overwhirling() {
         return Ok((end.steps, Ending::Duration));
     }
@@ -21,29 +21,14 @@ fn end_step(store: &Store, key: &Key, end: &RunEnd) -> Result<(u64, Ending), Err
     }
 }
 
-/// How run node `node` ends.
-pub(super) fn node_end(node: &Node) -> RunEnd {
-    let Task::Run { end, .. } = node.task else {
-        unreachable!("a run node")
-    };
-    end
-}
-
-/// The step run node `node` (trajectory `key`) ends at, as far as the store knows, and why
-/// ([`end_step`]).
-pub(super) fn run_end(store: &Store, node: &Node, key: &Key) -> Result<(u64, Ending), Error> {
-    end_step(store, key, &node_end(node))
-}
-
-/// Where finished run node `node` (trajectory `key`) ends ([`run_end`]), why, and its stored
-/// series up to there, read once: what the stages that read a finished run (analyze, a
-/// bisection's probes) need. Fails with [`StoreError::Corrupt`] if the series is damaged.
+/// Where a finished run ending by `end` (trajectory `key`) ends, why, and its stored series up
+/// to there, read once: what the stages that read a finished run (analyze, a bisection's
+/// probes) need. Fails with [`StoreError::Corrupt`] if the series is damaged.
 pub(super) fn ended_series(
     store: &Store,
-    node: &Node,
     key: &Key,
+    end: &RunEnd,
 ) -> Result<(u64, Ending, TimeSeries), Error> {
-    let end = node_end(node);
     let mut series = store.trajectory(key).series(Some(end.last_step()))?;
     let (last, ending) = end.end_of(&series);
     series.truncate_after(last);

@@ -19,7 +19,6 @@
 
 use serde::Serialize;
 
-use super::ending::node_end;
 use super::{Output, Runner};
 use crate::elastic::moduli::ModuliParams;
 use crate::flow;
@@ -28,7 +27,9 @@ use crate::model::State;
 use crate::scene::Scene;
 use crate::stages;
 use crate::store::Key;
-use crate::study::{BisectDecide, BisectParameter, Node, RunEnd, Study, Task, UntilDecided};
+use crate::study::{
+    BisectDecide, BisectParameter, Node, RunEnd, RunTask, Study, Task, UntilDecided,
+};
 use crate::Error;
 
 /// The key format version: bumped when what goes into keys changes.
@@ -155,11 +156,10 @@ pub(super) fn run_key(scene: &Scene, initial: Option<&str>) -> Result<Key, Error
 /// has fluid markers: then the analysis also measures the mean flow over the run's checkpoints
 /// in its window, and the cadence, which picks those checkpoints, enters its key.
 pub(super) fn mean_flow_cadence(study: &Study, node: &Node) -> Option<u64> {
-    let run = &study.nodes[node.input()?.node];
-    match run.task {
-        Task::Run {
-            checkpoint_every, ..
-        } if run.scene.markers.is_some() => Some(checkpoint_every),
+    match node.task {
+        Task::Analyze { from, run, .. } if study.nodes[from.node].scene.markers.is_some() => {
+            Some(run.checkpoint_every)
+        }
         _ => None,
     }
 }
@@ -181,7 +181,7 @@ impl Runner<'_> {
                 fit,
                 input: input_digest,
             },
-            Task::Run { .. } => return run_key(&node.scene, input_digest),
+            Task::Run(_) => return run_key(&node.scene, input_digest),
             Task::Bisect { bisection: b, .. } => {
                 let by_rate = b.decide == BisectDecide::GrowthRate;
                 Fields::Bisect {
@@ -203,15 +203,18 @@ impl Runner<'_> {
                 scene: key_scene(&node.scene),
                 input: input_digest,
             },
-            Task::Analyze { from, window_s } => {
+            Task::Analyze {
+                window_s,
+                run: RunTask { end, .. },
+                ..
+            } => {
                 let (out, _) = input.as_ref().expect("analyze has an input");
-                let end = node_end(&study.nodes[from.node]);
                 Fields::Analyze {
                     analysis: crate::analysis::ANALYSIS_VERSION,
                     window_s: *window_s,
                     run: out.key.as_str(),
                     steps: end.steps,
-                    end: EndFields::of(&end),
+                    end: EndFields::of(end),
                     mean_flow: mean_flow_cadence(study, node).map(|every| MeanFlowFields {
                         version: flow::MEAN_FLOW_VERSION,
                         checkpoint_every: every,

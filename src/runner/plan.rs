@@ -14,7 +14,7 @@ use crate::scene::Scene;
 use crate::stability::{self, StabilityEstimate};
 use crate::stages::{self, BisectionResult};
 use crate::store::{Key, LockOptions, LockStatus, Lookup, Remedy, Repair};
-use crate::study::{At, Bisection, Ending, Input, Node, Study, Task};
+use crate::study::{At, Bisection, Ending, Input, Node, RunTask, Study, Task};
 use crate::units::value_text;
 use crate::Error;
 
@@ -112,7 +112,7 @@ impl PlanStability {
 
 /// The warnings of run node `node`'s scene, if wanted.
 fn run_warnings(node: &Node, wanted: bool) -> Vec<String> {
-    if wanted && matches!(node.task, Task::Run { .. }) {
+    if wanted && matches!(node.task, Task::Run(_)) {
         node.scene.warnings()
     } else {
         Vec::new()
@@ -173,8 +173,8 @@ impl Runner<'_> {
         let input = &study.nodes[p];
         let cp = match (&input.task, at) {
             (Task::Lattice, _) => return Ok(Some(Model::new(&node.scene)?.initial_state())),
-            (Task::Run { .. }, at) => {
-                let step = self.input_step(input, &out.key, at)?;
+            (Task::Run(run), at) => {
+                let step = self.input_step(&run.end, &out.key, at)?;
                 self.store.trajectory(&out.key).load(step).ok()
             }
             _ => match self.store.load_result(&out.key)? {
@@ -197,7 +197,7 @@ impl Runner<'_> {
                             node: &Node,
                             input: Option<(&Output, &str)>|
          -> Result<Option<PlanStability>, Error> {
-            if !with_stability || !matches!(node.task, Task::Run { .. }) {
+            if !with_stability || !matches!(node.task, Task::Run(_)) {
                 return Ok(None);
             }
             let start = match input {
@@ -232,7 +232,7 @@ impl Runner<'_> {
                     None => Err(p),
                     Some(out) => {
                         let digest = match (at, &study.nodes[p].task) {
-                            (At::Step(s), Task::Run { .. }) => self
+                            (At::Step(s), Task::Run(_)) => self
                                 .store
                                 .trajectory(&out.key)
                                 .load(s)
@@ -279,10 +279,10 @@ impl Runner<'_> {
             // What `whirl run` repairs of a stored output (as `whirl verify` says it).
             let mut damage = Vec::new();
             let (state, digest) = match node.task {
-                Task::Run { end: run, .. } => {
+                Task::Run(RunTask { end: run, .. }) => {
                     let steps = run.last_step();
                     let traj = self.store.trajectory(&key);
-                    let (last, ending) = run_end(self.store, node, &key)?;
+                    let (last, ending) = run_end(self.store, &key, &run)?;
                     match traj.load(last) {
                         Ok(cp) => {
                             end = Some((last, ending));
@@ -342,10 +342,16 @@ impl Runner<'_> {
             };
             // A bisection not done: how far the store holds its probes.
             let (mut bisection_why, mut bisection) = (None, None);
-            if let (Task::Bisect { .. }, NodeState::Missing, Some((out, digest))) =
-                (&node.task, &state, &input)
+            if let (
+                Task::Bisect {
+                    from,
+                    bisection: task,
+                },
+                NodeState::Missing,
+                Some((out, digest)),
+            ) = (&node.task, &state, &input)
             {
-                if let Some(b) = self.stored_bisection(study, node, out, digest)? {
+                if let Some(b) = self.stored_bisection(study, node, (*from, *task), out, digest)? {
                     probe_keys = b.keys.clone();
                     bisection_why = self.bisection_why(&b)?;
                     bisection = (!b.walk.probes.is_empty()).then_some(b.result);
@@ -353,7 +359,7 @@ impl Runner<'_> {
             }
             let why = match &state {
                 NodeState::Done => match (end, &node.task) {
-                    (Some((e, ending)), Task::Run { end: run, .. })
+                    (Some((e, ending)), Task::Run(RunTask { end: run, .. }))
                         if ending != Ending::Duration =>
                     {
                         format!("done: {}", run.why(e, ending, node.scene.dt_s))
@@ -362,7 +368,7 @@ impl Runner<'_> {
                 },
                 NodeState::Partial { step, total } => {
                     let sooner =
-                        matches!(node.task, Task::Run { end, .. } if end.may_end_sooner());
+                        matches!(node.task, Task::Run(RunTask { end, .. }) if end.may_end_sooner());
                     self.partial_why(&key, *step, *total, wall_per_step, sooner)?
                 }
                 NodeState::Stopped { step, .. } if node.scene.allow_unstable_dt => format!(

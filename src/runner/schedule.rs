@@ -11,7 +11,7 @@ use crate::flow;
 use crate::model::{Model, State};
 use crate::stages;
 use crate::store::{Key, LockOptions, LockStatus, Lookup, StoreError};
-use crate::study::{At, Input, Node, Study, Task};
+use crate::study::{At, Input, Node, RunEnd, RunTask, Study, Task};
 use crate::Error;
 
 /// How often a `share` runner whose remaining stages wait for another process's looks at that
@@ -45,6 +45,13 @@ impl Pass {
             waiting: false,
         }
     }
+}
+
+/// The output of the node `from` reads: the schedule computes every input before its readers.
+fn read(outputs: &[Option<Output>], from: Input) -> &Output {
+    outputs[from.node]
+        .as_ref()
+        .expect("inputs are computed first")
 }
 
 impl Runner<'_> {
@@ -190,28 +197,28 @@ impl Runner<'_> {
         Ok(())
     }
 
-    /// The mean flow ([`flow::MeanFlow`]) of run node `p` over its checkpoints (every `every`
-    /// steps, up to `steps`) whose times lie in `window_s`; a checkpoint missing from the store
-    /// is recomputed.
+    /// The mean flow ([`flow::MeanFlow`]) of run node `p` (task `run`, output `out`) over its
+    /// checkpoints up to `steps` whose times lie in `window_s`; a checkpoint missing from the
+    /// store is recomputed.
     fn mean_flow(
         &mut self,
         study: &Study,
         p: usize,
-        run: &Output,
+        run: &RunTask,
+        out: &Output,
         window_s: [f64; 2],
         steps: u64,
-        every: u64,
     ) -> Result<flow::MeanFlow, Error> {
         let node = &study.nodes[p];
         let mut model = Model::with_threads(&node.scene, self.threads)?;
         let mut mean = flow::MeanFlow::new(&model);
         let dt = node.scene.dt_s;
-        for step in (0..=steps).step_by(every.max(1) as usize) {
+        for step in (0..=steps).step_by(run.checkpoint_every.max(1) as usize) {
             let t = step as f64 * dt;
             if t < window_s[0] || t > window_s[1] {
                 continue;
             }
-            let cp = self.run_checkpoint(study, p, run, step)?;
+            let cp = self.run_checkpoint(study, p, run, out, step)?;
             let what = format!("checkpoint {step} of `{}`", node.id);
             let state = stages::checkpoint_to_state(&model, &cp, &what)?;
             mean.add(&mut model, &state)
@@ -224,8 +231,8 @@ impl Runner<'_> {
     /// not saved.
     fn input_digest(&mut self, study: &Study, from: Input, out: &Output) -> Result<String, Error> {
         match (from.at, &study.nodes[from.node].task) {
-            (At::Step(s), Task::Run { .. }) => {
-                let cp = self.run_checkpoint(study, from.node, out, s)?;
+            (At::Step(s), Task::Run(run)) => {
+                let cp = self.run_checkpoint(study, from.node, run, out, s)?;
                 Ok(cp.content_digest())
             }
             _ => Ok(out.digest.clone()),
@@ -244,51 +251,44 @@ impl Runner<'_> {
         // The input's output, and the digest of the state (or result) read from it.
         let input = match node.input() {
             Some(from) => {
-                let out = outputs[from.node]
-                    .clone()
-                    .expect("inputs are computed first");
-                let digest = self.input_digest(study, from, &out)?;
-                Some((out, digest))
+                let out = read(outputs, from);
+                Some((out, self.input_digest(study, from, out)?))
             }
             None => None,
         };
-        let key = Self::key(study, i, input.as_ref().map(|(o, d)| (o, d.clone())))?;
-        if let (
-            Task::Run {
-                from,
-                end,
-                checkpoint_every,
-            },
-            Some((out, _)),
-        ) = (&node.task, &input)
-        {
-            let initial = self.input_state(study, node, *from, out)?;
-            return Ok(
-                match self.advance(node, &key, initial, end.last_step(), *checkpoint_every)? {
-                    Reached::Target(digest) => Some(Output { key, digest }),
-                    Reached::Stopped(_) => None,
-                },
-            );
-        }
-        if let Lookup::Found(cp) = self.store.load_result(&key)? {
-            self.reused += 1;
-            self.emit(Event::Reused {
+        let key = Self::key(study, i, input)?;
+        // A run reuses its trajectory as far as it is stored ([`Runner::advance`]); the other
+        // kinds reuse their stored result.
+        if !matches!(node.task, Task::Run(_)) {
+            if let Lookup::Found(cp) = self.store.load_result(&key)? {
+                self.reused += 1;
+                self.emit(Event::Reused {
+                    node: node.id.clone(),
+                });
+                return Ok(Some(Output {
+                    key,
+                    digest: cp.content_digest(),
+                }));
+            }
+            self.emit(Event::Computing {
                 node: node.id.clone(),
+                steps: None,
             });
-            return Ok(Some(Output {
-                key,
-                digest: cp.content_digest(),
-            }));
         }
-        self.emit(Event::Computing {
-            node: node.id.clone(),
-            steps: None,
-        });
-        let cp = match (&node.task, &input) {
-            (Task::Lattice, _) => stages::lattice_output(&node.scene.lattice)?,
-            (Task::Moduli { params, .. }, _) => stages::moduli_output(&node.scene.lattice, params)?,
-            (Task::Perturb { from, bend_per_nm }, Some((out, _))) => {
-                let state = self.input_state(study, node, *from, out)?;
+        let cp = match &node.task {
+            Task::Run(run) => {
+                let initial = self.input_state(study, node, run.from, read(outputs, run.from))?;
+                return Ok(
+                    match self.advance(node, run, &key, initial, run.end.last_step())? {
+                        Reached::Target(digest) => Some(Output { key, digest }),
+                        Reached::Stopped(_) => None,
+                    },
+                );
+            }
+            Task::Lattice => stages::lattice_output(&node.scene.lattice)?,
+            Task::Moduli { params, .. } => stages::moduli_output(&node.scene.lattice, params)?,
+            Task::Perturb { from, bend_per_nm } => {
+                let state = self.input_state(study, node, *from, read(outputs, *from))?;
                 let model = Model::new(&node.scene)?;
                 let bent = stages::perturb(&model, &state, *bend_per_nm);
                 stages::state_to_checkpoint(
@@ -296,24 +296,32 @@ impl Runner<'_> {
                     &stages::StateAttrs::new(&node.id, &node.scene, &bent, 0.0),
                 )
             }
-            (Task::Analyze { from, window_s }, Some((run, _))) => {
-                let p = from.node;
-                let (end, ending, series) = ended_series(self.store, &study.nodes[p], &run.key)?;
+            Task::Analyze {
+                from,
+                window_s,
+                run,
+            } => {
+                let out = read(outputs, *from);
+                let (end, ending, series) = ended_series(self.store, &out.key, &run.end)?;
                 let analysis = run_analysis(&series, *window_s, ending)?;
-                match mean_flow_cadence(study, node) {
-                    Some(every) => {
-                        let flow = self.mean_flow(study, p, run, *window_s, end, every)?;
-                        stages::with_mean_flow(analysis, flow)
-                    }
-                    None => analysis.to_checkpoint(),
+                if mean_flow_cadence(study, node).is_some() {
+                    let flow = self.mean_flow(study, from.node, run, out, *window_s, end)?;
+                    stages::with_mean_flow(analysis, flow)
+                } else {
+                    analysis.to_checkpoint()
                 }
             }
-            (Task::Bisect { from, .. }, Some((input_out, input_digest))) => {
-                let initial = self.input_state(study, node, *from, input_out)?;
-                self.bisect(&Probe::of(node, &initial, input_digest))?
-            }
-            (Task::Run { .. }, _) | (_, None) => {
-                unreachable!("a run is handled above; every kind but a lattice has an input")
+            Task::Bisect { from, bisection } => {
+                let out = read(outputs, *from);
+                let initial = self.input_state(study, node, *from, out)?;
+                // What the key was derived from: a name for the probes' start state.
+                let input_digest = self.input_digest(study, *from, out)?;
+                self.bisect(&Probe::of(
+                    node,
+                    (*from, *bisection),
+                    &initial,
+                    &input_digest,
+                ))?
             }
         };
         self.store.write_result(&key, &cp)?;
@@ -327,18 +335,19 @@ impl Runner<'_> {
         }))
     }
 
-    /// The step of run node `input` (trajectory `key`) that a consumer reading it `at` starts
-    /// from: the step named, or the run's end ([`run_end`]).
-    pub(super) fn input_step(&self, input: &Node, key: &Key, at: At) -> Result<u64, Error> {
+    /// The step of a run ending by `end` (trajectory `key`) that a consumer reading it `at`
+    /// starts from: the step named, or the run's end ([`run_end`]).
+    pub(super) fn input_step(&self, end: &RunEnd, key: &Key, at: At) -> Result<u64, Error> {
         match at {
             At::Step(s) => Ok(s),
-            At::Result => Ok(run_end(self.store, input, key)?.0),
+            At::Result => Ok(run_end(self.store, key, end)?.0),
         }
     }
 
     /// The state node `consumer` starts from, read `from` its input (output `out`): from a
-    /// lattice, the initial state of the consumer's own scene (with its initial bend); a
-    /// perturb's result; or a run's checkpoint.
+    /// lattice, the initial state of the consumer's own scene (with its initial bend); a run's
+    /// checkpoint; or a perturb's result (the study lets no other kind be read as a state, and
+    /// another kind's result would fail to decode as one).
     pub(super) fn input_state(
         &mut self,
         study: &Study,
@@ -351,16 +360,16 @@ impl Runner<'_> {
         let model = Model::new(&input.scene)?;
         match (&input.task, at) {
             (Task::Lattice, _) => Ok(Model::new(&consumer.scene)?.initial_state()),
-            (Task::Run { .. }, at) => {
-                let step = self.input_step(input, &out.key, at)?;
-                let cp = self.run_checkpoint(study, p, out, step)?;
+            (Task::Run(run), at) => {
+                let step = self.input_step(&run.end, &out.key, at)?;
+                let cp = self.run_checkpoint(study, p, run, out, step)?;
                 Ok(stages::checkpoint_to_state(
                     &model,
                     &cp,
                     &format!("checkpoint {step} of `{}`", input.id),
                 )?)
             }
-            (Task::Perturb { .. }, _) => match self.store.load_result(&out.key)? {
+            _ => match self.store.load_result(&out.key)? {
                 Lookup::Found(cp) => Ok(stages::checkpoint_to_state(
                     &model,
                     &cp,
@@ -372,7 +381,6 @@ impl Runner<'_> {
                 ))
                 .into()),
             },
-            _ => unreachable!("validated: states come from lattice, run or perturb stages"),
         }
     }
 

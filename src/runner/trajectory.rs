@@ -3,7 +3,7 @@
 //! checkpoints, under the trajectory's lock, until the target, the guard, an interrupt or the
 //! run's end.
 
-use super::ending::{node_end, run_end};
+use super::ending::run_end;
 use super::{Event, Output, Runner};
 use crate::diagnostics::Sample;
 use crate::model::{Model, State};
@@ -11,7 +11,7 @@ use crate::simulation::{Callbacks, Control, Ended, Simulation};
 use crate::stability::{self, StabilityEstimate};
 use crate::stages;
 use crate::store::{Checkpoint, Key, LockOptions, Remedy, StoreLock, TimeSeries, Trajectory};
-use crate::study::{Ending, Node, RunEnd, Study, Task};
+use crate::study::{Ending, Node, RunEnd, RunTask, Study};
 use crate::Error;
 
 /// Power iterations of the stability estimates of `whirl plan` and `whirl run`: the value
@@ -166,12 +166,13 @@ impl<A: Fn(&State) -> stages::StateAttrs> Callbacks for Saver<'_, '_, '_, A> {
 }
 
 impl Runner<'_> {
-    /// The checkpoint at `step` of run node `p` (with output `out`), computing it from the
-    /// latest verified checkpoint before it if it is not saved.
+    /// The checkpoint at `step` of run node `p` (task `run`, output `out`), computing it from
+    /// the latest verified checkpoint before it if it is not saved.
     pub(super) fn run_checkpoint(
         &mut self,
         study: &Study,
         p: usize,
+        run: &RunTask,
         out: &Output,
         step: u64,
     ) -> Result<Checkpoint, Error> {
@@ -180,23 +181,15 @@ impl Runner<'_> {
             return Ok(cp);
         }
         let node = &study.nodes[p];
-        let Task::Run {
-            from,
-            checkpoint_every,
-            ..
-        } = node.task
-        else {
-            unreachable!("a run")
-        };
-        let q_out = self.output_of(study, from.node)?;
-        let initial = self.input_state(study, node, from, &q_out)?;
-        match self.advance(node, &out.key, initial, step, checkpoint_every)? {
+        let q_out = self.output_of(study, run.from.node)?;
+        let initial = self.input_state(study, node, run.from, &q_out)?;
+        match self.advance(node, run, &out.key, initial, step)? {
             Reached::Target(_) if traj.load(step).is_err() => {
-                let (end, ending) = run_end(self.store, node, &out.key)?;
+                let (end, ending) = run_end(self.store, &out.key, &run.end)?;
                 Err(Error::Input(format!(
                     "step {step} of `{}` cannot be reached: the run {}; start from an earlier step, or change how `{}` ends (`end_at_overwhirling`, `until_decided`)",
                     node.id,
-                    node_end(node).why(end, ending, node.scene.dt_s),
+                    run.end.why(end, ending, node.scene.dt_s),
                     node.stage
                 )))
             }
@@ -208,9 +201,10 @@ impl Runner<'_> {
         }
     }
 
-    /// Brings the trajectory `key` of run `node` to step `target`: resumes from the latest
-    /// verified checkpoint at or before it (or from `initial`), integrates, samples the
-    /// diagnostics, saves checkpoints; returns the content digest of the checkpoint at `target`.
+    /// Brings the trajectory `key` of run `node` (task `run`) to step `target`: resumes from
+    /// the latest verified checkpoint at or before it (or from `initial`), integrates, samples
+    /// the diagnostics, saves checkpoints; returns the content digest of the checkpoint at
+    /// `target`.
     ///
     /// A fresh trajectory's step-0 checkpoint records the stability estimate at its start state.
     /// When the guard stops the run, the last good state is saved with the series up to it and
@@ -228,13 +222,13 @@ impl Runner<'_> {
     pub(super) fn advance(
         &mut self,
         node: &Node,
+        run: &RunTask,
         key: &Key,
         initial: State,
         target: u64,
-        checkpoint_every: u64,
     ) -> Result<Reached, Error> {
         let traj = self.store.trajectory(key);
-        let target = target.min(run_end(self.store, node, key)?.0);
+        let target = target.min(run_end(self.store, key, &run.end)?.0);
         // Reused only if every group up to the target verifies: what `whirl verify` reports
         // damaged is repaired here, as its remedy says.
         let check = traj.check(Some(target))?;
@@ -257,14 +251,14 @@ impl Runner<'_> {
             if let Remedy::Recompute { step, .. } = r.remedy {
                 if step < target {
                     if let Reached::Stopped(s) =
-                        self.integrate(node, key, initial.clone(), step, checkpoint_every)?
+                        self.integrate(node, run, key, initial.clone(), step)?
                     {
                         return Ok(Reached::Stopped(s));
                     }
                 }
             }
         }
-        self.integrate(node, key, initial, target, checkpoint_every)
+        self.integrate(node, run, key, initial, target)
     }
 
     /// Integrates the trajectory `key` of run `node` to step `target` (already [`run_end`]),
@@ -273,13 +267,17 @@ impl Runner<'_> {
     fn integrate(
         &mut self,
         node: &Node,
+        run: &RunTask,
         key: &Key,
         initial: State,
         mut target: u64,
-        checkpoint_every: u64,
     ) -> Result<Reached, Error> {
         let traj = self.store.trajectory(key);
-        let end = node_end(node);
+        let RunTask {
+            end,
+            checkpoint_every,
+            ..
+        } = *run;
         let mut lock = self.store.lock_reading(
             key,
             &LockOptions {

@@ -63,15 +63,8 @@ pub enum Task {
         /// The measurement's parameters.
         params: ModuliParams,
     },
-    /// Integrate to where `end` says, saving a checkpoint every `checkpoint_every` steps.
-    Run {
-        /// The start state: a lattice's, a perturb's or a run's.
-        from: Input,
-        /// Where the run ends.
-        end: RunEnd,
-        /// Steps between checkpoints.
-        checkpoint_every: u64,
-    },
+    /// Integrate to where its end says.
+    Run(RunTask),
     /// Bend the free part of the input state.
     Perturb {
         /// The state bent: a lattice's, a perturb's or a run's.
@@ -85,6 +78,8 @@ pub enum Task {
         from: Input,
         /// The window [start, end] (s).
         window_s: [f64; 2],
+        /// The task of that run: the analysis reads it to its end.
+        run: RunTask,
     },
     /// Bisect the twirling / overwhirling boundary (or the bend's growth rate's sign) in one
     /// parameter, each probe an ordinary run.
@@ -96,13 +91,24 @@ pub enum Task {
     },
 }
 
+/// A run's task: the state it starts from, where it ends and how often it saves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunTask {
+    /// The start state: a lattice's, a perturb's or a run's.
+    pub from: Input,
+    /// Where the run ends.
+    pub end: RunEnd,
+    /// Steps between checkpoints.
+    pub checkpoint_every: u64,
+}
+
 impl Task {
     /// The stage kind this task belongs to.
     pub fn kind(&self) -> StageKind {
         match self {
             Task::Lattice => StageKind::Lattice,
             Task::Moduli { .. } => StageKind::Moduli,
-            Task::Run { .. } => StageKind::Run,
+            Task::Run(_) => StageKind::Run,
             Task::Perturb { .. } => StageKind::Perturb,
             Task::Analyze { .. } => StageKind::Analyze,
             Task::Bisect { .. } => StageKind::Bisect,
@@ -114,7 +120,7 @@ impl Task {
         match *self {
             Task::Lattice => None,
             Task::Moduli { from, .. }
-            | Task::Run { from, .. }
+            | Task::Run(RunTask { from, .. })
             | Task::Perturb { from, .. }
             | Task::Analyze { from, .. }
             | Task::Bisect { from, .. } => Some(from),
@@ -470,31 +476,8 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, StudyError> {
                         ),
                     ));
                 }
-                if let FromSpec::At(at) = f.get_ref() {
-                    if parent != StageKind::Run {
-                        return Err(src.error(f.span().start, format!("stage `{}`: a saved step can only be taken from a run stage, and `{name}` is a {}", s.id.get_ref(), parent.name())));
-                    }
-                    match (at.time_s, at.step) {
-                        (Some(_), Some(_)) | (None, None) => {
-                            return Err(src.error(
-                                f.span().start,
-                                format!(
-                                    "stage `{}`: `from` needs exactly one of `time_s` or `step`",
-                                    s.id.get_ref()
-                                ),
-                            ))
-                        }
-                        (Some(t), None) if !(t.is_finite() && t >= 0.0) => {
-                            return Err(src.error(
-                                f.span().start,
-                                format!(
-                                    "stage `{}`: `time_s` = {t} must be a finite number >= 0",
-                                    s.id.get_ref()
-                                ),
-                            ))
-                        }
-                        _ => {}
-                    }
+                if matches!(f.get_ref(), FromSpec::At(_)) && parent != StageKind::Run {
+                    return Err(src.error(f.span().start, format!("stage `{}`: a saved step can only be taken from a run stage, and `{name}` is a {}", s.id.get_ref(), parent.name())));
                 }
                 input_of[i] = Some(j);
             }
@@ -577,7 +560,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, StudyError> {
                 if let Some(from) = input {
                     check_compatible(&src, &spec, &scene, &nodes[from.node])?;
                 }
-                let task = task::task(&src, &spec, &scene, input)?;
+                let task = task::task(&src, &spec, &scene, input.map(|i| (i, &nodes[i.node])))?;
                 check_window_in_run(&src, &spec, &task, &scene, &nodes)?;
                 nodes_of_stage[i].push(nodes.len());
                 nodes.push(Node {
@@ -820,12 +803,24 @@ fn at_step(
     let FromSpec::At(at) = from.get_ref() else {
         return Ok(At::Result);
     };
-    let step = match (at.step, at.time_s) {
-        (Some(s), _) => s,
-        (None, Some(t)) => (t / input.scene.dt_s).round() as u64,
-        (None, None) => unreachable!("checked: exactly one of step and time_s"),
+    let id = spec.id.get_ref();
+    let step = match (at.time_s, at.step) {
+        (None, Some(s)) => s,
+        (Some(t), None) if t.is_finite() && t >= 0.0 => (t / input.scene.dt_s).round() as u64,
+        (Some(t), None) => {
+            return Err(src.error(
+                from.span().start,
+                format!("stage `{id}`: `time_s` = {t} must be a finite number >= 0"),
+            ))
+        }
+        (Some(_), Some(_)) | (None, None) => {
+            return Err(src.error(
+                from.span().start,
+                format!("stage `{id}`: `from` needs exactly one of `time_s` or `step`"),
+            ))
+        }
     };
-    if let Task::Run { end, .. } = input.task {
+    if let Task::Run(RunTask { end, .. }) = input.task {
         // The furthest the run can go: a run that lasts until decided may end before it, which
         // reading the step finds out (exit 2, saying where the run ended).
         let steps = end.last_step();
@@ -899,17 +894,18 @@ fn check_window_in_run(
     nodes: &[Node],
 ) -> Result<(), StudyError> {
     let (window_s, steps, run_scene, run) = match task {
-        Task::Analyze { from, window_s } => {
+        Task::Analyze {
+            from,
+            window_s,
+            run,
+        } => {
             let node = &nodes[from.node];
-            match node.task {
-                Task::Run { end, .. } => (
-                    *window_s,
-                    end.steps,
-                    &node.scene,
-                    format!("its run `{}`", node.stage),
-                ),
-                _ => return Ok(()),
-            }
+            (
+                *window_s,
+                run.end.steps,
+                &node.scene,
+                format!("its run `{}`", node.stage),
+            )
         }
         Task::Bisect { bisection: b, .. } => {
             (b.window_s, b.end.steps, scene, "its probe runs".to_string())

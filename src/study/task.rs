@@ -3,7 +3,7 @@
 //! Every error names the key's line and column and says what would be valid.
 
 use super::file::{BisectDecide, BisectParameter, StageKind, StageSpec};
-use super::{Bisection, Input, RunEnd, Source, StudyError, Task, UntilDecided};
+use super::{Bisection, Input, Node, RunEnd, RunTask, Source, StudyError, Task, UntilDecided};
 use crate::scene::Scene;
 
 /// A run's (or a bisect probe's) end and checkpoint cadence from `duration_s`,
@@ -110,34 +110,42 @@ fn window(src: &Source, spec: &StageSpec) -> Result<[f64; 2], StudyError> {
     Ok(w)
 }
 
-/// The node's task from `input` (present for every kind but a lattice: checked), with its
-/// parameters checked.
+/// The node's task from `input` (the input and its node; present for every kind but a
+/// lattice), with its parameters checked.
 pub(super) fn task(
     src: &Source,
     spec: &StageSpec,
     scene: &Scene,
-    input: Option<Input>,
+    input: Option<(Input, &Node)>,
 ) -> Result<Task, StudyError> {
     let id = spec.id.get_ref();
     let at = |name: &str| src.key_in_block(spec.id.span().start, name);
-    let from = match (spec.kind, input) {
+    let (from, read) = match (spec.kind, input) {
         (StageKind::Lattice, _) => return Ok(Task::Lattice),
-        (_, Some(from)) => from,
-        (kind, None) => unreachable!("checked: a {} stage has `from`", kind.name()),
+        (_, Some(input)) => input,
+        (kind, None) => {
+            return Err(src.error(
+                spec.id.span().start,
+                format!(
+                    "stage `{id}`: a {} stage reads another stage: add `from`",
+                    kind.name()
+                ),
+            ))
+        }
     };
     Ok(match spec.kind {
-        StageKind::Lattice => unreachable!("returned above"),
+        StageKind::Lattice => Task::Lattice,
         StageKind::Moduli => Task::Moduli {
             from,
             params: spec.moduli.clone().unwrap_or_default(),
         },
         StageKind::Run => {
             let (end, checkpoint_every) = run_end(src, spec, scene)?;
-            Task::Run {
+            Task::Run(RunTask {
                 from,
                 end,
                 checkpoint_every,
-            }
+            })
         }
         StageKind::Perturb => {
             let b = spec.bend_per_nm.expect("checked");
@@ -156,10 +164,23 @@ pub(super) fn task(
                 bend_per_nm: b,
             }
         }
-        StageKind::Analyze => Task::Analyze {
-            from,
-            window_s: window(src, spec)?,
-        },
+        StageKind::Analyze => {
+            let Task::Run(run) = read.task else {
+                return Err(src.error(
+                    at("from"),
+                    format!(
+                        "stage `{id}`: an analyze stage reads a run stage, and `{}` is a {} stage",
+                        read.stage,
+                        read.kind().name()
+                    ),
+                ));
+            };
+            Task::Analyze {
+                from,
+                window_s: window(src, spec)?,
+                run,
+            }
+        }
         StageKind::Bisect => {
             let (end, checkpoint_every) = run_end(src, spec, scene)?;
             let parameter = spec.parameter.expect("checked");
