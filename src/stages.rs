@@ -538,6 +538,16 @@ pub struct ProbeResult {
     pub run_key: Key,
 }
 
+impl ProbeResult {
+    /// Why the probe's run stopped, in a few words: the guard, or its end ([`Ending::short`]).
+    pub fn why_stopped(&self) -> String {
+        match self.failure {
+            Some(_) => "stopped by the guard".to_string(),
+            None => self.analysis.ending.short(),
+        }
+    }
+}
+
 /// A bisect stage's result, and a bisection in progress as far as the store holds its probes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BisectionResult {

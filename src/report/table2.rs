@@ -558,7 +558,7 @@ pub fn probes_table(report: &mut Report, r: &BisectionResult, name: &str) {
                 ),
                 fmt_num(a.max_bend_angle_deg, 1),
                 fmt_num(a.run_end_s, 3),
-                p.analysis.ending.short(),
+                p.why_stopped(),
             ]
         })
         .collect();

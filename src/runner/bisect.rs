@@ -566,6 +566,21 @@ mod tests {
     }
 
     #[test]
+    fn a_probe_the_guard_stopped_says_so_whatever_its_analysis_ending() {
+        let stopped = probe(
+            "failed",
+            Some(0.4),
+            Some("point 258 moved 0.261 h in one step"),
+        );
+        assert_eq!(stopped.analysis.ending, Ending::Duration);
+        assert_eq!(stopped.why_stopped(), "stopped by the guard");
+        assert_eq!(
+            probe("twirling", Some(-0.2), None).why_stopped(),
+            "its duration"
+        );
+    }
+
+    #[test]
     fn a_probe_side_is_its_outcome_or_the_sign_of_its_growth_rate() {
         let (by_outcome, by_rate) = (BisectDecide::Outcome, BisectDecide::GrowthRate);
         // An undecided run whose bend relaxes, or grows: no side by its outcome, one by its rate.
