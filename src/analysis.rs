@@ -1,7 +1,8 @@
 //! The analysis of a run's diagnostics (section 6 of the paper): its outcome (twirling,
 //! overwhirling, a steady whirl, or undecided), the motor frequency of Table 2 and Fig. 9 over
 //! the window "after the start-up and before big changes", the crankshaft rate, and the bend's
-//! growth rate whose sign marks the linear onset. Pure functions of the sampled columns
+//! growth rate whose sign marks the onset from the run's initial bend (the instability is
+//! subcritical, so that onset depends on the bend: docs/results/convergence.md). Pure functions of the sampled columns
 //! ([`crate::diagnostics::NAMES`]); the workflow stores an [`Analysis`] as a stage's result.
 
 use serde::{Deserialize, Deserializer, Serialize};

@@ -716,7 +716,7 @@ fn unfixed_signs(rates: &[Rate]) -> String {
 }
 
 /// The critical frequency: the bisection's bracket (when it has run) against the paper's, the
-/// bracket of the linear onset from the optional `onset` bisection (decided by the growth
+/// bracket of the onset from the initial bend by the optional `onset` bisection (decided by the growth
 /// rate's sign), and the theory (6.1) with the filament's radius and with the hydrodynamic
 /// radius the twirling cases measure (when one has run).
 fn critical(

@@ -121,10 +121,11 @@ pub enum BisectDecide {
     /// halves of the window have sigma's sign ([`crate::analysis::growth_sign`]); a probe whose
     /// window does not fix the sign, or without a rate (its run overwhirled before the window),
     /// is placed by its outcome where that is decided (twirling below, overwhirling or a steady
-    /// whirl above) and else stops the bisection. From a small bend
-    /// this brackets the linear onset of the whirl with runs of the window's length, where the
-    /// outcome near onset can take longer than 15 s to tell; the bifurcation is subcritical, so
-    /// the outcome's boundary from a given bend can lie below it.
+    /// whirl above) and else stops the bisection. This brackets the onset of the whirl from the
+    /// probes' initial bend with runs of the window's length, where the outcome near onset can
+    /// take longer than 15 s to tell; the bifurcation is subcritical, so that onset lies lower
+    /// from a larger bend (docs/results/convergence.md), and the outcome's boundary from a given
+    /// bend can lie below it.
     GrowthRate,
 }
 
