@@ -57,7 +57,7 @@ table2 bistability nonlinear pumping convergence table2-quick bistability-quick 
 	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
 
 # Table 2 first, then the cheap studies, then the long ones (nonlinear: eight runs side by side;
-# bistability: five branches of one warm-up, then a bisection, one probe after another): an
+# bistability: six branches of one warm-up, then a bisection, one probe after another): an
 # interrupted `make paper` has the most of the report soonest. Its report goes into
 # $(PAPER_REPORT).
 paper: fig8 table2 precision stability pumping nonlinear bistability report
