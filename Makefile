@@ -7,17 +7,18 @@ OUT ?= out
 
 STORE ?= whirl-store
 
-# `make paper JOBS=N`: each study's runs in N whirl processes at once, one solver thread each
-# (`whirl run --share` leaves to the others the runs they are computing, and waits for them
-# where stages below them are left), then one more pass for what they left. The solver uses at most 2 threads, so on more cores JOBS > 1 runs more
-# branches at once; a bisection, one probe after another, gets the other processes' cores for
-# the probes it may need next (either side of the one being run). JOBS=1 (the default): one
-# process.
+# `make paper JOBS=N`: the studies' runs in N whirl processes at once, one solver thread each
+# (`whirl run --share` leaves to the others the runs they are computing, goes on with the next
+# study, and waits for them where stages below them are left), then one more pass for what they
+# left. The solver uses at most 2 threads, so on more cores JOBS > 1 runs more branches at once;
+# a bisection, one probe after another, gets the other processes' cores for the probes it may
+# need next (either side of the one being run) once no study has anything certain left. JOBS=1
+# (the default): one process.
 JOBS ?= 1
 RUN_STUDY = $(if $(filter-out 1,$(JOBS)),for i in $$(seq $(JOBS)); do $(WHIRL) --store $(STORE) run --share --threads 1 $(1) & done; wait;) \
 	$(WHIRL) --store $(STORE) run $(1)
 
-.PHONY: build demo test slurm-test check fmt clippy fig8 precision precision-quick stability stability-quick schemas clean paper paper-quick report report-quick \
+.PHONY: build demo test slurm-test check fmt clippy fig8 precision precision-quick stability stability-quick schemas clean paper paper-runs paper-quick report report-quick \
 	table2 table2-quick bistability bistability-quick bistability-three-quarter nonlinear nonlinear-quick pumping pumping-quick \
 	convergence convergence-quick
 
@@ -56,11 +57,17 @@ table2 bistability nonlinear pumping convergence table2-quick bistability-quick 
 	$(call RUN_STUDY,studies/$@.toml)
 	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
 
-# Table 2 first, then the cheap studies, then the long ones (nonlinear: eight runs side by side;
-# bistability: six branches of one warm-up, then a bisection, one probe after another): an
-# interrupted `make paper` has the most of the report soonest. Its report goes into
+# The paper's studies' runs in one `whirl run` per process (JOBS of them): each takes what is
+# certain in any study before it waits for another's, so both cores stay busy while a
+# bisection runs one probe after another. Table 2 first, then the cheap studies, then the long
+# ones: an interrupted `make paper` has the most of the report soonest. Its report goes into
 # $(PAPER_REPORT).
-paper: fig8 table2 precision stability pumping nonlinear bistability report
+PAPER_RUNS := studies/table2.toml studies/precision.toml studies/stability.toml studies/pumping.toml \
+	studies/nonlinear.toml studies/bistability.toml
+paper: fig8 paper-runs report
+
+paper-runs: build
+	$(call RUN_STUDY,$(PAPER_RUNS))
 
 paper-quick: fig8 table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick precision-quick stability-quick report-quick
 

@@ -662,6 +662,80 @@ fn share_computes_the_rest_then_waits_for_a_held_run_its_stages_need_and_takes_i
     assert!(plan(&d.store(), &study).iter().all(|r| r.2 == "done"));
 }
 
+/// With several studies, a `--share` process whose first study has only a run another process
+/// holds (and the stage below it) left goes on with the next study before it waits, so that
+/// `make paper JOBS=2` keeps both cores busy while one process runs a long stage; then it comes
+/// back and finishes the first once the run is let go.
+#[test]
+fn share_over_several_studies_computes_the_next_before_waiting_for_the_first() {
+    let d = Dir::new("share-studies");
+    let first = d.study(STUDY);
+    let second = first.with_file_name("other.toml");
+    std::fs::write(
+        &second,
+        STUDY
+            .replace("name = \"small\"", "name = \"other\"")
+            .replace("motor_force_dyne = 2.3e-12", "motor_force_dyne = 2.4e-12"),
+    )
+    .unwrap();
+    let (f, g) = (first.to_str().unwrap(), second.to_str().unwrap());
+    assert_eq!(run_steps(&d.store(), &[f, "--stage", "bent"]), 200);
+    let key = key_of(&plan(&d.store(), &first), "after[bend_per_nm=0.002]");
+    let store = Store::open_existing(d.store()).unwrap();
+    let held = store.lock(&key, &Default::default()).unwrap();
+    let mut sharing = Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .arg("--store")
+        .arg(d.store())
+        .args(["run", "--share", "--threads", "1", f, g])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let all_done = |study: &Path| plan(&d.store(), study).iter().all(|r| r.2 == "done");
+    let start = std::time::Instant::now();
+    while !all_done(&second) {
+        assert!(
+            sharing.try_wait().unwrap().is_none(),
+            "the sharing run ended before the second study was done"
+        );
+        assert!(
+            start.elapsed().as_secs() < 300,
+            "the second study never got done while the first's run was held"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    // The second study done, the process waits for the first's held run.
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    assert!(sharing.try_wait().unwrap().is_none(), "it waits");
+    let state = |node: &str| {
+        plan(&d.store(), &first)
+            .into_iter()
+            .find(|r| r.0 == node)
+            .map(|r| r.2)
+            .unwrap()
+    };
+    assert_eq!(state("after[bend_per_nm=0.002]"), "missing");
+    held.release().unwrap();
+    let out = sharing.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = text.lines().find(|l| l.starts_with("whirl run:")).unwrap();
+    assert!(
+        !summary.contains("left to the other whirl processes"),
+        "{summary}"
+    );
+    assert!(all_done(&first) && all_done(&second));
+    // `--stage` names a stage of one study.
+    let out = whirl(&d.store(), &["run", f, g, "--stage", "bent"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--stage names a stage of one study"), "{err}");
+}
+
 /// A bisection by the growth rate on a small filament whose ends (1e-13 and 5e-11 dyne) relax
 /// and grow within 1000 steps, as does its first midpoint, each with both halves of its window
 /// of its sign; and a run stage at that midpoint, `MID`: the probe's key, which the test holds.

@@ -12,12 +12,14 @@ use crate::store::{Lookup, Store};
 use crate::study::Task;
 use crate::Error;
 
-/// `whirl run STUDY`.
+/// `whirl run STUDY...`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// The study file.
-    pub study: PathBuf,
-    /// Compute only this stage (all its branches) and what it needs.
+    /// The study files, computed in this order (with `--share`, a study whose remaining runs
+    /// are other processes' is left for the next, and come back to).
+    #[arg(required = true, value_name = "STUDY")]
+    pub studies: Vec<PathBuf>,
+    /// Compute only this stage (all its branches) and what it needs (one study only).
     #[arg(long, value_name = "ID")]
     pub stage: Option<String>,
     /// With `--stage`: compute only its branch N (0-based, in the order `whirl plan` lists the
@@ -26,10 +28,12 @@ pub struct RunArgs {
     pub branch: Option<usize>,
     /// Leave the runs another whirl process is computing (their trajectories locked) to it and
     /// compute the rest, then wait for those runs where stages below them are left, and compute
-    /// those: start `whirl run --share --threads 1 STUDY` once per core to run that many
-    /// branches at once; a last `whirl run STUDY` then computes what they left (`make JOBS=N`). When nothing else is left, a bisection whose next probe
-    /// another process computes gets this one's core for the probes it may need after it
-    /// (either side of the awaited one), so two processes bisect faster than one.
+    /// those: start `whirl run --share --threads 1 STUDY...` once per core to run that many
+    /// branches at once; a last `whirl run STUDY...` then computes what they left (`make
+    /// JOBS=N`). With several studies, what is certain in any of them comes first; then a
+    /// bisection whose next probe another process computes gets this one's core for the
+    /// probes it may need after it (either side of the awaited one), so two processes bisect
+    /// faster than one; only then does the process wait.
     #[arg(long)]
     pub share: bool,
     #[command(flatten)]
@@ -79,7 +83,18 @@ pub struct SchemaArgs {
 
 /// Runs `whirl run`.
 pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
-    let study = load(&args.study)?;
+    if args.stage.is_some() && args.studies.len() > 1 {
+        return Err(Error::Input(format!(
+            "--stage names a stage of one study, and {} studies were given; run each study's stage with its own `whirl run STUDY --stage ID`",
+            args.studies.len()
+        )));
+    }
+    let studies = args
+        .studies
+        .iter()
+        .map(|path| load(path))
+        .collect::<Result<Vec<_>, Error>>()?;
+    let study = &studies[0];
     let targets = match &args.stage {
         Some(s) => study.stage_nodes(s)?,
         None => Vec::new(),
@@ -183,7 +198,12 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
     crate::store::provenance::set_threads(runner.threads);
     runner.share = args.share;
     // A guard stop lets the rest of the study go on: its summary, then its error (exit 1).
-    let outcome = runner.run(&study, &targets);
+    let runs: Vec<(&crate::study::Study, &[usize])> = studies
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s, if i == 0 { &targets[..] } else { &[][..] }))
+        .collect();
+    let outcome = runner.run_studies(&runs);
     if matches!(outcome, Err(ref e) if !matches!(e, Error::Step(_))) {
         return outcome;
     }
@@ -206,7 +226,11 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
         stops += &format!(
             "; {} stages left to the other whirl processes computing them (--share; run `whirl run {}` again when they finish): {}",
             runner.busy.len(),
-            args.study.display(),
+            args.studies
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(" "),
             runner.busy.join(", ")
         );
     }

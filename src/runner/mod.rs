@@ -200,24 +200,72 @@ impl<'a> Runner<'a> {
     /// ([`Event::Stopped`], [`Runner::stopped`]), the nodes below it are left out
     /// ([`Runner::blocked`], with a warning each), and the other nodes are computed.
     pub fn run(&mut self, study: &Study, targets: &[usize]) -> Result<(), Error> {
-        let all: Vec<usize> = (0..study.nodes.len()).collect();
-        let order = study.closure(if targets.is_empty() { &all } else { targets });
-        let mut pass = Pass::new(study.nodes.len());
+        self.run_studies(&[(study, targets)])
+    }
+
+    /// [`Runner::run`] over several studies, each with its targets. With `share`, every pass
+    /// first computes what is certain in each study in turn, then gives the bisections left
+    /// to other processes this one's core ([`Runner::speculate_on_left_bisections`]), and
+    /// only then waits for another process: a process whose study has only another's runs left
+    /// goes on with the next study instead of idling (`make paper JOBS=2`). [`Runner::busy`]
+    /// names a node left to another process as `study: node` when there are several studies.
+    pub fn run_studies(&mut self, studies: &[(&Study, &[usize])]) -> Result<(), Error> {
+        let orders: Vec<Vec<usize>> = studies
+            .iter()
+            .map(|(study, targets)| {
+                let all: Vec<usize> = (0..study.nodes.len()).collect();
+                study.closure(if targets.is_empty() { &all } else { targets })
+            })
+            .collect();
+        let mut passes: Vec<Pass> = studies
+            .iter()
+            .map(|(study, _)| Pass::new(study.nodes.len()))
+            .collect();
+        let mut busy: Vec<Vec<String>> = vec![Vec::new(); studies.len()];
+        let mut open: Vec<usize> = (0..studies.len()).collect();
         loop {
-            pass.waiting = false;
-            self.compute_in_order(study, &order, &mut pass)?;
+            for &s in &open {
+                passes[s].waiting = false;
+                self.compute_in_order(studies[s].0, &orders[s], &mut passes[s])?;
+                busy[s] = std::mem::take(&mut self.busy);
+            }
             if !self.share {
                 break;
             }
-            self.speculate_on_left_bisections(study, &order, &mut pass.outputs)?;
+            for &s in &open {
+                self.busy = std::mem::take(&mut busy[s]);
+                self.speculate_on_left_bisections(
+                    studies[s].0,
+                    &orders[s],
+                    &mut passes[s].outputs,
+                )?;
+                busy[s] = std::mem::take(&mut self.busy);
+            }
             // Stages left because an input they need is another process's: wait for it, then
             // take what it leaves (with two processes, the branches of a shared warm-up).
-            if !pass.waiting {
+            open.retain(|&s| passes[s].waiting);
+            if open.is_empty() {
                 break;
             }
-            let waits_for = self.busy.join(", ");
-            self.wait_for_held(&pass, &waits_for)?;
+            let held: Vec<std::path::PathBuf> = open
+                .iter()
+                .flat_map(|&s| passes[s].held.iter().cloned())
+                .collect();
+            let waits_for: Vec<&str> = open
+                .iter()
+                .flat_map(|&s| busy[s].iter().map(String::as_str))
+                .collect();
+            self.wait_for_held(&held, &waits_for.join(", "))?;
         }
+        self.busy = if studies.len() == 1 {
+            busy.concat()
+        } else {
+            studies
+                .iter()
+                .zip(&busy)
+                .flat_map(|((study, _), ids)| ids.iter().map(|id| format!("{}: {id}", study.name)))
+                .collect()
+        };
         self.failed.take().map_or(Ok(()), Err)
     }
 }

@@ -29,7 +29,7 @@ pub(super) struct Pass {
     /// Why a node without an output has none, for the messages of the nodes below it.
     missing: Vec<Option<&'static str>>,
     /// The lock files of the nodes the last pass left to other processes.
-    held: Vec<std::path::PathBuf>,
+    pub(super) held: Vec<std::path::PathBuf>,
     /// Whether the last pass left a node because an input it needs is another process's.
     pub(super) waiting: bool,
 }
@@ -173,17 +173,21 @@ impl Runner<'_> {
         }
     }
 
-    /// Waits, with `share`, until one of the locks `pass` found held (by other live processes)
-    /// is released or goes stale, polling every [`SHARE_POLL`]; returns
-    /// [`Error::InterruptedWaiting`] on a stop request.
-    pub(super) fn wait_for_held(&mut self, pass: &Pass, waits_for: &str) -> Result<(), Error> {
+    /// Waits, with `share`, until one of the locks `held` (found held by other live processes
+    /// in the last passes, [`Pass::held`]) is released or goes stale, polling every
+    /// [`SHARE_POLL`]; returns [`Error::InterruptedWaiting`] on a stop request.
+    pub(super) fn wait_for_held(
+        &mut self,
+        held: &[std::path::PathBuf],
+        waits_for: &str,
+    ) -> Result<(), Error> {
         let still_held = |path: &std::path::PathBuf| {
             matches!(
                 crate::store::lock::status(path, LockOptions::default().stale_after),
                 Ok(LockStatus::Held(_))
             )
         };
-        while !pass.held.is_empty() && pass.held.iter().all(still_held) {
+        while !held.is_empty() && held.iter().all(still_held) {
             for _ in 0..SHARE_POLL_SLICES {
                 if let Some(signal) = crate::interrupt::requested() {
                     return Err(Error::InterruptedWaiting {
