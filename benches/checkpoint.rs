@@ -10,10 +10,10 @@
 //! Run with `cargo bench --profile dev --bench checkpoint` (the optimised dev profile, which the
 //! other commands' timings use too); the store goes into a temporary folder.
 
-use whirl::model::Model;
-use whirl::scene::Scene;
-use whirl::stages::{checkpoint_to_state, state_to_checkpoint, StateAttrs};
+use whirl::physics::model::Model;
+use whirl::physics::scene::Scene;
 use whirl::store::{read_checkpoint, Store};
+use whirl::workflow::stages::{checkpoint_to_state, state_to_checkpoint, StateAttrs};
 
 const REPETITIONS: usize = 15;
 

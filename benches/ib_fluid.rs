@@ -9,12 +9,12 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use rustfft::num_complex::Complex;
-use whirl::fluid::{Fft3, FluidParams, FluidSolver, Precision};
-use whirl::ib::{Footprint, Grid, Stencils};
-use whirl::lattice::{Lattice, LatticeParams};
-use whirl::model::Model;
-use whirl::scene::Scene;
-use whirl::units::nm;
+use whirl::physics::fluid::{Fft3, FluidParams, FluidSolver, Precision};
+use whirl::physics::ib::{Footprint, Grid, Stencils};
+use whirl::physics::lattice::{Lattice, LatticeParams};
+use whirl::physics::model::Model;
+use whirl::physics::scene::Scene;
+use whirl::physics::units::nm;
 
 const REPETITIONS: usize = 50;
 

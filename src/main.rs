@@ -1,6 +1,6 @@
 //! The `whirl` binary: parse the command line, run it, map errors to exit codes
 //! (0 success, 1 a failed computation, 2 bad input, 3 interrupted by a signal after saving a
-//! checkpoint: rerun to continue; see [`whirl::error`]).
+//! checkpoint: rerun to continue; see [`whirl::workflow::error`]).
 
 use clap::Parser;
 

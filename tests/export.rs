@@ -157,7 +157,10 @@ fn export_writes_what_vtk_reads_and_only_reads_the_store() {
         .iter()
         .map(|b| {
             let node = b["node"].as_str().unwrap();
-            (b, vtk.join(whirl::export::branch_folder(node, "spin")))
+            (
+                b,
+                vtk.join(whirl::output::export::branch_folder(node, "spin")),
+            )
         })
         .chain(short.iter().map(|b| (b, vtk_short.clone())))
     {
@@ -352,7 +355,10 @@ fn the_python_example_reads_what_whirl_show_reports() {
                 (&c["first_point_nm"], x[0]),
                 (&c["last_point_nm"], x[x.len() - 1]),
             ] {
-                let want: Vec<f64> = want.iter().map(|&v| whirl::units::to_nm(v)).collect();
+                let want: Vec<f64> = want
+                    .iter()
+                    .map(|&v| whirl::physics::units::to_nm(v))
+                    .collect();
                 assert_eq!(got, &json!(want), "{}", b["node"]);
             }
         }

@@ -6,7 +6,7 @@
 //! the keys of the stages below it are made of.
 //!
 //! A refactor that keeps the bits passes. A change of the numbers fails, and then `SOLVER_VERSION`
-//! (src/runner/keys.rs; for a change confined to an implicit integrator, its `Integrator::revision`)
+//! (src/workflow/runner/keys.rs; for a change confined to an implicit integrator, its `Integrator::revision`)
 //! must be bumped, so that stores do not mix the old and the new numbers under the same keys,
 //! together with [`GOLDEN`] (and [`PINNED_SOLVER_VERSION`]) here, in the same commit.
 //!
@@ -17,12 +17,12 @@
 
 mod support;
 
-use whirl::elastic::SpringLaw;
-use whirl::fluid::Precision;
-use whirl::integrator::Integrator;
-use whirl::model::Model;
-use whirl::scene::Scene;
-use whirl::stages::{state_to_checkpoint, StateAttrs};
+use whirl::physics::elastic::SpringLaw;
+use whirl::physics::fluid::Precision;
+use whirl::physics::integrator::Integrator;
+use whirl::physics::model::Model;
+use whirl::physics::scene::Scene;
+use whirl::workflow::stages::{state_to_checkpoint, StateAttrs};
 
 /// The steps run from the initial (bent) state: enough for every force and the fluid velocity to
 /// be nonzero and to feed back into the positions.
@@ -185,12 +185,12 @@ fn check(path: &str) {
         one,
         digest(&scene, 2),
         "`{path}`: 1 and 2 threads differ: the solver must be bitwise independent of its \
-         thread count (src/pool.rs); this is a bug, not a change of the numbers"
+         thread count (src/physics/pool.rs); this is a bug, not a change of the numbers"
     );
     assert!(
         one == pinned,
         "the numbers of `{path}` changed: its content digest after {STEPS} steps is now {one}, \
-         pinned {pinned}.\nIf the change is meant, bump SOLVER_VERSION in src/runner/keys.rs (stores \
+         pinned {pinned}.\nIf the change is meant, bump SOLVER_VERSION in src/workflow/runner/keys.rs (stores \
          would otherwise mix old and new numbers under the same keys; for a change confined \
          to an implicit integrator, its `Integrator::revision` instead) and, in the same commit, \
          set the digest of `{path}` (and of every other path that changed: run `cargo test \
@@ -202,7 +202,7 @@ fn check(path: &str) {
 #[test]
 fn the_pins_are_of_this_solver_version_and_each_path_is_its_own() {
     assert_eq!(
-        whirl::runner::SOLVER_VERSION,
+        whirl::workflow::runner::SOLVER_VERSION,
         PINNED_SOLVER_VERSION,
         "SOLVER_VERSION changed: update GOLDEN in tests/golden.rs to the new numbers (the failing \
          golden tests print them) and PINNED_SOLVER_VERSION to it, in the same commit"

@@ -3,10 +3,10 @@
 
 use std::f64::consts::PI;
 
-use whirl::fluid::{divergence, upwind_advection, FluidParams, FluidSolver, Precision};
-use whirl::ib::{Grid, Stencils};
-use whirl::model::Model;
-use whirl::scene::Scene;
+use whirl::physics::fluid::{divergence, upwind_advection, FluidParams, FluidSolver, Precision};
+use whirl::physics::ib::{Grid, Stencils};
+use whirl::physics::model::Model;
+use whirl::physics::scene::Scene;
 
 mod support;
 

@@ -4,12 +4,12 @@
 
 mod support;
 
-use whirl::integrator::Integrator;
-use whirl::lattice::LatticeParams;
-use whirl::model::{Model, State};
-use whirl::scene::Scene;
-use whirl::stability;
-use whirl::stages;
+use whirl::physics::integrator::Integrator;
+use whirl::physics::lattice::LatticeParams;
+use whirl::physics::model::{Model, State};
+use whirl::physics::scene::Scene;
+use whirl::physics::stability;
+use whirl::workflow::stages;
 
 /// A short filament (120 subunits, 56 nm; motor 24 subunits) in a 230 nm box on a 32^3 grid
 /// (the paper's h), steady Stokes.
@@ -297,7 +297,7 @@ fn ros2_refuses_a_scene_with_inertia() {
 #[test]
 fn ros2_moves_markers_with_the_flow() {
     let with_markers = |integrator| Scene {
-        markers: Some(whirl::scene::MarkerParams {
+        markers: Some(whirl::physics::scene::MarkerParams {
             radius_nm: 20.0,
             around: 4,
             along: 3,

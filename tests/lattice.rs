@@ -2,7 +2,7 @@
 //! points 0..N are the outer layer's subunits from the base, N..2N the inner layer's, and the
 //! motor part is the first `motor_subunits` of each layer.
 
-use whirl::lattice::{Lattice, LatticeParams, Layer};
+use whirl::physics::lattice::{Lattice, LatticeParams, Layer};
 
 #[test]
 fn points_are_numbered_outer_layer_then_inner_layer_from_the_base() {

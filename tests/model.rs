@@ -3,14 +3,14 @@
 
 mod support;
 
-use whirl::diagnostics;
-use whirl::elastic::elastic_energy;
-use whirl::fluid::{FluidParams, FluidSolver};
-use whirl::ib::Stencils;
-use whirl::lattice::LatticeParams;
-use whirl::model::{Model, State};
-use whirl::scene::Scene;
-use whirl::stability;
+use whirl::physics::diagnostics;
+use whirl::physics::elastic::elastic_energy;
+use whirl::physics::fluid::{FluidParams, FluidSolver};
+use whirl::physics::ib::Stencils;
+use whirl::physics::lattice::LatticeParams;
+use whirl::physics::model::{Model, State};
+use whirl::physics::scene::Scene;
+use whirl::physics::stability;
 
 /// A short filament (120 subunits, 56 nm; motor 24 subunits) in a 230 nm box on a 32^3 grid:
 /// the paper's mesh width h = 7.1875 nm, at a fraction of the cost.
@@ -171,7 +171,7 @@ fn rigid_rotation_gives_the_hydrodynamic_radius() {
             dt: 0.0,
             inertia: false,
             advection: false,
-            precision: whirl::fluid::Precision::Double,
+            precision: whirl::physics::fluid::Precision::Double,
         },
     )
     .unwrap();
@@ -313,7 +313,7 @@ fn markers_are_carried_by_the_flow_around_the_turning_filament() {
     let scene = Scene {
         initial_bend_per_nm: 0.0,
         motor_force_dyne: 2e-11,
-        markers: Some(whirl::scene::MarkerParams {
+        markers: Some(whirl::physics::scene::MarkerParams {
             radius_nm: 20.0,
             around: 8,
             along: 1,
@@ -321,7 +321,7 @@ fn markers_are_carried_by_the_flow_around_the_turning_filament() {
         ..small_scene()
     };
     let far = Scene {
-        markers: Some(whirl::scene::MarkerParams {
+        markers: Some(whirl::physics::scene::MarkerParams {
             radius_nm: 60.0,
             around: 8,
             along: 1,
@@ -340,7 +340,7 @@ fn markers_are_carried_by_the_flow_around_the_turning_filament() {
         start
             .iter()
             .zip(&end)
-            .map(|(a, b)| whirl::diagnostics::unwrap_angle(0.0, angle(b) - angle(a)))
+            .map(|(a, b)| whirl::physics::diagnostics::unwrap_angle(0.0, angle(b) - angle(a)))
             .sum::<f64>()
             / 8.0
     };

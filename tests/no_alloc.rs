@@ -10,11 +10,11 @@ use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 mod support;
 
-use whirl::fluid::{FluidSolver, Precision};
-use whirl::ib::{Grid, Stencils};
-use whirl::integrator::Integrator;
-use whirl::model::Model;
-use whirl::scene::Scene;
+use whirl::physics::fluid::{FluidSolver, Precision};
+use whirl::physics::ib::{Grid, Stencils};
+use whirl::physics::integrator::Integrator;
+use whirl::physics::model::Model;
+use whirl::physics::scene::Scene;
 
 struct Counting;
 
@@ -107,7 +107,7 @@ fn transfer_and_solve_allocate_nothing() {
     stencils.update(&positions);
     for (inertia, advection) in support::SCHEMES {
         for precision in [Precision::Double, Precision::Single] {
-            let params = whirl::fluid::FluidParams {
+            let params = whirl::physics::fluid::FluidParams {
                 precision,
                 ..support::paper_fluid(inertia, advection)
             };

@@ -3,10 +3,10 @@
 //! series well inside every other bound, so that moving one threshold (10 degrees, half the
 //! initial bend, 45 degrees, 10 %, a tip height of 0) changes exactly the outcome asserted.
 
-use whirl::analysis::{classify, Outcome};
-use whirl::stages::{analyze, series_names};
+use whirl::physics::analysis::{classify, Outcome};
 use whirl::store::TimeSeries;
-use whirl::study::{Ending, RunEnd, UntilDecided};
+use whirl::workflow::stages::{analyze, series_names};
+use whirl::workflow::study::{Ending, RunEnd, UntilDecided};
 
 /// A tip well above the motor at every sample.
 const HIGH: f64 = 50.0;

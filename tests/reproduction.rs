@@ -10,8 +10,8 @@ use std::process::{Command, Stdio};
 
 use serde_json::Value;
 use support::{run_steps as run, whirl, Dir};
+use whirl::physics::units::value_text;
 use whirl::store::{Key, Lookup, Store};
-use whirl::units::value_text;
 
 /// A study file of the repository.
 fn study(name: &str) -> PathBuf {
@@ -520,7 +520,7 @@ fn nonlinear_quick_the_exp_law_delays_overwhirling() {
 
 /// Pumping quick (c = 7e-12 dyne, just past onset): the markers on six rings around the
 /// filament are carried along its axis while the bend grows, and the analysis measures the mean
-/// flow (src/flow.rs). What is asserted is what we measured (docs/results/explicit-runs.md):
+/// flow (src/physics/flow.rs). What is asserted is what we measured (docs/results/explicit-runs.md):
 /// in a band around the whirling free part (25 to 90 nm from the axis) the fluid flows toward
 /// the free end (the paper's Fig. 12), while the markers, 30 nm from the axis, drift the other
 /// way beside the free end: the rings beside the

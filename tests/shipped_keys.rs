@@ -12,16 +12,16 @@ mod support;
 
 use std::path::Path;
 
-use whirl::runner::Runner;
 use whirl::store::Store;
-use whirl::study::StageKind;
+use whirl::workflow::runner::Runner;
+use whirl::workflow::study::StageKind;
 
 /// The pinned list: one line per node with a computable key, `study node key`.
 const PINNED: &str = "tests/keys/shipped.txt";
 
 /// Every computable key of `study_file`, as lines of [`PINNED`].
 fn keys_of(store: &Store, study_file: &Path) -> Vec<String> {
-    let study = whirl::study::load(study_file).unwrap();
+    let study = whirl::workflow::study::load(study_file).unwrap();
     let lattices: Vec<usize> = (0..study.nodes.len())
         .filter(|&i| study.nodes[i].kind() == StageKind::Lattice)
         .collect();

@@ -172,7 +172,7 @@ fn sigterm_then_sigusr1_save_checkpoints_and_the_rerun_ends_bit_for_bit() {
     ];
     let mut steps_seen = vec![0];
     for signal in [libc::SIGTERM, libc::SIGUSR1, libc::SIGINT] {
-        let name = whirl::interrupt::signal_name(signal);
+        let name = whirl::workflow::interrupt::signal_name(signal);
         let stopped = signalled(&args, signal);
         assert_eq!(stopped.code, Some(3), "{name}: {}", stopped.stderr);
         assert!(

@@ -2,11 +2,11 @@
 //! estimate) or runs with bounded energy, or the guard stops it with a message naming what
 //! tripped, where and what to change.
 
-use whirl::elastic::{elastic_energy, SpringLaw};
-use whirl::lattice::LatticeParams;
-use whirl::model::{Model, State, StepError, Tripped};
-use whirl::scene::{MarkerParams, Scene};
-use whirl::stability;
+use whirl::physics::elastic::{elastic_energy, SpringLaw};
+use whirl::physics::lattice::LatticeParams;
+use whirl::physics::model::{Model, State, StepError, Tripped};
+use whirl::physics::scene::{MarkerParams, Scene};
+use whirl::physics::stability;
 
 /// The small scene of tests/model.rs (32^3, a 56 nm filament, h = 7.1875 nm) in steady Stokes.
 fn small_scene() -> Scene {
@@ -238,7 +238,7 @@ fn fast_fluid_at_a_large_density_trips_the_advective_cfl_check() {
     };
     eprintln!("rho 1e8: {err}");
     assert!(
-        cell[1] < 8 && cfl > 1.5 && limit_h == whirl::model::MAX_CFL,
+        cell[1] < 8 && cfl > 1.5 && limit_h == whirl::physics::model::MAX_CFL,
         "{err}"
     );
     let text = err.to_string();
@@ -325,7 +325,7 @@ kind = "perturb"
 from = "filament"
 bend_per_nm = 0.1
 "#;
-    let err = whirl::study::parse(std::path::Path::new("fold.toml"), study).unwrap_err();
+    let err = whirl::workflow::study::parse(std::path::Path::new("fold.toml"), study).unwrap_err();
     let text = err.to_string();
     assert!(
         text.contains("stage `bent`")
@@ -334,7 +334,7 @@ bend_per_nm = 0.1
             && err.line == 21,
         "{text}"
     );
-    whirl::study::parse(
+    whirl::workflow::study::parse(
         std::path::Path::new("fold.toml"),
         &study.replace("bend_per_nm = 0.1", "bend_per_nm = 0.02"),
     )

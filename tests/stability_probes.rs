@@ -9,8 +9,8 @@ use std::path::Path;
 
 use support::{whirl, Dir};
 
-use whirl::model::Model;
-use whirl::stability;
+use whirl::physics::model::Model;
+use whirl::physics::stability;
 use whirl::store::Store;
 
 /// The small scene (32^3, a 56 nm filament, steady Stokes, bent, the motor on); `{DT}` is
@@ -71,12 +71,14 @@ fn a_probe_below_the_estimate_runs_one_twice_above_is_stopped_and_the_report_sho
     // The estimate at the scene's initial state, as the runner computes it at the start.
     let d = Dir::new("stability-probes");
     let draft = d.study(&PROBES.replace("{DT}", "5e-6").replace("{DURATION}", "1e-4"));
-    let scene = whirl::study::load(&draft).unwrap().nodes[1].scene.clone();
+    let scene = whirl::workflow::study::load(&draft).unwrap().nodes[1]
+        .scene
+        .clone();
     let model = Model::new(&scene).unwrap();
     let est = stability::estimate(
         &model,
         &model.initial_state(),
-        whirl::runner::STABILITY_ITERATIONS,
+        whirl::workflow::runner::STABILITY_ITERATIONS,
     )
     .unwrap();
     let limit = est.max_stable_dt_s;
@@ -138,9 +140,9 @@ fn a_probe_below_the_estimate_runs_one_twice_above_is_stopped_and_the_report_sho
     let s = Store::open_existing(&store).unwrap();
     let traj = s.trajectory(&stopped["key"].as_str().unwrap().parse().unwrap());
     let cp = traj.load(stop_step).unwrap();
-    let stop = whirl::stages::StopAttrs::of(&cp).expect("the stop is recorded");
+    let stop = whirl::workflow::stages::StopAttrs::of(&cp).expect("the stop is recorded");
     assert_eq!((stop.target_step, stop.check.as_str()), (100, "fast_point"));
-    let recorded = whirl::stages::StabilityAttrs::of(&traj.load(0).unwrap()).unwrap();
+    let recorded = whirl::workflow::stages::StabilityAttrs::of(&traj.load(0).unwrap()).unwrap();
     assert!(
         (recorded.max_stable_dt_s / limit - 1.0).abs() < 1e-12,
         "{} vs {limit}",

@@ -9,8 +9,8 @@ use std::process::Command;
 
 use support::{run_steps, snapshot, whirl, Dir};
 
+use whirl::physics::units::value_text;
 use whirl::store::{Key, Store};
-use whirl::units::value_text;
 
 /// A small study (32^3 grid, a 56 nm filament, the paper's scheme with inertia, so checkpoints
 /// hold the fluid velocity): a warm-up, two bend branches, runs and analyses.
@@ -784,7 +784,7 @@ fn checkpoints_match_the_committed_layout_schema() {
     )
     .unwrap();
     assert!(
-        committed == whirl::stages::checkpoint_schema_text(),
+        committed == whirl::workflow::stages::checkpoint_schema_text(),
         "schemas/checkpoint.schema.json is out of date: run `make schemas`"
     );
     let d = Dir::new("layout");
@@ -807,7 +807,7 @@ fn checkpoints_match_the_committed_layout_schema() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(meta).unwrap()).unwrap();
     let attrs = &json["attributes"];
-    let parsed: whirl::stages::CheckpointAttributes =
+    let parsed: whirl::workflow::stages::CheckpointAttributes =
         serde_json::from_value(attrs.clone()).expect("the attributes follow the schema's type");
     assert_eq!(
         &serde_json::to_value(&parsed).unwrap(),

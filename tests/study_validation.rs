@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use whirl::study::{self, At, RunTask, Task};
+use whirl::workflow::study::{self, At, RunTask, Task};
 
 const GOOD: &str = r#"
 version = 1
@@ -414,7 +414,7 @@ fn the_precision_and_stability_studies_are_well_formed_ladders() {
             assert!(n.scene.allow_unstable_dt, "{name}: `{}` is a probe", n.id);
             let first = &s.nodes[s.nodes_of(&n.stage)[0]].scene;
             assert_eq!(
-                whirl::scene::Scene {
+                whirl::physics::scene::Scene {
                     dt_s: first.dt_s,
                     ..n.scene.clone()
                 },

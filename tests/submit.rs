@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use support::Dir;
-use whirl::slurm::shell_quote;
+use whirl::workflow::slurm::shell_quote;
 
 /// A tiny study (the 16^3 scene of `support::tiny_scene`, steady Stokes): a lattice, a 200-step
 /// warm-up, a bend sweep of two branches, a run and an analysis per branch.

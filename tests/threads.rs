@@ -3,10 +3,10 @@
 
 mod support;
 
-use whirl::fluid::{FluidParams, FluidSolver, Precision};
-use whirl::ib::{Footprint, Grid, Stencils};
-use whirl::model::Model;
-use whirl::scene::Scene;
+use whirl::physics::fluid::{FluidParams, FluidSolver, Precision};
+use whirl::physics::ib::{Footprint, Grid, Stencils};
+use whirl::physics::model::Model;
+use whirl::physics::scene::Scene;
 
 /// Every scheme in both precisions.
 fn schemes_and_precisions() -> impl Iterator<Item = ((bool, bool), Precision)> {

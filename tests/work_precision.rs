@@ -10,8 +10,8 @@ use std::path::Path;
 
 use support::{whirl, Dir};
 
-use whirl::report::precision::{ladders, LadderResult};
-use whirl::report::StudyView;
+use whirl::output::report::precision::{ladders, LadderResult};
+use whirl::output::report::StudyView;
 use whirl::store::Store;
 
 /// The small scene (32^3 in a 230 nm box, a 56 nm filament) in steady Stokes, 2 ms of simulated
@@ -144,7 +144,7 @@ fn text(out: &std::process::Output) -> String {
 
 fn measured(store: &Path, study: &Path) -> Vec<LadderResult> {
     let store = Store::open_existing(store).unwrap();
-    let study = whirl::study::load(study).unwrap();
+    let study = whirl::workflow::study::load(study).unwrap();
     let view = StudyView::new(&store, &study).unwrap();
     let (found, missing) = ladders(&view).unwrap();
     assert!(missing.is_empty(), "{missing:?}");
@@ -215,7 +215,7 @@ fn a_dt_ladder_in_stokes_converges_at_first_order_and_the_report_shows_it() {
 
     // The rungs sample at the same times, so the analyses compare like with like.
     let s = Store::open_existing(&store).unwrap();
-    let st = whirl::study::load(&study).unwrap();
+    let st = whirl::workflow::study::load(&study).unwrap();
     let view = StudyView::new(&s, &st).unwrap();
     let times: Vec<Vec<f64>> = view
         .nodes("relax_dt")

@@ -11,11 +11,11 @@ use std::time::Instant;
 use clap::Args;
 use rustfft::num_complex::Complex;
 
-use crate::fluid::{Fft3, FluidSolver, Precision};
-use crate::ib::Stencils;
-use crate::integrator::Integrator;
-use crate::model::Model;
-use crate::scene::Scene;
+use crate::physics::fluid::{Fft3, FluidSolver, Precision};
+use crate::physics::ib::Stencils;
+use crate::physics::integrator::Integrator;
+use crate::physics::model::Model;
+use crate::physics::scene::Scene;
 use crate::Error;
 
 /// Arguments of `whirl bench`.

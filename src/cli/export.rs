@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use crate::cli::{load, StoreArgs};
-use crate::report::StudyView;
+use crate::output::report::StudyView;
 use crate::store::Store;
 use crate::Error;
 
@@ -29,7 +29,7 @@ pub fn export(args: ExportArgs, store: &StoreArgs) -> Result<(), Error> {
     study.stage_nodes(&args.stage)?;
     let store = Store::open_existing(&store.store)?;
     let view = StudyView::new(&store, &study)?;
-    let branches = crate::export::export_vtk(&view, &args.stage, &args.vtk)?;
+    let branches = crate::output::export::export_vtk(&view, &args.stage, &args.vtk)?;
     for b in &branches {
         println!(
             "{}: {} checkpoints -> {}{}",

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::study::Study;
+use crate::workflow::study::Study;
 use crate::Error;
 
 /// Where the store is: `--store DIR`, else `WHIRL_STORE`, else `./whirl-store`.
@@ -34,7 +34,7 @@ pub struct StoreArgs {
 
 /// Reads and validates a study file (an input error, exit code 2, if it is not valid).
 pub(crate) fn load(path: &Path) -> Result<Study, Error> {
-    crate::study::load(path).map_err(|e| Error::Input(e.to_string()))
+    crate::workflow::study::load(path).map_err(|e| Error::Input(e.to_string()))
 }
 
 /// `--threads N` (or `WHIRL_THREADS`): the fluid solve's threads, shared by the commands that
@@ -51,7 +51,7 @@ impl ThreadsArg {
     /// The thread count to use.
     pub fn get(&self) -> usize {
         self.threads
-            .unwrap_or_else(crate::pool::default_threads)
+            .unwrap_or_else(crate::physics::pool::default_threads)
             .clamp(1, 2)
     }
 }

@@ -6,10 +6,12 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use serde::Serialize;
 
-use crate::elastic::moduli::{critical_frequencies, measure, EnergyFit, Moduli, ModuliParams};
-use crate::lattice::{Lattice, LatticeParams};
-use crate::plot::{line_plot, Axes, Axis, Series, Style};
-use crate::units::{nm, to_nm};
+use crate::output::plot::{line_plot, Axes, Axis, Series, Style};
+use crate::physics::elastic::moduli::{
+    critical_frequencies, measure, EnergyFit, Moduli, ModuliParams,
+};
+use crate::physics::lattice::{Lattice, LatticeParams};
+use crate::physics::units::{nm, to_nm};
 use crate::Error;
 
 /// The paper's bending modulus per unit stiffness, A / S0 (5.12) (cm^3).

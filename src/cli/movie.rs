@@ -4,13 +4,13 @@
 
 use std::path::PathBuf;
 
-use crate::analysis::Outcome;
-use crate::stages::RunAnalysis;
+use crate::physics::analysis::Outcome;
+use crate::workflow::stages::RunAnalysis;
 use clap::Args;
 
 use crate::cli::{load, StoreArgs};
-use crate::report::figures::{movie, run_label, Family, RunRef};
-use crate::report::StudyView;
+use crate::output::report::figures::{movie, run_label, Family, RunRef};
+use crate::output::report::StudyView;
 use crate::store::Store;
 use crate::Error;
 
@@ -42,7 +42,7 @@ pub fn run(args: MovieArgs, store: &StoreArgs) -> Result<(), Error> {
     let study = load(&args.study)?;
     // Check the stage and the branches before opening the store, so a typo is named even
     // without a store.
-    let nodes = crate::export::run_stage_nodes(&study, &args.stage, "whirl movie")?;
+    let nodes = crate::output::export::run_stage_nodes(&study, &args.stage, "whirl movie")?;
     let branches = match args.branch.as_slice() {
         [] if nodes.len() == 1 => vec![0],
         b if !b.is_empty() && b.iter().all(|&b| b < nodes.len()) => b.to_vec(),
@@ -103,7 +103,7 @@ pub fn run(args: MovieArgs, store: &StoreArgs) -> Result<(), Error> {
                 format!(
                     "{}_{}.gif",
                     args.stage,
-                    crate::export::branch_folder(&node.id, &node.stage)
+                    crate::output::export::branch_folder(&node.id, &node.stage)
                 )
             }
             b => {

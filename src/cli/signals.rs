@@ -2,7 +2,7 @@
 //! time limit or on cancel), SIGUSR1 (Slurm's warning before a time limit, `sbatch
 //! --signal=B:USR1@120`) and SIGINT (Ctrl-C).
 //!
-//! The first signal asks the run to stop at its next step boundary ([`crate::interrupt`]): a run
+//! The first signal asks the run to stop at its next step boundary ([`crate::workflow::interrupt`]): a run
 //! stage saves a checkpoint there and `whirl` exits with code 3. A second signal before that
 //! exits at once with code 128 + the signal number, like an unhandled signal; the store is
 //! still consistent (every write is atomic), a run then resumes from its last checkpoint.
@@ -11,7 +11,7 @@ use crate::Error;
 
 /// The handler: one atomic operation, or `_exit` on a second signal; both async-signal-safe.
 extern "C" fn on_signal(signal: libc::c_int) {
-    if !crate::interrupt::request(signal) {
+    if !crate::workflow::interrupt::request(signal) {
         // SAFETY: `_exit` is async-signal-safe and ends the process without running anything.
         unsafe { libc::_exit(128 + signal) }
     }
@@ -34,7 +34,7 @@ pub fn install() -> Result<(), Error> {
             return Err(Error::Io {
                 context: format!(
                     "installing the handler of {}",
-                    crate::interrupt::signal_name(signal)
+                    crate::workflow::interrupt::signal_name(signal)
                 ),
                 source: std::io::Error::last_os_error(),
             });

@@ -6,11 +6,11 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 
 use crate::cli::progress::Progress;
-use crate::diagnostics::{self, Sample};
-use crate::model::{Model, State};
-use crate::scene::Scene;
-use crate::simulation::{Callbacks, Control, Ended, Simulation};
-use crate::stability;
+use crate::physics::diagnostics::{self, Sample};
+use crate::physics::model::{Model, State};
+use crate::physics::scene::Scene;
+use crate::physics::simulation::{Callbacks, Control, Ended, Simulation};
+use crate::physics::stability;
 use crate::Error;
 
 /// Arguments of `whirl simulate`.
@@ -45,7 +45,7 @@ pub struct SimulateArgs {
     /// in the paper's scene against 1.3e-5 s) or "ros2" (the same, second order; needs
     /// --stokes).
     #[arg(long, value_name = "NAME", value_parser = clap::builder::PossibleValuesParser::new(
-        crate::integrator::Integrator::ALL.map(|i| i.name())
+        crate::physics::integrator::Integrator::ALL.map(|i| i.name())
     ))]
     integrator: Option<String>,
     /// Steps between diagnostic samples (in place of the scene's diagnostics_every_s).
@@ -83,7 +83,7 @@ fn scene(args: &SimulateArgs) -> Result<Scene, Error> {
     scene.grid = args.grid.unwrap_or(scene.grid);
     scene.dt_s = args.dt_s.unwrap_or(scene.dt_s);
     if let Some(name) = &args.integrator {
-        scene.integrator = crate::integrator::Integrator::from_name(name)?;
+        scene.integrator = crate::physics::integrator::Integrator::from_name(name)?;
     }
     if let Some(every) = args.every {
         scene.diagnostics_every = every;
@@ -155,7 +155,7 @@ impl Callbacks for Recorder {
     type Error = Error;
 
     fn before_step(&mut self, state: &State) -> Result<(), Error> {
-        match crate::interrupt::requested() {
+        match crate::workflow::interrupt::requested() {
             Some(signal) => Err(Error::Interrupted {
                 signal,
                 stage: None,

@@ -7,9 +7,9 @@ use clap::Args;
 
 use crate::cli::progress::Progress;
 use crate::cli::{load, StoreArgs};
-use crate::runner::{Event, NodeState, Runner};
 use crate::store::{Lookup, Store};
-use crate::study::Task;
+use crate::workflow::runner::{Event, NodeState, Runner};
+use crate::workflow::study::Task;
 use crate::Error;
 
 /// `whirl run STUDY`.
@@ -412,7 +412,7 @@ pub fn report(args: ReportArgs, store: &StoreArgs) -> Result<(), Error> {
     // As `whirl plan`: a store that does not exist yet is opened empty, and every stage is
     // reported missing with the command that computes it.
     let store = Store::open(&store.store)?;
-    let path = crate::report::write(&store, &studies, &args.out)?;
+    let path = crate::output::report::write(&store, &studies, &args.out)?;
     println!("report: {}", path.display());
     Ok(())
 }
@@ -488,7 +488,7 @@ pub fn gc(args: GcArgs, store: &StoreArgs) -> Result<(), Error> {
 
 /// Runs `whirl schema`.
 pub fn schema(args: SchemaArgs) -> Result<(), Error> {
-    let study = crate::study::schema_text();
+    let study = crate::workflow::study::schema_text();
     match args.out {
         None => print!("{study}"),
         Some(dir) => {
@@ -500,7 +500,7 @@ pub fn schema(args: SchemaArgs) -> Result<(), Error> {
                 ("study.schema.json", study),
                 (
                     "checkpoint.schema.json",
-                    crate::stages::checkpoint_schema_text(),
+                    crate::workflow::stages::checkpoint_schema_text(),
                 ),
             ] {
                 let path = dir.join(name);

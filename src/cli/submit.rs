@@ -1,15 +1,15 @@
 //! `whirl submit`: the stages of a study that are not done, as Slurm batch jobs that follow its
-//! DAG ([`crate::slurm`]); and the jobs section of `whirl plan`.
+//! DAG ([`crate::workflow::slurm`]); and the jobs section of `whirl plan`.
 
 use std::path::PathBuf;
 
 use clap::Args;
 
 use crate::cli::{load, StoreArgs};
-use crate::runner::{Event, NodeState, Runner};
-use crate::slurm::{self, Queue};
 use crate::store::Store;
-use crate::study::Study;
+use crate::workflow::runner::{Event, NodeState, Runner};
+use crate::workflow::slurm::{self, Queue};
+use crate::workflow::study::Study;
 use crate::Error;
 
 /// `whirl submit STUDY`.
@@ -248,6 +248,6 @@ pub fn print_jobs(store: &Store, study: &Study, done: &[bool]) -> Result<(), Err
 }
 
 /// Whether each node of a plan is done, for [`print_jobs`].
-pub fn done_nodes(rows: &[crate::runner::PlanRow]) -> Vec<bool> {
+pub fn done_nodes(rows: &[crate::workflow::runner::PlanRow]) -> Vec<bool> {
     rows.iter().map(|r| r.state == NodeState::Done).collect()
 }

@@ -19,7 +19,7 @@
 //!                                 readers, removed when the store is next opened for writing
 //!                                 (those of dead processes of this host) or by [`Store::gc`]
 //!   jobs/<study>/                 Slurm job scripts, logs and the jobs record of `whirl
-//!                                 submit` ([`crate::slurm`]); not entries: verify and gc
+//!                                 submit` ([`crate::workflow::slurm`]); not entries: verify and gc
 //!                                 leave it alone
 //! ```
 //!
@@ -411,7 +411,7 @@ impl Store {
         self.root.join("locks")
     }
 
-    /// `<store>/jobs`: what `whirl submit` writes ([`crate::slurm`]).
+    /// `<store>/jobs`: what `whirl submit` writes ([`crate::workflow::slurm`]).
     pub fn jobs_dir(&self) -> PathBuf {
         self.root.join("jobs")
     }

@@ -5,15 +5,15 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use whirl::lattice::LatticeParams;
-use whirl::scene::{MarkerParams, Scene};
+use whirl::physics::lattice::LatticeParams;
+use whirl::physics::scene::{MarkerParams, Scene};
 
 /// The three schemes as (inertia, advection): steady Stokes, inertia without advection, the
 /// paper's scheme.
 pub const SCHEMES: [(bool, bool); 3] = [(false, false), (true, false), (true, true)];
 
 /// The paper's fluid parameters (Tables 1 and 3) in the given scheme.
-pub fn paper_fluid(inertia: bool, advection: bool) -> whirl::fluid::FluidParams {
+pub fn paper_fluid(inertia: bool, advection: bool) -> whirl::physics::fluid::FluidParams {
     Scene {
         inertia,
         advection,
@@ -195,8 +195,8 @@ pub fn record_skip(what: &str, why: &str, skip: Skip) {
 /// before: below 1 where the step is stable, large where it is not; infinite if the guard
 /// stops the run. The stability tests' measure of growth.
 pub fn perturbed_energy_growth(scene: &Scene, steps: u64) -> f64 {
-    use whirl::elastic::elastic_energy;
-    let mut model = whirl::model::Model::new(scene).unwrap();
+    use whirl::physics::elastic::elastic_energy;
+    let mut model = whirl::physics::model::Model::new(scene).unwrap();
     let mut s = model.initial_state();
     let mut x = 0x9e3779b97f4a7c15u64;
     for p in s.positions.iter_mut() {
@@ -207,7 +207,7 @@ pub fn perturbed_energy_growth(scene: &Scene, steps: u64) -> f64 {
             *c += 1e-9 * ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5);
         }
     }
-    let energy = |model: &whirl::model::Model, positions: &[[f64; 3]]| {
+    let energy = |model: &whirl::physics::model::Model, positions: &[[f64; 3]]| {
         let (links, axis) = model.springs();
         elastic_energy(model.spring_law(), links, axis, positions).unwrap()
     };
