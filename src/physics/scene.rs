@@ -75,16 +75,8 @@ pub struct Scene {
     /// The time integrator: "explicit" (default, the paper's scheme), "implicit-tethers" (the
     /// motor's axis springs linearly implicit through the fluid, so dt is limited by the
     /// lattice alone) or "ros2" (the same, second order, steady Stokes only): see
-    /// [`crate::integrator`]. Left out of the scene's JSON when "explicit", so the keys of
+    /// docs/integrators.md. Left out of the scene's JSON when "explicit", so the keys of
     /// explicit runs do not change.
-    // This doc comment is also a description in the JSON Schema (schemas/, pinned), so its links
-    // keep the paths they were written with; the definitions below, read by rustdoc only, point
-    // them at the items' paths in the physics.
-    #[cfg_attr(
-        doc,
-        doc = "",
-        doc = "[`crate::integrator`]: crate::physics::integrator"
-    )]
     #[serde(skip_serializing_if = "Integrator::is_explicit")]
     pub integrator: Integrator,
     /// The guard stops a run when a point moves more than this fraction of h in one step.

@@ -140,17 +140,9 @@ pub struct StateAttrs {
     pub stopped: Option<StopAttrs>,
 }
 
-/// A stability estimate ([`crate::stability::estimate`]) as stored and shown: the largest
+/// A stability estimate (`physics::stability::estimate`) as stored and shown: the largest
 /// eigenvalue lambda_max of M K (the IB mobility times the springs' Hessian) and the largest
 /// stable dt of forward Euler, 2 / lambda_max.
-// This doc comment is also a description in the JSON Schema (schemas/, pinned), so its links
-// keep the paths they were written with; the definitions below, read by rustdoc only, point
-// them at the items' paths in the physics.
-#[cfg_attr(
-    doc,
-    doc = "",
-    doc = "[`crate::stability::estimate`]: crate::physics::stability::estimate"
-)]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct StabilityAttrs {
     /// The largest stable dt (s), 2 / lambda_max(M K).
@@ -190,16 +182,8 @@ impl StabilityAttrs {
     }
 }
 
-/// Why a run stopped before its target: the guard's check ([`crate::model::Tripped`]) at the
+/// Why a run stopped before its target: the guard's check (`physics::model::Tripped`) at the
 /// step after the checkpoint that carries this.
-// This doc comment is also a description in the JSON Schema (schemas/, pinned), so its links
-// keep the paths they were written with; the definitions below, read by rustdoc only, point
-// them at the items' paths in the physics.
-#[cfg_attr(
-    doc,
-    doc = "",
-    doc = "[`crate::model::Tripped`]: crate::physics::model::Tripped"
-)]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct StopAttrs {
     /// The step the run was heading for.

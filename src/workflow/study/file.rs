@@ -107,27 +107,18 @@ pub enum BisectParameter {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum BisectDecide {
-    /// The probe's outcome ([`crate::analysis::OUTCOME_CRITERION`]): twirling below the
+    /// The probe's outcome (`physics::analysis::OUTCOME_CRITERION`): twirling below the
     /// boundary, overwhirling or steady whirling above. A probe still undecided at its longest
     /// duration (`until_decided`) is placed by where its bend was going: growing over the run's
     /// last half above, relaxing below, where both halves of that half share the sign
-    /// ([`crate::analysis::Analysis::grows_late`]); any other undecided probe (its run too
+    /// (`physics::analysis::Analysis::grows_late`); any other undecided probe (its run too
     /// short to tell) stops the bisection. The paper's bracket of the critical frequency.
-    // This doc comment is also a description in the JSON Schema (schemas/, pinned), so its links
-    // keep the paths they were written with; the definitions below, read by rustdoc only, point
-    // them at the items' paths in the physics.
-    #[cfg_attr(
-        doc,
-        doc = "",
-        doc = "[`crate::analysis::OUTCOME_CRITERION`]: crate::physics::analysis::OUTCOME_CRITERION",
-        doc = "[`crate::analysis::Analysis::grows_late`]: crate::physics::analysis::Analysis::grows_late"
-    )]
     #[default]
     Outcome,
     /// The sign of the bend's growth rate sigma over `window_s`
-    /// ([`crate::analysis::growth_rate`], d ~ e^(sigma t) for the tip's distance d from the motor
+    /// (`physics::analysis::growth_rate`, d ~ e^(sigma t) for the tip's distance d from the motor
     /// axis): relaxing (sigma < 0) below, growing (sigma >= 0) above, where the rates over both
-    /// halves of the window have sigma's sign ([`crate::analysis::growth_sign`]); a probe whose
+    /// halves of the window have sigma's sign (`physics::analysis::growth_sign`); a probe whose
     /// window does not fix the sign, or without a rate (its run overwhirled before the window),
     /// is placed by its outcome where that is decided (twirling below, overwhirling or a steady
     /// whirl above) and else stops the bisection. This brackets the onset of the whirl from the
@@ -135,15 +126,6 @@ pub enum BisectDecide {
     /// take longer than 15 s to tell; the bifurcation is subcritical, so that onset lies lower
     /// from a larger bend (docs/results/convergence.md), and the outcome's boundary from a given
     /// bend can lie below it.
-    // This doc comment is also a description in the JSON Schema (schemas/, pinned), so its links
-    // keep the paths they were written with; the definitions below, read by rustdoc only, point
-    // them at the items' paths in the physics.
-    #[cfg_attr(
-        doc,
-        doc = "",
-        doc = "[`crate::analysis::growth_rate`]: crate::physics::analysis::growth_rate",
-        doc = "[`crate::analysis::growth_sign`]: crate::physics::analysis::growth_sign"
-    )]
     GrowthRate,
 }
 
