@@ -590,6 +590,41 @@ fn two_runs_at_once_keep_the_store_consistent() {
     assert!(whirl(&d.store(), &["verify"]).status.success());
 }
 
+/// `whirl run --share --threads 1 STUDY...` on `store`, started with its output captured.
+fn spawn_sharing(store: &Path, studies: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_whirl"))
+        .arg("--store")
+        .arg(store)
+        .args(["run", "--share", "--threads", "1"])
+        .args(studies)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// The state `whirl plan` gives node `node` of `study`.
+fn state_of(store: &Path, study: &Path, node: &str) -> String {
+    plan(store, study)
+        .into_iter()
+        .find(|r| r.0 == node)
+        .map(|r| r.2)
+        .unwrap()
+}
+
+/// Polls until `done`, failing if `sharing` ends first or `what` is not done in 300 s.
+fn await_while_running(sharing: &mut std::process::Child, done: impl Fn() -> bool, what: &str) {
+    let start = std::time::Instant::now();
+    while !done() {
+        assert!(
+            sharing.try_wait().unwrap().is_none(),
+            "the sharing run ended before {what} was done"
+        );
+        assert!(start.elapsed().as_secs() < 300, "{what} never got done");
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+}
+
 /// Two processes sharing a study: the one that finds a run held computes the rest, then, since
 /// a stage below the held run needs it, waits for it instead of leaving (as the second `whirl
 /// run --share` of `make paper JOBS=2` must for the branches of a warm-up the first computes),
@@ -604,33 +639,13 @@ fn share_computes_the_rest_then_waits_for_a_held_run_its_stages_need_and_takes_i
     let key = key_of(&plan(&d.store(), &study), "after[bend_per_nm=0.002]");
     let store = Store::open_existing(d.store()).unwrap();
     let held = store.lock(&key, &Default::default()).unwrap();
-    let mut sharing = Command::new(env!("CARGO_BIN_EXE_whirl"))
-        .arg("--store")
-        .arg(d.store())
-        .args(["run", "--share", "--threads", "1", f])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let state = |node: &str| {
-        plan(&d.store(), &study)
-            .into_iter()
-            .find(|r| r.0 == node)
-            .map(|r| r.2)
-            .unwrap()
-    };
-    let start = std::time::Instant::now();
-    while state("outcome[bend_per_nm=0.005]") != "done" {
-        assert!(
-            sharing.try_wait().unwrap().is_none(),
-            "the sharing run ended before the free branch was done"
-        );
-        assert!(
-            start.elapsed().as_secs() < 300,
-            "the free branch never got done"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(200));
-    }
+    let mut sharing = spawn_sharing(&d.store(), &[f]);
+    let state = |node: &str| state_of(&d.store(), &study, node);
+    await_while_running(
+        &mut sharing,
+        || state("outcome[bend_per_nm=0.005]") == "done",
+        "the free branch",
+    );
     // The free branch done, it waits for the held one, whose analysis it needs.
     std::thread::sleep(std::time::Duration::from_secs(1));
     assert!(sharing.try_wait().unwrap().is_none(), "it waits");
@@ -683,38 +698,16 @@ fn share_over_several_studies_computes_the_next_before_waiting_for_the_first() {
     let key = key_of(&plan(&d.store(), &first), "after[bend_per_nm=0.002]");
     let store = Store::open_existing(d.store()).unwrap();
     let held = store.lock(&key, &Default::default()).unwrap();
-    let mut sharing = Command::new(env!("CARGO_BIN_EXE_whirl"))
-        .arg("--store")
-        .arg(d.store())
-        .args(["run", "--share", "--threads", "1", f, g])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut sharing = spawn_sharing(&d.store(), &[f, g]);
     let all_done = |study: &Path| plan(&d.store(), study).iter().all(|r| r.2 == "done");
-    let start = std::time::Instant::now();
-    while !all_done(&second) {
-        assert!(
-            sharing.try_wait().unwrap().is_none(),
-            "the sharing run ended before the second study was done"
-        );
-        assert!(
-            start.elapsed().as_secs() < 300,
-            "the second study never got done while the first's run was held"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(200));
-    }
+    await_while_running(&mut sharing, || all_done(&second), "the second study");
     // The second study done, the process waits for the first's held run.
     std::thread::sleep(std::time::Duration::from_secs(1));
     assert!(sharing.try_wait().unwrap().is_none(), "it waits");
-    let state = |node: &str| {
-        plan(&d.store(), &first)
-            .into_iter()
-            .find(|r| r.0 == node)
-            .map(|r| r.2)
-            .unwrap()
-    };
-    assert_eq!(state("after[bend_per_nm=0.002]"), "missing");
+    assert_eq!(
+        state_of(&d.store(), &first, "after[bend_per_nm=0.002]"),
+        "missing"
+    );
     held.release().unwrap();
     let out = sharing.wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
