@@ -28,8 +28,8 @@ pub(super) enum Reached {
 }
 
 /// Refuses (bad input, exit code 2) a run whose dt exceeds the stability estimate at its start
-/// state (step `step`), unless its scene allows it ([`StabilityEstimate::refuse_unstable`]).
-fn check_stable_dt(node: &Node, est: &StabilityEstimate, step: u64) -> Result<(), Error> {
+/// state (step 0), unless its scene allows it ([`StabilityEstimate::refuse_unstable`]).
+fn check_stable_dt(node: &Node, est: &StabilityEstimate) -> Result<(), Error> {
     if node.scene.allow_unstable_dt {
         return Ok(());
     }
@@ -37,7 +37,7 @@ fn check_stable_dt(node: &Node, est: &StabilityEstimate, step: u64) -> Result<()
         node.scene.dt_s,
         "set allow_unstable_dt = true in the stage's scene to run it anyway (see `whirl plan`)",
     )
-    .map_err(|e| Error::Input(format!("run stage `{}` at step {step}: {e}", node.id)))
+    .map_err(|e| Error::Input(format!("run stage `{}`: {e}", node.id)))
 }
 
 /// CPU seconds this process has used, all threads (`CLOCK_PROCESS_CPUTIME_ID`); 0 where the
@@ -356,21 +356,27 @@ impl Runner<'_> {
         for w in node.scene.warnings() {
             self.emit(Event::Warning(format!("run stage `{}`: {w}", node.id)));
         }
-        // Refuse a dt beyond the stability estimate before anything is written.
-        let est = stability::estimate(&model, &state, STABILITY_ITERATIONS)?;
-        if let Err(e) = check_stable_dt(node, &est, state.step) {
-            lock.release()?;
-            return Err(e);
-        }
-        if est.dt_ratio > 1.0 {
-            self.emit(Event::Warning(format!(
-                "run stage `{}`: dt_s = {:e} s is {:.2} times the estimated largest stable dt {:.3e} s; running anyway (allow_unstable_dt = true); the guard stops it if it blows up, and the stop is its recorded outcome",
-                node.id, node.scene.dt_s, est.dt_ratio, est.max_stable_dt_s
-            )));
-        }
-        // The step-0 checkpoint carries the estimate at the start state (also when a stop at
-        // step 0 rewrites it).
-        let start_stability = (state.step == 0).then(|| stages::StabilityAttrs::new(&est));
+        // The stability estimate judges the trajectory's start state only, before anything is
+        // written: a resumed run goes on as the uninterrupted one would, although springs that
+        // stiffen as they stretch (the exp and tan laws) may have raised the estimate on the way;
+        // the guard is the check along the run. The step-0 checkpoint carries the estimate (also
+        // when a stop at step 0 rewrites it).
+        let start_stability = if state.step == 0 {
+            let est = stability::estimate(&model, &state, STABILITY_ITERATIONS)?;
+            if let Err(e) = check_stable_dt(node, &est) {
+                lock.release()?;
+                return Err(e);
+            }
+            if est.dt_ratio > 1.0 {
+                self.emit(Event::Warning(format!(
+                    "run stage `{}`: dt_s = {:e} s is {:.2} times the estimated largest stable dt {:.3e} s; running anyway (allow_unstable_dt = true); the guard stops it if it blows up, and the stop is its recorded outcome",
+                    node.id, node.scene.dt_s, est.dt_ratio, est.max_stable_dt_s
+                )));
+            }
+            Some(stages::StabilityAttrs::new(&est))
+        } else {
+            None
+        };
         // Wall and CPU time spent on this trajectory: what the checkpoint resumed from records,
         // plus this session's from here on (the stepping, sampling and saving).
         let spent = |name: &str| {
