@@ -331,6 +331,67 @@ fn a_run_until_decided_ends_where_decided_and_continues_a_shorter_run() {
     );
 }
 
+/// The half-length filament (32^3, ros2) with exp springs (6.6) of lambda = 0.5 nm under a
+/// large motor force: the links stretch and stiffen, so that dt is 0.64 times the largest
+/// stable dt estimated at the start state and 1.08 times the one at step 120. Run
+/// uninterrupted, the 200 steps end without a guard stop.
+const STIFFENING: &str = r#"
+version = 1
+name = "stiffening"
+
+[scene]
+grid = 32
+box_nm = 230.0
+inertia = false
+advection = false
+integrator = "ros2"
+dt_s = 1e-4
+diagnostics_every = 10
+motor_force_dyne = 1.5e-11
+spring = { law = "exp", lambda_nm = 0.5 }
+lattice = { subunits_per_layer = 300 }
+
+[[stage]]
+id = "filament"
+kind = "lattice"
+
+[[stage]]
+id = "twirl"
+kind = "run"
+from = "filament"
+duration_s = 0.02
+checkpoint_every_s = 0.004
+"#;
+
+/// The stability refusal judges a trajectory's start state: a run resumed from a checkpoint
+/// whose springs have stiffened past the estimate goes on as the uninterrupted run does, bit
+/// for bit, instead of being refused halfway.
+#[test]
+fn a_resumed_run_goes_on_where_its_springs_have_stiffened_past_the_estimate() {
+    let straight = Dir::new("stiffening-straight");
+    let study = straight.study(STIFFENING);
+    assert_eq!(
+        run_steps(&straight.store(), &[study.to_str().unwrap()]),
+        200
+    );
+    let key = key_of(&plan(&straight.store(), &study), "twirl");
+    let reference = trajectory_at(&straight.store(), &key, 200);
+
+    let resumed = Dir::new("stiffening-resumed");
+    let shorter = resumed.study(&STIFFENING.replace("duration_s = 0.02", "duration_s = 0.012"));
+    assert_eq!(
+        run_steps(&resumed.store(), &[shorter.to_str().unwrap()]),
+        120
+    );
+    let study = resumed.study(STIFFENING);
+    assert_eq!(
+        run_steps(&resumed.store(), &[study.to_str().unwrap()]),
+        80,
+        "continues from the checkpoint at step 120"
+    );
+    assert_eq!(trajectory_at(&resumed.store(), &key, 200), reference);
+}
+
 /// A run the guard stops (here by a guard of 1e-9 h, which the first step trips) keeps its last
 /// good state and fails `whirl run` (exit 1), but only after the branches that do not need it
 /// are computed: the other branch's run and its analysis are done, the stopped one's analysis
