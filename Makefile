@@ -18,7 +18,13 @@ JOBS ?= 1
 RUN_STUDY = $(if $(filter-out 1,$(JOBS)),for i in $$(seq $(JOBS)); do $(WHIRL) --store $(STORE) run --share --threads 1 $(1) & done; wait;) \
 	$(WHIRL) --store $(STORE) run $(1)
 
-.PHONY: build demo test slurm-test check fmt clippy fig8 precision precision-quick stability stability-quick schemas clean paper paper-runs paper-quick report report-quick \
+# The runs of studies $(1), then the report of studies $(2) into $(3) also when a run failed (a
+# run the guard stopped: the report says where and why), and the runs' exit code if they
+# failed, else the report's.
+RUN_AND_REPORT = $(call RUN_STUDY,$(1)); runs=$$?; \
+	$(WHIRL) --store $(STORE) report $(2) --out $(3); report=$$?; exit $$(( runs ? runs : report ))
+
+.PHONY: build demo test slurm-test check fmt clippy fig8 precision precision-quick stability stability-quick schemas clean paper paper-quick report report-quick \
 	table2 table2-quick bistability bistability-quick bistability-three-quarter nonlinear nonlinear-quick pumping pumping-quick \
 	convergence convergence-quick
 
@@ -54,20 +60,17 @@ fig8: build
 # about a day of one core (the study's header; `whirl submit` runs it on Slurm); the quick
 # variant a few minutes.
 table2 bistability nonlinear pumping convergence table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick convergence-quick: build
-	$(call RUN_STUDY,studies/$@.toml)
-	$(WHIRL) --store $(STORE) report studies/$@.toml --out $(OUT)/$@
+	$(call RUN_AND_REPORT,studies/$@.toml,studies/$@.toml,$(OUT)/$@)
 
 # The paper's studies' runs in one `whirl run` per process (JOBS of them): each takes what is
 # certain in any study before it waits for another's, so both cores stay busy while a
 # bisection runs one probe after another. Table 2 first, then the cheap studies, then the long
 # ones: an interrupted `make paper` has the most of the report soonest. Its report goes into
-# $(PAPER_REPORT).
+# $(PAPER_REPORT), also when a run failed.
 PAPER_RUNS := studies/table2.toml studies/precision.toml studies/stability.toml studies/pumping.toml \
 	studies/nonlinear.toml studies/bistability.toml
-paper: fig8 paper-runs report
-
-paper-runs: build
-	$(call RUN_STUDY,$(PAPER_RUNS))
+paper: fig8
+	$(call RUN_AND_REPORT,$(PAPER_RUNS),$(PAPER_STUDIES),$(PAPER_REPORT))
 
 paper-quick: fig8 table2-quick bistability-quick bistability-three-quarter nonlinear-quick pumping-quick precision-quick stability-quick report-quick
 
@@ -85,23 +88,19 @@ report-quick: build
 # the recommended settings) in $(OUT)/precision. About 20 CPU minutes; the quick variant
 # (shorter runs, 4 dt rungs, 3 grids) about 2.
 precision: build
-	$(call RUN_STUDY,studies/precision.toml)
-	$(WHIRL) --store $(STORE) report studies/precision.toml --out $(OUT)/precision
+	$(call RUN_AND_REPORT,studies/precision.toml,studies/precision.toml,$(OUT)/precision)
 
 precision-quick: build
-	$(call RUN_STUDY,studies/precision-quick.toml)
-	$(WHIRL) --store $(STORE) report studies/precision-quick.toml --out $(OUT)/precision-quick
+	$(call RUN_AND_REPORT,studies/precision-quick.toml,studies/precision-quick.toml,$(OUT)/precision-quick)
 
 # The stability estimate against runs: dt probes across the estimated limit for axis springs of
 # 1, 10, 25 and 100 S0 (the paper's scene; the quick variant a small one), then the report's
 # stability section in $(OUT)/stability. About a minute; the quick variant seconds.
 stability: build
-	$(call RUN_STUDY,studies/stability.toml)
-	$(WHIRL) --store $(STORE) report studies/stability.toml --out $(OUT)/stability
+	$(call RUN_AND_REPORT,studies/stability.toml,studies/stability.toml,$(OUT)/stability)
 
 stability-quick: build
-	$(call RUN_STUDY,studies/stability-quick.toml)
-	$(WHIRL) --store $(STORE) report studies/stability-quick.toml --out $(OUT)/stability-quick
+	$(call RUN_AND_REPORT,studies/stability-quick.toml,studies/stability-quick.toml,$(OUT)/stability-quick)
 
 # Test parts that skip (the Python readers where they are not installed) append a line to
 # WHIRL_SKIP_LOG; each is printed as `test-skip: ...` after the tests, and .ci/run counts them.

@@ -445,6 +445,25 @@ window_s = [0.0, 0.0005]
     assert_eq!(again.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&again.stdout)
         .contains("whirl run: 0 steps executed, 0 stages computed, 3 reused"));
+    // The report lists the stopped run with where and why the guard stopped it.
+    let out = d.0.join("report");
+    let report = whirl(
+        &d.store(),
+        &[
+            "report",
+            study.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(report.status.success(), "{report:?}");
+    let text = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        text.contains(
+            "`twirl[max_step_fraction_of_h=1e-9]` was stopped by the guard after step 0 of 100: step 0"
+        ) && text.contains("more than the guard's"),
+        "{text}"
+    );
 }
 
 /// The checkpoint cadence is not in any key: a study that differs only in it plans the same

@@ -314,13 +314,18 @@ impl<'a> StudyView<'a> {
     }
 
     /// "missing: run `whirl run <study> --stage <stage>`", for a node that is not done; for a
-    /// bisection in progress, how far it is (as `whirl plan` says).
+    /// bisection in progress, how far it is (as `whirl plan` says); for a run the guard
+    /// stopped, where and why (the guard's message, with what to change).
     pub fn missing(&self, i: usize) -> String {
         let node = &self.study.nodes[i];
         let state = match &self.rows[i].state {
-            NodeState::Stopped { step, total, .. } => {
+            NodeState::Stopped {
+                step,
+                total,
+                reason,
+            } => {
                 return format!(
-                    "`{}` was stopped by the guard after step {step} of {total}",
+                    "`{}` was stopped by the guard after step {step} of {total}: {reason}",
                     node.id
                 )
             }

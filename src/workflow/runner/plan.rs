@@ -33,8 +33,8 @@ pub enum NodeState {
     },
     /// A run the guard stopped at `step` (its last good checkpoint, which records why) before
     /// its target `total`. A run whose scene sets `allow_unstable_dt` keeps this as its outcome;
-    /// `whirl run` retries any other run from it (which the guard stops again, or the stability
-    /// check refuses at the stopped state, unless its scene changes).
+    /// `whirl run` retries any other run from it (which the guard stops again unless its scene
+    /// changes).
     Stopped {
         /// The last good step.
         step: u64,
