@@ -399,8 +399,13 @@ fn a_resumed_run_goes_on_where_its_springs_have_stiffened_past_the_estimate() {
 #[test]
 fn a_guard_stop_fails_the_run_after_the_branches_that_do_not_need_it() {
     let d = Dir::new("guard-stop");
-    // The small study's scene and lattice stage, with a swept run and its analysis.
+    // The small study's scene and lattice stage, with a swept run and its analysis, reported
+    // as the nonlinear study is (a table of the analyses).
     let (scene, _) = STUDY.split_once("[[stage]]\nid = \"moduli\"").unwrap();
+    let scene = scene.replace(
+        "name = \"small\"\n",
+        "name = \"small\"\nreport = \"nonlinear\"\n",
+    );
     let study = d.study(&format!(
         r#"{scene}
 [[stage]]
@@ -462,6 +467,10 @@ window_s = [0.0, 0.0005]
         text.contains(
             "`twirl[max_step_fraction_of_h=1e-9]` was stopped by the guard after step 0 of 100: step 0"
         ) && text.contains("more than the guard's"),
+        "{text}"
+    );
+    assert!(
+        text.contains("`outcome[max_step_fraction_of_h=1e-9]` is not computed: `twirl[max_step_fraction_of_h=1e-9]` was stopped by the guard after step 0 of 100: step 0"),
         "{text}"
     );
 }

@@ -315,9 +315,19 @@ impl<'a> StudyView<'a> {
 
     /// "missing: run `whirl run <study> --stage <stage>`", for a node that is not done; for a
     /// bisection in progress, how far it is (as `whirl plan` says); for a run the guard
-    /// stopped, where and why (the guard's message, with what to change).
+    /// stopped, and a node that waits for it, where and why (the guard's message, with what to
+    /// change).
     pub fn missing(&self, i: usize) -> String {
         let node = &self.study.nodes[i];
+        if let (NodeState::Waiting, Some(input)) = (&self.rows[i].state, node.input()) {
+            if let NodeState::Stopped { .. } = self.rows[input.node].state {
+                return format!(
+                    "`{}` is not computed: {}",
+                    node.id,
+                    self.missing(input.node)
+                );
+            }
+        }
         let state = match &self.rows[i].state {
             NodeState::Stopped {
                 step,
