@@ -179,9 +179,10 @@ fn simulate_warns_about_a_grid_coarser_than_the_filament() {
 /// A run that is not forced (its dt is within the estimate) but that the guard stops: the tan
 /// law (6.5) with lambda = 0.2 nm under ten times the motor force leaves its domain. `whirl run`
 /// fails (exit 1) naming the check, and `whirl plan` shows the run stopped at the last good
-/// step. A rerun retries from there: at that state the tan springs are so stiff that the
-/// stability check refuses the run (exit 2, naming the estimate); the stop stays as it was. Only
-/// a run whose scene allows an unstable dt keeps a stop as its outcome and succeeds.
+/// step. A rerun retries from there and is not refused by the stability check (which judges the
+/// start state only), although the tan springs are stiff there: the guard stops it again at its
+/// first step (exit 1, the same check), and the stop stays as it was. Only a run whose scene
+/// allows an unstable dt keeps a stop as its outcome and succeeds.
 #[test]
 fn a_run_that_is_not_forced_fails_when_the_guard_stops_it() {
     let d = Dir::new("stopped-unforced");
@@ -215,9 +216,12 @@ fn a_run_that_is_not_forced_fails_when_the_guard_stops_it() {
     let out = whirl(&store, &["run", study.to_str().unwrap()]);
     let t = text(&out);
     eprintln!("{t}");
-    assert_eq!(out.status.code(), Some(2), "{t}");
+    assert_eq!(out.status.code(), Some(1), "{t}");
     assert!(
-        t.contains(&format!("at step {stopped_at}")) && t.contains("largest stable dt"),
+        t.contains(&format!("wild: running steps {stopped_at}..300"))
+            && t.contains(&format!("whirl: error: step {stopped_at} "))
+            && t.contains("lambda")
+            && !t.contains("largest stable dt"),
         "{t}"
     );
     let row = plan_row(&store, &study, "wild");
