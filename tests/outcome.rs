@@ -1,7 +1,8 @@
 //! The outcome criterion (docs/reproduction.md; `analysis::OUTCOME_CRITERION`) at its
 //! thresholds: each case a series just inside and just outside one bound, the rest of the
 //! series well inside every other bound, so that moving one threshold (10 degrees, half the
-//! initial bend, 45 degrees, 10 %, a tip height of 0) changes exactly the outcome asserted.
+//! initial bend, 10 nm, half the initial tip distance, 45 degrees, 10 %, a tip height of 0)
+//! changes exactly the outcome asserted.
 
 use whirl::physics::analysis::{classify, Outcome};
 use whirl::store::TimeSeries;
@@ -11,9 +12,13 @@ use whirl::workflow::study::{Ending, RunEnd, UntilDecided};
 /// A tip well above the motor at every sample.
 const HIGH: f64 = 50.0;
 
-/// Eight samples: `first` then the bend angles `rest` (the last quarter is the last two, the
-/// quarter before the two before them, the last half the last four).
-fn bends(first: f64, rest: [f64; 7]) -> Vec<f64> {
+/// A tip far from the motor axis at every sample (nm), so that only the bend angle can tell
+/// twirling.
+const FAR: [f64; 8] = [100.0; 8];
+
+/// Eight samples (bend angles or tip distances): `first` then `rest` (the last quarter is the
+/// last two, the quarter before the two before them, the last half the last four).
+fn samples(first: f64, rest: [f64; 7]) -> Vec<f64> {
     std::iter::once(first).chain(rest).collect()
 }
 
@@ -23,20 +28,42 @@ fn bends(first: f64, rest: [f64; 7]) -> Vec<f64> {
 fn twirling_at_10_degrees_and_at_half_the_initial_bend() {
     let h = [HIGH; 8];
     // A large initial bend (30 degrees): 10 degrees is the bound.
-    let inside = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
-    let outside = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 10.01]);
-    let at = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 10.0, 9.0]);
-    assert_eq!(classify(&h, &inside), Outcome::Twirling);
-    assert_eq!(classify(&h, &outside), Outcome::Undecided);
-    assert_eq!(classify(&h, &at), Outcome::Undecided, "below, not at, 10");
+    let inside = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
+    let outside = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 10.01]);
+    let at = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 10.0, 9.0]);
+    assert_eq!(classify(&h, &inside, &FAR), Outcome::Twirling);
+    assert_eq!(classify(&h, &outside, &FAR), Outcome::Undecided);
+    assert_eq!(
+        classify(&h, &at, &FAR),
+        Outcome::Undecided,
+        "below, not at, 10"
+    );
     // A small one (16 degrees): half of it, 8 degrees, is the bound, not 10.
-    let inside = bends(16.0, [14.0, 12.0, 10.0, 9.0, 8.5, 7.99, 7.99]);
-    let outside = bends(16.0, [14.0, 12.0, 10.0, 9.0, 8.5, 7.99, 8.01]);
-    assert_eq!(classify(&h, &inside), Outcome::Twirling);
-    assert_eq!(classify(&h, &outside), Outcome::Undecided);
+    let inside = samples(16.0, [14.0, 12.0, 10.0, 9.0, 8.5, 7.99, 7.99]);
+    let outside = samples(16.0, [14.0, 12.0, 10.0, 9.0, 8.5, 7.99, 8.01]);
+    assert_eq!(classify(&h, &inside, &FAR), Outcome::Twirling);
+    assert_eq!(classify(&h, &outside, &FAR), Outcome::Undecided);
     // The quarter before the last is not looked at.
-    let late = bends(16.0, [14.0, 12.0, 10.0, 9.0, 9.5, 7.0, 7.0]);
-    assert_eq!(classify(&h, &late), Outcome::Twirling);
+    let late = samples(16.0, [14.0, 12.0, 10.0, 9.0, 9.5, 7.0, 7.0]);
+    assert_eq!(classify(&h, &late, &FAR), Outcome::Twirling);
+}
+
+/// Twirling by the tip: over the last quarter its distance from the motor axis stays below half
+/// its initial value and below 10 nm, whatever the bend angle (here 20 degrees throughout).
+#[test]
+fn twirling_at_10_nm_and_at_half_the_initial_distance_of_the_tip() {
+    let h = [HIGH; 8];
+    let bent = [20.0; 8];
+    // From 30 nm: 10 nm is the bound.
+    let inside = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
+    let outside = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 10.01]);
+    assert_eq!(classify(&h, &bent, &inside), Outcome::Twirling);
+    assert_eq!(classify(&h, &bent, &outside), Outcome::Undecided);
+    // From 10 nm: half of it, 5 nm, is the bound, not 10.
+    let inside = samples(10.0, [8.0, 6.0, 5.5, 5.2, 5.1, 4.99, 4.99]);
+    let outside = samples(10.0, [8.0, 6.0, 5.5, 5.2, 5.1, 4.99, 5.01]);
+    assert_eq!(classify(&h, &bent, &inside), Outcome::Twirling);
+    assert_eq!(classify(&h, &bent, &outside), Outcome::Undecided);
 }
 
 /// Whirling: over the last half the bend stays above 45 degrees, and the last quarter's mean
@@ -45,32 +72,32 @@ fn twirling_at_10_degrees_and_at_half_the_initial_bend() {
 fn whirling_at_45_degrees_and_at_10_percent() {
     let h = [HIGH; 8];
     // The quarter before the last has mean 80: the last quarter's mean may be in (72, 88).
-    let steady = |late: f64| bends(130.0, [100.0, 90.0, 90.0, 80.0, 80.0, late, late]);
-    assert_eq!(classify(&h, &steady(87.9)), Outcome::Whirling);
-    assert_eq!(classify(&h, &steady(88.1)), Outcome::Undecided);
-    assert_eq!(classify(&h, &steady(72.1)), Outcome::Whirling);
-    assert_eq!(classify(&h, &steady(71.9)), Outcome::Undecided);
+    let steady = |late: f64| samples(130.0, [100.0, 90.0, 90.0, 80.0, 80.0, late, late]);
+    assert_eq!(classify(&h, &steady(87.9), &FAR), Outcome::Whirling);
+    assert_eq!(classify(&h, &steady(88.1), &FAR), Outcome::Undecided);
+    assert_eq!(classify(&h, &steady(72.1), &FAR), Outcome::Whirling);
+    assert_eq!(classify(&h, &steady(71.9), &FAR), Outcome::Undecided);
     // One sample of the last half at 45 degrees: above, not at.
-    let low = |b: f64| bends(130.0, [100.0, 90.0, 90.0, b, 50.0, 47.5, 47.5]);
-    assert_eq!(classify(&h, &low(45.01)), Outcome::Whirling);
-    assert_eq!(classify(&h, &low(44.99)), Outcome::Undecided);
+    let low = |b: f64| samples(130.0, [100.0, 90.0, 90.0, b, 50.0, 47.5, 47.5]);
+    assert_eq!(classify(&h, &low(45.01), &FAR), Outcome::Whirling);
+    assert_eq!(classify(&h, &low(44.99), &FAR), Outcome::Undecided);
     // The first half is not looked at.
-    let early = bends(130.0, [30.0, 20.0, 90.0, 80.0, 80.0, 80.0, 80.0]);
-    assert_eq!(classify(&h, &early), Outcome::Whirling);
+    let early = samples(130.0, [30.0, 20.0, 90.0, 80.0, 80.0, 80.0, 80.0]);
+    assert_eq!(classify(&h, &early, &FAR), Outcome::Whirling);
 }
 
 /// Overwhirling: the tip below the top of the motor part at one sample, whatever the bend; at
 /// the top (height 0) is not below.
 #[test]
 fn overwhirling_below_a_tip_height_of_0() {
-    let steady = bends(130.0, [100.0, 90.0, 90.0, 80.0, 80.0, 80.0, 80.0]);
-    let relaxed = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 5.0, 5.0]);
+    let steady = samples(130.0, [100.0, 90.0, 90.0, 80.0, 80.0, 80.0, 80.0]);
+    let relaxed = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 5.0, 5.0]);
     for bend in [&steady, &relaxed] {
         let mut h = [HIGH; 8];
         h[2] = 0.0;
-        assert_ne!(classify(&h, bend), Outcome::Overwhirling, "{bend:?}");
+        assert_ne!(classify(&h, bend, &FAR), Outcome::Overwhirling, "{bend:?}");
         h[2] = -1e-6;
-        assert_eq!(classify(&h, bend), Outcome::Overwhirling, "{bend:?}");
+        assert_eq!(classify(&h, bend, &FAR), Outcome::Overwhirling, "{bend:?}");
     }
 }
 
@@ -102,7 +129,7 @@ fn series(bend: &[f64], height: &[f64]) -> TimeSeries {
 
 #[test]
 fn the_analysis_of_a_series_applies_the_criterion() {
-    let relaxed = bends(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
+    let relaxed = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
     let a = analyze(&series(&relaxed, &[HIGH; 8]), [0.0, 1.0]).unwrap();
     assert_eq!(a.outcome, Outcome::Twirling, "{a:?}");
     assert_eq!(a.overwhirl_time_s, None);

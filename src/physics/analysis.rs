@@ -15,8 +15,9 @@ use crate::physics::diagnostics;
 pub enum Outcome {
     /// The tip fell below the top of the motor part at some time: overwhirling (Fig. 11).
     Overwhirling,
-    /// The bend relaxed: over the last quarter of the run the bend angle stayed below half its
-    /// initial value and below [`TWIRL_MAX_BEND_DEG`] (Fig. 10).
+    /// The bend relaxed (Fig. 10): over the last quarter of the run the bend angle stayed below
+    /// half its initial value and below [`TWIRL_MAX_BEND_DEG`], or the tip's distance from the
+    /// motor axis stayed below half its initial value and below [`TWIRL_MAX_TIP_DISTANCE_NM`].
     Twirling,
     /// A steady large-amplitude whirl, which the paper never saw: the tip stayed above the
     /// motor, over the last half of the run the bend angle stayed above [`WHIRL_MIN_BEND_DEG`],
@@ -29,13 +30,20 @@ pub enum Outcome {
 
 /// The version of the analysis ([`Analysis::of`], [`classify`], [`frequency_window`]): in the keys of
 /// analyze and bisect stages, bumped when what they compute changes, so old results are not reused.
-pub const ANALYSIS_VERSION: u32 = 7;
+pub const ANALYSIS_VERSION: u32 = 8;
 
 /// The criterion [`classify`] applies, as stored with every analysis.
-pub const OUTCOME_CRITERION: &str = "overwhirling if the tip falls below the top of the motor part (tip height < 0) at any sample; twirling if, over the last quarter of the run, the bend angle stays below half its initial value and below 10 degrees; whirling (steady, large amplitude) if, over the last half, the bend angle stays above 45 degrees and the mean bend of the last quarter is within 10 % of the mean of the quarter before; otherwise undecided";
+pub const OUTCOME_CRITERION: &str = "overwhirling if the tip falls below the top of the motor part (tip height < 0) at any sample; twirling if, over the last quarter of the run, the bend angle stays below half its initial value and below 10 degrees, or the tip's distance from the motor axis stays below half its initial value and below 10 nm; whirling (steady, large amplitude) if, over the last half, the bend angle stays above 45 degrees and the mean bend of the last quarter is within 10 % of the mean of the quarter before; otherwise undecided";
 
 /// The largest bend angle (deg) a twirling filament may keep over the last quarter of its run.
 pub const TWIRL_MAX_BEND_DEG: f64 = 10.0;
+
+/// The largest distance (nm) of a twirling filament's tip from the motor axis over the last
+/// quarter of its run: less than the filament's outer radius (11.5 nm), so the filament is
+/// straight to within its own width. This second test decides a small bend under the motor's
+/// twist, whose tip returns to within a nanometre of the axis while the angle of the tangent at
+/// the free end (two rings of the lattice) keeps a few degrees (docs/results/paper-run.md).
+pub const TWIRL_MAX_TIP_DISTANCE_NM: f64 = 10.0;
 
 /// The smallest bend angle (deg) of a steady whirl over the last half of its run.
 pub const WHIRL_MIN_BEND_DEG: f64 = 45.0;
@@ -54,23 +62,31 @@ pub fn overwhirled(tip_height_nm: f64) -> bool {
     tip_height_nm < 0.0
 }
 
-/// Twirling, overwhirling, whirling or undecided from the tip height above the motor top (nm)
-/// and the bend angle (deg) at each sample, by [`OUTCOME_CRITERION`].
-pub fn classify(tip_height_nm: &[f64], bend_angle_deg: &[f64]) -> Outcome {
+/// Twirling, overwhirling, whirling or undecided from the tip height above the motor top (nm),
+/// the bend angle (deg) and the tip's distance from the motor axis (nm) at each sample, by
+/// [`OUTCOME_CRITERION`].
+pub fn classify(tip_height_nm: &[f64], bend_angle_deg: &[f64], tip_distance_nm: &[f64]) -> Outcome {
     let n = bend_angle_deg.len();
     if tip_height_nm.iter().any(|&h| overwhirled(h)) {
         return Outcome::Overwhirling;
     }
+    assert_eq!(tip_distance_nm.len(), n, "one tip distance per bend angle");
     if n < 4 {
         return Outcome::Undecided;
     }
-    let limit = (0.5 * bend_angle_deg[0]).min(TWIRL_MAX_BEND_DEG);
     let quarter = n / 4;
+    // Below half its first value and below `cap` over the last quarter.
+    let relaxed = |values: &[f64], cap: f64| {
+        let limit = (0.5 * values[0]).min(cap);
+        values[n - quarter..].iter().all(|&v| v < limit)
+    };
     let last_quarter = &bend_angle_deg[n - quarter..];
     let third_quarter = &bend_angle_deg[n - 2 * quarter..n - quarter];
     let mean = |b: &[f64]| b.iter().sum::<f64>() / b.len() as f64;
     let (late, before) = (mean(last_quarter), mean(third_quarter));
-    if last_quarter.iter().all(|&b| b < limit) {
+    if relaxed(bend_angle_deg, TWIRL_MAX_BEND_DEG)
+        || relaxed(tip_distance_nm, TWIRL_MAX_TIP_DISTANCE_NM)
+    {
         Outcome::Twirling
     } else if bend_angle_deg[n - 2 * quarter..]
         .iter()
@@ -263,7 +279,7 @@ impl Analysis {
                 .zip(c.tip_height_nm)
                 .find(|(_, &h)| overwhirled(h))
                 .map(|(&t, _)| t),
-            outcome: classify(c.tip_height_nm, bend),
+            outcome: classify(c.tip_height_nm, bend, distance),
             samples: bend.len(),
             run_end_s: end,
             criterion: OUTCOME_CRITERION.to_string(),
@@ -302,7 +318,7 @@ mod tests {
     fn the_tip_below_the_motor_is_overwhirling_whatever_the_bend() {
         let height = [90.0, 40.0, -1.0, 5.0];
         assert_eq!(
-            classify(&height, &[10.0, 50.0, 120.0, 1.0]),
+            classify(&height, &[10.0, 50.0, 120.0, 1.0], &[20.0, 60.0, 90.0, 1.0]),
             Outcome::Overwhirling
         );
     }
@@ -310,37 +326,59 @@ mod tests {
     #[test]
     fn a_bend_that_stays_below_half_its_start_over_the_last_quarter_is_twirling() {
         let height = [90.0; 8];
+        // The tip far from the axis throughout: only the bend angle can tell twirling.
+        let far = [50.0; 8];
         let relaxed = [10.0, 8.0, 6.0, 5.0, 4.0, 4.0, 4.5, 4.2];
-        assert_eq!(classify(&height, &relaxed), Outcome::Twirling);
+        assert_eq!(classify(&height, &relaxed, &far), Outcome::Twirling);
         // Not yet below half of the initial 10 degrees at one sample of the last quarter.
         let slow = [10.0, 8.0, 6.0, 5.0, 4.0, 4.0, 5.5, 4.2];
-        assert_eq!(classify(&height, &slow), Outcome::Undecided);
+        assert_eq!(classify(&height, &slow, &far), Outcome::Undecided);
         // A bend that grows without the tip falling is undecided.
         let growing = [10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0];
-        assert_eq!(classify(&height, &growing), Outcome::Undecided);
+        assert_eq!(classify(&height, &growing, &far), Outcome::Undecided);
         // A large initial bend must also end below 10 degrees.
         let large = [60.0, 50.0, 40.0, 30.0, 25.0, 20.0, 15.0, 12.0];
-        assert_eq!(classify(&height, &large), Outcome::Undecided);
+        assert_eq!(classify(&height, &large, &far), Outcome::Undecided);
+    }
+
+    /// A small bend under the motor's twist: the angle at the free end keeps a few degrees
+    /// while the tip comes back to the axis (the bistability study's 5.6-degree bend).
+    #[test]
+    fn a_tip_that_stays_within_half_its_start_of_the_axis_over_the_last_quarter_is_twirling() {
+        let height = [220.0; 8];
+        let kept = [6.1, 3.6, 1.7, 3.1, 3.9, 4.1, 5.5, 4.2];
+        let back = [10.0, 5.9, 5.6, 4.4, 1.3, 0.4, 0.7, 0.9];
+        assert_eq!(classify(&height, &kept, &back), Outcome::Twirling);
+        // One sample of the last quarter at half the initial distance or more.
+        let not_yet = [10.0, 5.9, 5.6, 4.4, 1.3, 0.4, 5.0, 0.9];
+        assert_eq!(classify(&height, &kept, &not_yet), Outcome::Undecided);
+        // Below half its initial distance, but not within 10 nm of the axis.
+        let wide = [100.0, 80.0, 60.0, 50.0, 40.0, 30.0, 20.0, 12.0];
+        assert_eq!(classify(&height, &kept, &wide), Outcome::Undecided);
+        // A whirl growing away from the axis.
+        let whirl = [10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0];
+        assert_eq!(classify(&height, &kept, &whirl), Outcome::Undecided);
     }
 
     #[test]
     fn a_large_bend_that_holds_steady_over_the_last_half_is_whirling() {
         let height = [30.0; 8];
+        let far = [150.0; 8];
         let steady = [130.0, 90.0, 85.0, 82.0, 80.0, 81.0, 83.0, 82.0];
-        assert_eq!(classify(&height, &steady), Outcome::Whirling);
+        assert_eq!(classify(&height, &steady, &far), Outcome::Whirling);
         // Still decaying: the last quarter's mean is 15 % below the quarter before.
         let decaying = [130.0, 90.0, 80.0, 75.0, 70.0, 68.0, 60.0, 57.0];
-        assert_eq!(classify(&height, &decaying), Outcome::Undecided);
+        assert_eq!(classify(&height, &decaying, &far), Outcome::Undecided);
         // Steady but small is not a large-amplitude whirl.
         let small = [10.0, 9.0, 8.0, 9.0, 8.0, 9.0, 8.0, 9.0];
-        assert_eq!(classify(&height, &small), Outcome::Undecided);
+        assert_eq!(classify(&height, &small, &far), Outcome::Undecided);
         // One sample of the last half below 45 degrees.
         let dip = [130.0, 90.0, 85.0, 82.0, 44.0, 81.0, 83.0, 82.0];
-        assert_eq!(classify(&height, &dip), Outcome::Undecided);
+        assert_eq!(classify(&height, &dip, &far), Outcome::Undecided);
         // A fall below the motor is overwhirling, steady or not.
         let mut fallen = height;
         fallen[5] = -2.0;
-        assert_eq!(classify(&fallen, &steady), Outcome::Overwhirling);
+        assert_eq!(classify(&fallen, &steady, &far), Outcome::Overwhirling);
         assert!(Outcome::Whirling.left_twirling() && Outcome::Overwhirling.left_twirling());
         assert!(!Outcome::Twirling.left_twirling() && !Outcome::Undecided.left_twirling());
     }

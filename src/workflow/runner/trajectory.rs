@@ -11,7 +11,7 @@ use crate::physics::simulation::{Callbacks, Control, Ended, Simulation};
 use crate::physics::stability::{self, StabilityEstimate};
 use crate::store::{Checkpoint, Key, LockOptions, Remedy, StoreLock, TimeSeries, Trajectory};
 use crate::workflow::stages;
-use crate::workflow::study::{Ending, Node, RunEnd, RunTask, Study};
+use crate::workflow::study::{Ending, Motion, Node, RunEnd, RunTask, Study};
 use crate::Error;
 
 /// Power iterations of the stability estimates of `whirl plan` and `whirl run`: the value
@@ -63,6 +63,43 @@ fn is_checkpoint_step(step: u64, steps: u64, checkpoint_every: u64) -> bool {
     step == steps || step % checkpoint_every == 0
 }
 
+/// The columns a run that lasts until decided is judged by ([`Motion`]), one value per sample
+/// so far.
+#[derive(Default)]
+struct DecisionSeries {
+    tip_height_nm: Vec<f64>,
+    bend_angle_deg: Vec<f64>,
+    tip_distance_nm: Vec<f64>,
+}
+
+impl DecisionSeries {
+    /// The columns of a stored series.
+    fn of(series: &TimeSeries) -> DecisionSeries {
+        let col = |name| series.column(name).unwrap_or(&[]).to_vec();
+        DecisionSeries {
+            tip_height_nm: col("tip_height_nm"),
+            bend_angle_deg: col("bend_angle_deg"),
+            tip_distance_nm: col("tip_distance_from_axis_nm"),
+        }
+    }
+
+    /// Appends a sample.
+    fn push(&mut self, sample: &Sample) {
+        self.tip_height_nm.push(sample.tip_height_nm);
+        self.bend_angle_deg.push(sample.bend_angle_deg);
+        self.tip_distance_nm.push(sample.tip_distance_from_axis_nm);
+    }
+
+    /// The columns as [`RunEnd::decide`] reads them.
+    fn motion(&self) -> Motion<'_> {
+        Motion {
+            tip_height_nm: &self.tip_height_nm,
+            bend_angle_deg: &self.bend_angle_deg,
+            tip_distance_nm: &self.tip_distance_nm,
+        }
+    }
+}
+
 /// The callbacks of a run's trajectory: stop cleanly at an interrupt request; after each step,
 /// sample the series, end the run at its overwhirl or once decided, save the checkpoints and
 /// beat the lock's heart.
@@ -77,9 +114,8 @@ struct Saver<'r, 'a, 'n, A: Fn(&State) -> stages::StateAttrs> {
     attrs: &'n A,
     /// The series rows since the last save.
     rows: TimeSeries,
-    /// A run that lasts until decided judges its whole series (tip heights, bend angles) at
-    /// each decision point.
-    decision_series: (Vec<f64>, Vec<f64>),
+    /// A run that lasts until decided judges its whole series at each decision point.
+    decision_series: DecisionSeries,
     /// The step the run ends at: its end, or where it was decided.
     target: u64,
     checkpoint_every: u64,
@@ -122,8 +158,7 @@ impl<A: Fn(&State) -> stages::StateAttrs> Callbacks for Saver<'_, '_, '_, A> {
             });
             let end = &self.end;
             if end.until_decided.is_some() {
-                self.decision_series.0.push(sample.tip_height_nm);
-                self.decision_series.1.push(sample.bend_angle_deg);
+                self.decision_series.push(sample);
             }
             if end.ends_at_overwhirling()
                 && crate::physics::analysis::overwhirled(sample.tip_height_nm)
@@ -137,7 +172,7 @@ impl<A: Fn(&State) -> stages::StateAttrs> Callbacks for Saver<'_, '_, '_, A> {
                 });
                 self.target = state.step;
             } else if let Some(Ending::Decided { outcome }) =
-                end.decide(state.step, &self.decision_series.0, &self.decision_series.1)
+                end.decide(state.step, &self.decision_series.motion())
             {
                 // `until_decided`: end at this decision point, with a checkpoint here.
                 self.runner.emit(Event::Decided {
@@ -344,14 +379,10 @@ impl Runner<'_> {
             },
         };
         // A run that lasts until decided judges its whole series at each decision point: the
-        // tip heights and bend angles stored up to the resume step, then each new sample's.
+        // samples stored up to the resume step, then each new one.
         let mut decision_series = match (&resume.from, end.until_decided) {
-            (Some((step, _)), Some(_)) => {
-                let stored = traj.series(Some(*step))?;
-                let col = |name| stored.column(name).unwrap_or(&[]).to_vec();
-                (col("tip_height_nm"), col("bend_angle_deg"))
-            }
-            _ => (Vec::new(), Vec::new()),
+            (Some((step, _)), Some(_)) => DecisionSeries::of(&traj.series(Some(*step))?),
+            _ => DecisionSeries::default(),
         };
         for w in node.scene.warnings() {
             self.emit(Event::Warning(format!("run stage `{}`: {w}", node.id)));
@@ -395,8 +426,7 @@ impl Runner<'_> {
             // A fresh trajectory: step 0 is the initial state, sampled and saved.
             let sample = crate::physics::diagnostics::sample(&model, &mut state);
             rows.push(0, 0.0, &sample.values()[2..])?;
-            decision_series.0.push(sample.tip_height_nm);
-            decision_series.1.push(sample.bend_angle_deg);
+            decision_series.push(&sample);
             if end.ends_at_overwhirling()
                 && crate::physics::analysis::overwhirled(sample.tip_height_nm)
             {

@@ -61,6 +61,17 @@ impl Ending {
     }
 }
 
+/// The sampled columns the outcome of a run is decided from ([`analysis::classify`]), one value
+/// per sample up to a decision point.
+pub struct Motion<'a> {
+    /// The tip's height above the top of the motor part (nm).
+    pub tip_height_nm: &'a [f64],
+    /// The angle of the tangent at the free end to the motor axis (deg).
+    pub bend_angle_deg: &'a [f64],
+    /// The tip's distance from the motor axis (nm).
+    pub tip_distance_nm: &'a [f64],
+}
+
 impl RunEnd {
     /// Whether the run ends at its first overwhirled sample: an overwhirl is a decided outcome,
     /// so a run that lasts until it is decided ends there too.
@@ -97,6 +108,7 @@ impl RunEnd {
         let steps = series.steps();
         let height = series.column("tip_height_nm").unwrap_or(&[]);
         let bend = series.column("bend_angle_deg").unwrap_or(&[]);
+        let distance = series.column("tip_distance_from_axis_nm").unwrap_or(&[]);
         for (n, (&step, &h)) in steps.iter().zip(height).enumerate() {
             if step > self.last_step() {
                 break;
@@ -104,7 +116,12 @@ impl RunEnd {
             if self.ends_at_overwhirling() && analysis::overwhirled(h) {
                 return (step, Ending::Overwhirled);
             }
-            if let Some(ending) = self.decide(step, &height[..=n], &bend[..=n]) {
+            let motion = Motion {
+                tip_height_nm: &height[..=n],
+                bend_angle_deg: &bend[..=n],
+                tip_distance_nm: &distance[..=n],
+            };
+            if let Some(ending) = self.decide(step, &motion) {
                 return (step, ending);
             }
         }
@@ -117,11 +134,15 @@ impl RunEnd {
 
     /// At decision point `step`, with the samples up to it (none overwhirled): the decided
     /// outcome, if any ([`analysis::classify`], the criterion the analysis applies).
-    pub fn decide(&self, step: u64, height_nm: &[f64], bend_deg: &[f64]) -> Option<Ending> {
+    pub fn decide(&self, step: u64, motion: &Motion) -> Option<Ending> {
         if !self.is_decision_point(step) {
             return None;
         }
-        match analysis::classify(height_nm, bend_deg) {
+        match analysis::classify(
+            motion.tip_height_nm,
+            motion.bend_angle_deg,
+            motion.tip_distance_nm,
+        ) {
             Outcome::Undecided => None,
             outcome => Some(Ending::Decided { outcome }),
         }
