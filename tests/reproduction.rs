@@ -513,7 +513,7 @@ fn nonlinear_quick_the_exp_law_delays_overwhirling() {
     assert!(te > 1.3 * tl, "linear {tl} s, exp {te} s");
     let (_, md) = report(&dir, &store, &file);
     assert!(
-        md.contains("(2 of 5 cases run to their end, the others listed below with the command that runs them): overwhirling turned into twirling by no nonlinear law in these runs; steady whirling (the paper: never stabilised) in no run; runs undecided: 0."),
+        md.contains("(2 of 5 cases run to their end, the others listed below with why: the command that runs them, or where the guard stopped their run): overwhirling turned into twirling by no nonlinear law in these runs; steady whirling (the paper: never stabilised) in no run; runs undecided: 0."),
         "{md}"
     );
 }

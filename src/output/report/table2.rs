@@ -162,8 +162,7 @@ pub fn values_of(cases: &[Case], outcome: Outcome) -> Vec<f64> {
 }
 
 /// How many of a section's cases have run to their end, for its finding: "1 of 5 cases run
-/// to their end, the others listed below with the command that runs them", or "5 of 5 cases
-/// run to their end".
+/// to their end, the others listed below with why: ...", or "5 of 5 cases run to their end".
 pub fn cases_run(cases: &[Case], missing: &[String]) -> String {
     format!(
         "{} of {} cases run to their end{}",
@@ -172,7 +171,7 @@ pub fn cases_run(cases: &[Case], missing: &[String]) -> String {
         if missing.is_empty() {
             ""
         } else {
-            ", the others listed below with the command that runs them"
+            ", the others listed below with why: the command that runs them, or where the guard stopped their run"
         }
     )
 }
