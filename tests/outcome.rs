@@ -4,7 +4,7 @@
 //! initial bend, 10 nm, half the initial tip distance, 45 degrees, 10 %, a tip height of 0)
 //! changes exactly the outcome asserted.
 
-use whirl::physics::analysis::{classify, Outcome};
+use whirl::physics::analysis::{classify, Motion, Outcome};
 use whirl::store::TimeSeries;
 use whirl::workflow::stages::{analyze, series_names};
 use whirl::workflow::study::{Ending, RunEnd, UntilDecided};
@@ -15,6 +15,15 @@ const HIGH: f64 = 50.0;
 /// A tip far from the motor axis at every sample (nm), so that only the bend angle can tell
 /// twirling.
 const FAR: [f64; 8] = [100.0; 8];
+
+/// [`classify`] of the columns given in order: tip heights, bend angles, tip distances.
+fn outcome(height: &[f64], bend: &[f64], distance: &[f64]) -> Outcome {
+    classify(&Motion {
+        tip_height_nm: height,
+        bend_angle_deg: bend,
+        tip_distance_nm: distance,
+    })
+}
 
 /// Eight samples (bend angles or tip distances): `first` then `rest` (the last quarter is the
 /// last two, the quarter before the two before them, the last half the last four).
@@ -31,21 +40,21 @@ fn twirling_at_10_degrees_and_at_half_the_initial_bend() {
     let inside = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
     let outside = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 10.01]);
     let at = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 10.0, 9.0]);
-    assert_eq!(classify(&h, &inside, &FAR), Outcome::Twirling);
-    assert_eq!(classify(&h, &outside, &FAR), Outcome::Undecided);
+    assert_eq!(outcome(&h, &inside, &FAR), Outcome::Twirling);
+    assert_eq!(outcome(&h, &outside, &FAR), Outcome::Undecided);
     assert_eq!(
-        classify(&h, &at, &FAR),
+        outcome(&h, &at, &FAR),
         Outcome::Undecided,
         "below, not at, 10"
     );
     // A small one (16 degrees): half of it, 8 degrees, is the bound, not 10.
     let inside = samples(16.0, [14.0, 12.0, 10.0, 9.0, 8.5, 7.99, 7.99]);
     let outside = samples(16.0, [14.0, 12.0, 10.0, 9.0, 8.5, 7.99, 8.01]);
-    assert_eq!(classify(&h, &inside, &FAR), Outcome::Twirling);
-    assert_eq!(classify(&h, &outside, &FAR), Outcome::Undecided);
+    assert_eq!(outcome(&h, &inside, &FAR), Outcome::Twirling);
+    assert_eq!(outcome(&h, &outside, &FAR), Outcome::Undecided);
     // The quarter before the last is not looked at.
     let late = samples(16.0, [14.0, 12.0, 10.0, 9.0, 9.5, 7.0, 7.0]);
-    assert_eq!(classify(&h, &late, &FAR), Outcome::Twirling);
+    assert_eq!(outcome(&h, &late, &FAR), Outcome::Twirling);
 }
 
 /// Twirling by the tip: over the last quarter its distance from the motor axis stays below half
@@ -57,13 +66,13 @@ fn twirling_at_10_nm_and_at_half_the_initial_distance_of_the_tip() {
     // From 30 nm: 10 nm is the bound.
     let inside = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 9.99]);
     let outside = samples(30.0, [25.0, 20.0, 15.0, 12.0, 11.0, 9.99, 10.01]);
-    assert_eq!(classify(&h, &bent, &inside), Outcome::Twirling);
-    assert_eq!(classify(&h, &bent, &outside), Outcome::Undecided);
+    assert_eq!(outcome(&h, &bent, &inside), Outcome::Twirling);
+    assert_eq!(outcome(&h, &bent, &outside), Outcome::Undecided);
     // From 10 nm: half of it, 5 nm, is the bound, not 10.
     let inside = samples(10.0, [8.0, 6.0, 5.5, 5.2, 5.1, 4.99, 4.99]);
     let outside = samples(10.0, [8.0, 6.0, 5.5, 5.2, 5.1, 4.99, 5.01]);
-    assert_eq!(classify(&h, &bent, &inside), Outcome::Twirling);
-    assert_eq!(classify(&h, &bent, &outside), Outcome::Undecided);
+    assert_eq!(outcome(&h, &bent, &inside), Outcome::Twirling);
+    assert_eq!(outcome(&h, &bent, &outside), Outcome::Undecided);
 }
 
 /// Whirling: over the last half the bend stays above 45 degrees, and the last quarter's mean
@@ -73,17 +82,17 @@ fn whirling_at_45_degrees_and_at_10_percent() {
     let h = [HIGH; 8];
     // The quarter before the last has mean 80: the last quarter's mean may be in (72, 88).
     let steady = |late: f64| samples(130.0, [100.0, 90.0, 90.0, 80.0, 80.0, late, late]);
-    assert_eq!(classify(&h, &steady(87.9), &FAR), Outcome::Whirling);
-    assert_eq!(classify(&h, &steady(88.1), &FAR), Outcome::Undecided);
-    assert_eq!(classify(&h, &steady(72.1), &FAR), Outcome::Whirling);
-    assert_eq!(classify(&h, &steady(71.9), &FAR), Outcome::Undecided);
+    assert_eq!(outcome(&h, &steady(87.9), &FAR), Outcome::Whirling);
+    assert_eq!(outcome(&h, &steady(88.1), &FAR), Outcome::Undecided);
+    assert_eq!(outcome(&h, &steady(72.1), &FAR), Outcome::Whirling);
+    assert_eq!(outcome(&h, &steady(71.9), &FAR), Outcome::Undecided);
     // One sample of the last half at 45 degrees: above, not at.
     let low = |b: f64| samples(130.0, [100.0, 90.0, 90.0, b, 50.0, 47.5, 47.5]);
-    assert_eq!(classify(&h, &low(45.01), &FAR), Outcome::Whirling);
-    assert_eq!(classify(&h, &low(44.99), &FAR), Outcome::Undecided);
+    assert_eq!(outcome(&h, &low(45.01), &FAR), Outcome::Whirling);
+    assert_eq!(outcome(&h, &low(44.99), &FAR), Outcome::Undecided);
     // The first half is not looked at.
     let early = samples(130.0, [30.0, 20.0, 90.0, 80.0, 80.0, 80.0, 80.0]);
-    assert_eq!(classify(&h, &early, &FAR), Outcome::Whirling);
+    assert_eq!(outcome(&h, &early, &FAR), Outcome::Whirling);
 }
 
 /// Overwhirling: the tip below the top of the motor part at one sample, whatever the bend; at
@@ -95,9 +104,9 @@ fn overwhirling_below_a_tip_height_of_0() {
     for bend in [&steady, &relaxed] {
         let mut h = [HIGH; 8];
         h[2] = 0.0;
-        assert_ne!(classify(&h, bend, &FAR), Outcome::Overwhirling, "{bend:?}");
+        assert_ne!(outcome(&h, bend, &FAR), Outcome::Overwhirling, "{bend:?}");
         h[2] = -1e-6;
-        assert_eq!(classify(&h, bend, &FAR), Outcome::Overwhirling, "{bend:?}");
+        assert_eq!(outcome(&h, bend, &FAR), Outcome::Overwhirling, "{bend:?}");
     }
 }
 

@@ -62,10 +62,25 @@ pub fn overwhirled(tip_height_nm: f64) -> bool {
     tip_height_nm < 0.0
 }
 
-/// Twirling, overwhirling, whirling or undecided from the tip height above the motor top (nm),
-/// the bend angle (deg) and the tip's distance from the motor axis (nm) at each sample, by
+/// The sampled columns a run's outcome is decided from ([`classify`]), one value per sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Motion<'a> {
+    /// The tip's height above the top of the motor part (nm).
+    pub tip_height_nm: &'a [f64],
+    /// The angle of the tangent at the free end to the motor axis (deg).
+    pub bend_angle_deg: &'a [f64],
+    /// The tip's distance from the motor axis (nm).
+    pub tip_distance_nm: &'a [f64],
+}
+
+/// Twirling, overwhirling, whirling or undecided from the samples of `motion`, by
 /// [`OUTCOME_CRITERION`].
-pub fn classify(tip_height_nm: &[f64], bend_angle_deg: &[f64], tip_distance_nm: &[f64]) -> Outcome {
+pub fn classify(motion: &Motion) -> Outcome {
+    let Motion {
+        tip_height_nm,
+        bend_angle_deg,
+        tip_distance_nm,
+    } = *motion;
     let n = bend_angle_deg.len();
     if tip_height_nm.iter().any(|&h| overwhirled(h)) {
         return Outcome::Overwhirling;
@@ -279,7 +294,11 @@ impl Analysis {
                 .zip(c.tip_height_nm)
                 .find(|(_, &h)| overwhirled(h))
                 .map(|(&t, _)| t),
-            outcome: classify(c.tip_height_nm, bend, distance),
+            outcome: classify(&Motion {
+                tip_height_nm: c.tip_height_nm,
+                bend_angle_deg: bend,
+                tip_distance_nm: distance,
+            }),
             samples: bend.len(),
             run_end_s: end,
             criterion: OUTCOME_CRITERION.to_string(),
@@ -314,11 +333,20 @@ fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
 mod tests {
     use super::*;
 
+    /// [`classify`] of the columns given in order: tip heights, bend angles, tip distances.
+    fn outcome(height: &[f64], bend: &[f64], distance: &[f64]) -> Outcome {
+        classify(&Motion {
+            tip_height_nm: height,
+            bend_angle_deg: bend,
+            tip_distance_nm: distance,
+        })
+    }
+
     #[test]
     fn the_tip_below_the_motor_is_overwhirling_whatever_the_bend() {
         let height = [90.0, 40.0, -1.0, 5.0];
         assert_eq!(
-            classify(&height, &[10.0, 50.0, 120.0, 1.0], &[20.0, 60.0, 90.0, 1.0]),
+            outcome(&height, &[10.0, 50.0, 120.0, 1.0], &[20.0, 60.0, 90.0, 1.0]),
             Outcome::Overwhirling
         );
     }
@@ -329,16 +357,16 @@ mod tests {
         // The tip far from the axis throughout: only the bend angle can tell twirling.
         let far = [50.0; 8];
         let relaxed = [10.0, 8.0, 6.0, 5.0, 4.0, 4.0, 4.5, 4.2];
-        assert_eq!(classify(&height, &relaxed, &far), Outcome::Twirling);
+        assert_eq!(outcome(&height, &relaxed, &far), Outcome::Twirling);
         // Not yet below half of the initial 10 degrees at one sample of the last quarter.
         let slow = [10.0, 8.0, 6.0, 5.0, 4.0, 4.0, 5.5, 4.2];
-        assert_eq!(classify(&height, &slow, &far), Outcome::Undecided);
+        assert_eq!(outcome(&height, &slow, &far), Outcome::Undecided);
         // A bend that grows without the tip falling is undecided.
         let growing = [10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0];
-        assert_eq!(classify(&height, &growing, &far), Outcome::Undecided);
+        assert_eq!(outcome(&height, &growing, &far), Outcome::Undecided);
         // A large initial bend must also end below 10 degrees.
         let large = [60.0, 50.0, 40.0, 30.0, 25.0, 20.0, 15.0, 12.0];
-        assert_eq!(classify(&height, &large, &far), Outcome::Undecided);
+        assert_eq!(outcome(&height, &large, &far), Outcome::Undecided);
     }
 
     /// A small bend under the motor's twist: the angle at the free end keeps a few degrees
@@ -348,16 +376,16 @@ mod tests {
         let height = [220.0; 8];
         let kept = [6.1, 3.6, 1.7, 3.1, 3.9, 4.1, 5.5, 4.2];
         let back = [10.0, 5.9, 5.6, 4.4, 1.3, 0.4, 0.7, 0.9];
-        assert_eq!(classify(&height, &kept, &back), Outcome::Twirling);
+        assert_eq!(outcome(&height, &kept, &back), Outcome::Twirling);
         // One sample of the last quarter at half the initial distance or more.
         let not_yet = [10.0, 5.9, 5.6, 4.4, 1.3, 0.4, 5.0, 0.9];
-        assert_eq!(classify(&height, &kept, &not_yet), Outcome::Undecided);
+        assert_eq!(outcome(&height, &kept, &not_yet), Outcome::Undecided);
         // Below half its initial distance, but not within 10 nm of the axis.
         let wide = [100.0, 80.0, 60.0, 50.0, 40.0, 30.0, 20.0, 12.0];
-        assert_eq!(classify(&height, &kept, &wide), Outcome::Undecided);
+        assert_eq!(outcome(&height, &kept, &wide), Outcome::Undecided);
         // A whirl growing away from the axis.
         let whirl = [10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0];
-        assert_eq!(classify(&height, &kept, &whirl), Outcome::Undecided);
+        assert_eq!(outcome(&height, &kept, &whirl), Outcome::Undecided);
     }
 
     #[test]
@@ -365,20 +393,20 @@ mod tests {
         let height = [30.0; 8];
         let far = [150.0; 8];
         let steady = [130.0, 90.0, 85.0, 82.0, 80.0, 81.0, 83.0, 82.0];
-        assert_eq!(classify(&height, &steady, &far), Outcome::Whirling);
+        assert_eq!(outcome(&height, &steady, &far), Outcome::Whirling);
         // Still decaying: the last quarter's mean is 15 % below the quarter before.
         let decaying = [130.0, 90.0, 80.0, 75.0, 70.0, 68.0, 60.0, 57.0];
-        assert_eq!(classify(&height, &decaying, &far), Outcome::Undecided);
+        assert_eq!(outcome(&height, &decaying, &far), Outcome::Undecided);
         // Steady but small is not a large-amplitude whirl.
         let small = [10.0, 9.0, 8.0, 9.0, 8.0, 9.0, 8.0, 9.0];
-        assert_eq!(classify(&height, &small, &far), Outcome::Undecided);
+        assert_eq!(outcome(&height, &small, &far), Outcome::Undecided);
         // One sample of the last half below 45 degrees.
         let dip = [130.0, 90.0, 85.0, 82.0, 44.0, 81.0, 83.0, 82.0];
-        assert_eq!(classify(&height, &dip, &far), Outcome::Undecided);
+        assert_eq!(outcome(&height, &dip, &far), Outcome::Undecided);
         // A fall below the motor is overwhirling, steady or not.
         let mut fallen = height;
         fallen[5] = -2.0;
-        assert_eq!(classify(&fallen, &steady, &far), Outcome::Overwhirling);
+        assert_eq!(outcome(&fallen, &steady, &far), Outcome::Overwhirling);
         assert!(Outcome::Whirling.left_twirling() && Outcome::Overwhirling.left_twirling());
         assert!(!Outcome::Twirling.left_twirling() && !Outcome::Undecided.left_twirling());
     }

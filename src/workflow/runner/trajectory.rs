@@ -5,13 +5,14 @@
 
 use super::ending::run_end;
 use super::{Event, Output, Runner};
+use crate::physics::analysis::Motion;
 use crate::physics::diagnostics::Sample;
 use crate::physics::model::{Model, State};
 use crate::physics::simulation::{Callbacks, Control, Ended, Simulation};
 use crate::physics::stability::{self, StabilityEstimate};
 use crate::store::{Checkpoint, Key, LockOptions, Remedy, StoreLock, TimeSeries, Trajectory};
 use crate::workflow::stages;
-use crate::workflow::study::{Ending, Motion, Node, RunEnd, RunTask, Study};
+use crate::workflow::study::{Ending, Node, RunEnd, RunTask, Study};
 use crate::Error;
 
 /// Power iterations of the stability estimates of `whirl plan` and `whirl run`: the value

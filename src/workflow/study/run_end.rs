@@ -4,7 +4,7 @@
 //! trajectory's stored series, never of how the run was interrupted or resumed, so a run that
 //! continues another (the same key, a longer duration) ends where a run made in one go would.
 
-use crate::physics::analysis::{self, Outcome};
+use crate::physics::analysis::{self, Motion, Outcome};
 use crate::store::TimeSeries;
 
 /// How a run stage (or a bisection's probe) ends.
@@ -59,17 +59,6 @@ impl Ending {
             Ending::Longest => "undecided at its longest duration".to_string(),
         }
     }
-}
-
-/// The sampled columns the outcome of a run is decided from ([`analysis::classify`]), one value
-/// per sample up to a decision point.
-pub struct Motion<'a> {
-    /// The tip's height above the top of the motor part (nm).
-    pub tip_height_nm: &'a [f64],
-    /// The angle of the tangent at the free end to the motor axis (deg).
-    pub bend_angle_deg: &'a [f64],
-    /// The tip's distance from the motor axis (nm).
-    pub tip_distance_nm: &'a [f64],
 }
 
 impl RunEnd {
@@ -138,11 +127,7 @@ impl RunEnd {
         if !self.is_decision_point(step) {
             return None;
         }
-        match analysis::classify(
-            motion.tip_height_nm,
-            motion.bend_angle_deg,
-            motion.tip_distance_nm,
-        ) {
+        match analysis::classify(motion) {
             Outcome::Undecided => None,
             outcome => Some(Ending::Decided { outcome }),
         }
