@@ -4,10 +4,10 @@
 //! initial bend, 10 nm, half the initial tip distance, 45 degrees, 10 %, a tip height of 0)
 //! changes exactly the outcome asserted.
 
-use whirl::physics::analysis::{classify, Motion, Outcome};
+use whirl::physics::analysis::{classify, growth_rate_halves, window_grows, Motion, Outcome};
 use whirl::store::TimeSeries;
 use whirl::workflow::stages::{analyze, series_names};
-use whirl::workflow::study::{Ending, RunEnd, UntilDecided};
+use whirl::workflow::study::{Decides, Ending, RunEnd, UntilDecided};
 
 /// A tip well above the motor at every sample.
 const HIGH: f64 = 50.0;
@@ -19,6 +19,7 @@ const FAR: [f64; 8] = [100.0; 8];
 /// [`classify`] of the columns given in order: tip heights, bend angles, tip distances.
 fn outcome(height: &[f64], bend: &[f64], distance: &[f64]) -> Outcome {
     classify(&Motion {
+        time_s: &[],
         tip_height_nm: height,
         bend_angle_deg: bend,
         tip_distance_nm: distance,
@@ -117,6 +118,11 @@ fn overwhirling_below_a_tip_height_of_0() {
 /// 200 i and time 1 ms i, the motor turning at 60 rad/s and the tip's distance from the axis
 /// falling at 2 /s.
 fn series(bend: &[f64], height: &[f64]) -> TimeSeries {
+    series_with_distance(bend, height, |t| 10.0 * (-2.0 * t).exp())
+}
+
+/// [`series`] with the tip's distance from the axis `distance(t)` (nm).
+fn series_with_distance(bend: &[f64], height: &[f64], distance: impl Fn(f64) -> f64) -> TimeSeries {
     let names = series_names();
     let mut ts = TimeSeries::new(names).unwrap();
     for (i, (&b, &h)) in bend.iter().zip(height).enumerate() {
@@ -127,7 +133,7 @@ fn series(bend: &[f64], height: &[f64]) -> TimeSeries {
                 "motor_angle_rad" => 60.0 * t,
                 "tip_height_nm" => h,
                 "bend_angle_deg" => b,
-                "tip_distance_from_axis_nm" => 10.0 * (-2.0 * t).exp(),
+                "tip_distance_from_axis_nm" => distance(t),
                 _ => 1.0,
             })
             .collect();
@@ -172,6 +178,7 @@ fn a_run_until_decided_ends_at_its_first_decided_decision_point() {
         until_decided: Some(UntilDecided {
             longest_steps,
             every: 800,
+            decides: Decides::Outcome,
         }),
     };
     let ts = series(&relaxing, &high);
@@ -230,4 +237,73 @@ fn a_run_until_decided_ends_at_its_first_decided_decision_point() {
     // A series short of the first decided point gives the longest duration to head for.
     let short = series(&relaxing[..5], &high[..5]);
     assert_eq!(until(800, 7000).end_of(&short), (7000, Ending::Longest));
+}
+
+/// A growth-rate probe that lasts until decided ends at its first decision point where its
+/// window, from `window_s`'s start to that point, fixes the sign of the growth rate (the rate
+/// and both halves agreeing), not at its duration where the halves disagree; the same series
+/// judged by its outcome stays undecided to the longest duration.
+#[test]
+fn a_growth_rate_probe_until_decided_ends_where_its_window_fixes_the_sign() {
+    // Samples every 200 steps (1 ms): the tip's distance relaxes at 4 /s for 20 ms, then grows
+    // at 1 /s; a steady 5-degree bend, a tip far above the motor.
+    let n = 400;
+    let ts = series_with_distance(&vec![5.0; n], &vec![HIGH; n], |t| {
+        10.0 * (if t < 0.02 { -4.0 * t } else { t - 0.1 }).exp()
+    });
+    let (t, d) = (ts.times(), ts.column("tip_distance_from_axis_nm").unwrap());
+    // Over [0, 50 ms] the halves disagree: the duration does not fix the sign.
+    let [first, second] = growth_rate_halves(t, d, [0.0, 0.05]);
+    assert!(first.unwrap() < 0.0 && second.unwrap() > 0.0);
+    let until = |decides| RunEnd {
+        steps: 10_000,
+        end_at_overwhirling: false,
+        until_decided: Some(UntilDecided {
+            longest_steps: 78_000,
+            every: 2000,
+            decides,
+        }),
+    };
+    let growth = until(Decides::GrowthSign {
+        window_start_s: 0.0,
+    });
+    let (end, ending) = growth.end_of(&ts);
+    assert_eq!(ending, Ending::SignFixed { grows: true });
+    assert!(end > 10_000 && end % 2000 == 0 && end < 78_000, "{end}");
+    // The window to the end fixes the sign; to the decision point before, it does not.
+    let motion = |last: u64| {
+        let k = (last / 200) as usize + 1;
+        let col = |name| &ts.column(name).unwrap()[..k];
+        (
+            t[..k].to_vec(),
+            col("tip_height_nm").to_vec(),
+            col("bend_angle_deg").to_vec(),
+            col("tip_distance_from_axis_nm").to_vec(),
+        )
+    };
+    for (last, expected) in [(end, Some(true)), (end - 2000, None)] {
+        let (time_s, h, b, d) = motion(last);
+        let m = Motion {
+            time_s: &time_s,
+            tip_height_nm: &h,
+            bend_angle_deg: &b,
+            tip_distance_nm: &d,
+        };
+        assert_eq!(
+            window_grows(&m, [0.0, *time_s.last().unwrap()]),
+            expected,
+            "{last}"
+        );
+    }
+    // The probe's analysis window ends at its end; by outcome the series stays undecided.
+    let end_s = end as f64 * 5e-6;
+    assert_eq!(growth.window_at([0.0, 0.05], end_s), [0.0, end_s]);
+    assert_eq!(
+        until(Decides::Outcome).window_at([0.0, 0.05], end_s),
+        [0.0, 0.05]
+    );
+    assert_eq!(
+        until(Decides::Outcome).end_of(&ts),
+        (78_000, Ending::Longest)
+    );
 }

@@ -933,6 +933,77 @@ fn share_runs_the_probes_a_bisection_may_need_next_while_another_process_holds_i
     );
 }
 
+/// The probes of `stage` of `study` as `whirl show` gives them: each one's value and analysis.
+fn probes(store: &Path, study: &Path, stage: &str) -> (String, Vec<(f64, serde_json::Value)>) {
+    let shown = whirl(store, &["show", study.to_str().unwrap(), stage, "--json"]);
+    let shown: serde_json::Value = serde_json::from_slice(&shown.stdout).unwrap();
+    let result = &shown[0]["result"];
+    let probes = result["probes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p["value"].as_f64().unwrap(), p["analysis"].clone()))
+        .collect();
+    (result["status"].as_str().unwrap().to_string(), probes)
+}
+
+/// A growth-rate bisection whose probe near the onset has a window whose halves disagree stops
+/// there; with `until_decided` that probe runs on from its stored end, its window's end
+/// following it, to the first checkpoint where the window fixes the sign, and the bisection
+/// goes on. The probes decided at their duration are the same runs, with the same analysis.
+#[test]
+fn a_growth_rate_probe_until_decided_runs_on_until_its_window_fixes_the_sign() {
+    let d = Dir::new("growth-until-decided");
+    let plain = BISECTION
+        .replace("MID", "2.505e-11")
+        .replace("iterations = 2", "iterations = 4");
+    let until = plain.replace(
+        "window_s = [0.001, 0.005]",
+        "window_s = [0.001, 0.005]\nuntil_decided = true\nlongest_duration_s = 0.02",
+    );
+    let study = d.study(&plain);
+    let f = study.to_str().unwrap();
+    assert_eq!(run_steps(&d.store(), &[f, "--stage", "onset"]), 4000);
+    let (status, before) = probes(&d.store(), &study, "onset");
+    let stopped_at = value_text(before[3].0);
+    assert!(
+        status.starts_with(&format!("stopped: scene.motor_force_dyne = {stopped_at} is undecided with a growth rate of a sign the window does not fix")),
+        "{status}"
+    );
+    // The stopped probe goes on past its 1000 steps; two more probes follow it.
+    d.study(&until);
+    let steps = run_steps(&d.store(), &[f, "--stage", "onset"]);
+    let (status, after) = probes(&d.store(), &study, "onset");
+    assert_eq!(status, "bracketed", "{after:?}");
+    assert_eq!(after.len(), 6, "{after:?}");
+    let undecided = &after[3].1;
+    let end_s = undecided["run_end_s"].as_f64().unwrap();
+    assert!(end_s > 0.005 + 1e-9 && end_s < 0.02, "{undecided}");
+    assert_eq!(undecided["window_s"][1].as_f64().unwrap(), end_s);
+    assert_eq!(undecided["ending"]["reason"], "sign_fixed", "{undecided}");
+    let sigma = undecided["growth_rate_per_s"].as_f64().unwrap();
+    for k in 0..2 {
+        let half = undecided["growth_rate_halves_per_s"][k].as_f64().unwrap();
+        assert_eq!(half >= 0.0, sigma >= 0.0, "{undecided}");
+    }
+    assert_eq!(
+        undecided["ending"]["grows"].as_bool().unwrap(),
+        sigma >= 0.0
+    );
+    let extra = ((end_s - 0.005) / 5e-6).round() as u64;
+    assert_eq!(
+        steps,
+        extra + 2000,
+        "the extension and two new probes of 1000 steps"
+    );
+    for k in [0, 1, 2] {
+        assert_eq!(after[k].0, before[k].0);
+        for field in ["growth_rate_per_s", "growth_rate_halves_per_s", "run_end_s"] {
+            assert_eq!(after[k].1[field], before[k].1[field], "probe {k}: {field}");
+        }
+    }
+}
+
 #[test]
 fn checkpoints_match_the_committed_layout_schema() {
     let committed = std::fs::read_to_string(

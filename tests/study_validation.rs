@@ -42,6 +42,24 @@ from = "after"
 window_s = [0.0, 0.002]
 "#;
 
+/// A growth-rate bisection whose probes run until decided, though its window ends before the
+/// first decision point (line 47: `window_s`), to append to [`GOOD`].
+const GROWTH_UNTIL_DECIDED: &str = r#"
+[[stage]]
+id = "onset"
+kind = "bisect"
+from = "filament"
+parameter = "scene.motor_force_dyne"
+decide = "growth_rate"
+bracket = [1e-12, 2e-12]
+iterations = 2
+duration_s = 0.002
+checkpoint_every_s = 0.001
+window_s = [0.0, 0.001]
+until_decided = true
+longest_duration_s = 0.01
+"#;
+
 fn parse(text: &str) -> Result<study::Study, study::StudyError> {
     study::parse(Path::new("studies/t.toml"), text)
 }
@@ -286,6 +304,12 @@ fn bad_studies_name_the_line_column_and_fix() {
             after("until_decided = true\nlongest_duration_s = 0.002\n"),
             (30, 1),
             "must exceed `duration_s` = 0.002 s",
+        ),
+        (
+            "a growth-rate probe until decided with a window ending before its duration",
+            format!("{GOOD}{GROWTH_UNTIL_DECIDED}"),
+            (47, 1),
+            "make `window_s`'s end 0.002 (it is 0.001)",
         ),
         (
             "until_decided deciding between samples",

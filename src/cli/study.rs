@@ -171,15 +171,15 @@ pub fn run(args: RunArgs, store: &StoreArgs) -> Result<(), Error> {
         Event::Decided {
             node,
             step,
-            outcome,
+            ending,
             time,
         } => {
             if let Some(b) = bar.take() {
                 b.finish();
             }
             println!(
-                "{node}: decided at step {step} ({time:.4} s): {}; the run ends here (until_decided)",
-                outcome.name()
+                "{node}: {} at step {step} ({time:.4} s); the run ends here (until_decided)",
+                ending.short()
             );
         }
         Event::Speculating {

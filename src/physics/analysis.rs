@@ -62,9 +62,12 @@ pub fn overwhirled(tip_height_nm: f64) -> bool {
     tip_height_nm < 0.0
 }
 
-/// The sampled columns a run's outcome is decided from ([`classify`]), one value per sample.
+/// The sampled columns a run's outcome ([`classify`]), or a growth-rate probe's sign
+/// ([`window_grows`]), is decided from, one value per sample.
 #[derive(Debug, Clone, Copy)]
 pub struct Motion<'a> {
+    /// Time (s).
+    pub time_s: &'a [f64],
     /// The tip's height above the top of the motor part (nm).
     pub tip_height_nm: &'a [f64],
     /// The angle of the tangent at the free end to the motor axis (deg).
@@ -80,6 +83,7 @@ pub fn classify(motion: &Motion) -> Outcome {
         tip_height_nm,
         bend_angle_deg,
         tip_distance_nm,
+        ..
     } = *motion;
     let n = bend_angle_deg.len();
     if tip_height_nm.iter().any(|&h| overwhirled(h)) {
@@ -185,6 +189,18 @@ pub fn growth_sign(sigma: f64, halves: [Option<f64>; 2]) -> Option<bool> {
         .iter()
         .all(|h| h.is_some_and(|h| (h >= 0.0) == grows))
         .then_some(grows)
+}
+
+/// Whether the bend grows (`Some(true)`) or relaxes over `window_s` (s), where the window fixes
+/// the sign ([`growth_sign`] of the [`growth_rate`] over the [`frequency_window`] and over its
+/// halves): what [`Analysis::grows`] of [`Analysis::of`] over the same window says.
+pub fn window_grows(motion: &Motion, window_s: [f64; 2]) -> Option<bool> {
+    let (t, distance) = (motion.time_s, motion.tip_distance_nm);
+    let window = frequency_window(t, motion.bend_angle_deg, window_s)?;
+    growth_sign(
+        growth_rate(t, distance, window)?,
+        growth_rate_halves(t, distance, window),
+    )
 }
 
 /// The version of [`growth_sign`]'s rule, in the keys of bisections decided by the growth rate
@@ -295,6 +311,7 @@ impl Analysis {
                 .find(|(_, &h)| overwhirled(h))
                 .map(|(&t, _)| t),
             outcome: classify(&Motion {
+                time_s: t,
                 tip_height_nm: c.tip_height_nm,
                 bend_angle_deg: bend,
                 tip_distance_nm: distance,
@@ -336,6 +353,7 @@ mod tests {
     /// [`classify`] of the columns given in order: tip heights, bend angles, tip distances.
     fn outcome(height: &[f64], bend: &[f64], distance: &[f64]) -> Outcome {
         classify(&Motion {
+            time_s: &[],
             tip_height_nm: height,
             bend_angle_deg: bend,
             tip_distance_nm: distance,

@@ -84,8 +84,14 @@ impl ProbeResult {
             },
             (BisectDecide::GrowthRate, false) => match self.analysis.analysis.grows() {
                 Some(grows) => Some(!grows),
-                // Where the window does not fix the sign, a decided outcome does.
-                None => self.below(BisectDecide::Outcome),
+                // Where the window does not fix the sign, a decided outcome does (not, as for
+                // an outcome bisection, the growth over the last half of a probe undecided at
+                // its longest duration: its window never fixed the sign).
+                None => match self.analysis.analysis.outcome {
+                    Outcome::Twirling => Some(true),
+                    o if o.left_twirling() => Some(false),
+                    _ => None,
+                },
             },
         }
     }
@@ -182,7 +188,7 @@ impl BisectDecide {
     fn longer(self) -> &'static str {
         match self {
             BisectDecide::Outcome => "run longer (`duration_s`, or `longest_duration_s`)",
-            BisectDecide::GrowthRate => "lengthen the window (`window_s` and `duration_s`)",
+            BisectDecide::GrowthRate => "lengthen the window (`window_s` and `duration_s`), or let the probes run on until it fixes the sign (`until_decided`, `longest_duration_s`)",
         }
     }
 }
@@ -452,7 +458,9 @@ impl Runner<'_> {
         ending: Ending,
         failure: Option<String>,
     ) -> Result<ProbeResult, Error> {
-        let analysis = run_analysis(series, probe.task.window_s, ending)?;
+        let end_s = series.times().last().copied().unwrap_or(0.0);
+        let window_s = probe.task.end.window_at(probe.task.window_s, end_s);
+        let analysis = run_analysis(series, window_s, ending)?;
         Ok(ProbeResult {
             value,
             outcome: match &failure {
@@ -764,7 +772,7 @@ mod tests {
         let status = w.end.unwrap();
         assert!(
             status.starts_with("stopped: scene.motor_force_dyne = 1.5e0 is undecided with a growth rate of a sign the window does not fix")
-                && status.ends_with("lengthen the window (`window_s` and `duration_s`) to narrow it"),
+                && status.ends_with("lengthen the window (`window_s` and `duration_s`), or let the probes run on until it fixes the sign (`until_decided`, `longest_duration_s`) to narrow it"),
             "{status}"
         );
         // The same probes with the sign of sigma alone would have gone on: a midpoint whose
@@ -794,7 +802,7 @@ mod tests {
             assert!(
                 status.starts_with(&format!("{end} scene.motor_force_dyne = "))
                     && status.ends_with(&format!(
-                        ": {fix} or lengthen the window (`window_s` and `duration_s`)"
+                        ": {fix} or lengthen the window (`window_s` and `duration_s`), or let the probes run on until it fixes the sign (`until_decided`, `longest_duration_s`)"
                     )),
                 "{status}"
             );

@@ -29,9 +29,8 @@ mod trajectory;
 
 use std::collections::HashSet;
 
-use crate::physics::analysis::Outcome;
 use crate::store::{Key, Store};
-use crate::workflow::study::Study;
+use crate::workflow::study::{Ending, Study};
 use crate::Error;
 
 pub use bisect::probe_id;
@@ -85,8 +84,8 @@ pub enum Event {
         node: String,
         /// The step it ends at.
         step: u64,
-        /// The outcome: twirling or a steady whirl.
-        outcome: Outcome,
+        /// What decided it: its outcome, or the sign its window fixed.
+        ending: Ending,
         /// Simulated time (s).
         time: f64,
     },

@@ -12,7 +12,7 @@ use crate::physics::simulation::{Callbacks, Control, Ended, Simulation};
 use crate::physics::stability::{self, StabilityEstimate};
 use crate::store::{Checkpoint, Key, LockOptions, Remedy, StoreLock, TimeSeries, Trajectory};
 use crate::workflow::stages;
-use crate::workflow::study::{Ending, Node, RunEnd, RunTask, Study};
+use crate::workflow::study::{Node, RunEnd, RunTask, Study};
 use crate::Error;
 
 /// Power iterations of the stability estimates of `whirl plan` and `whirl run`: the value
@@ -68,6 +68,7 @@ fn is_checkpoint_step(step: u64, steps: u64, checkpoint_every: u64) -> bool {
 /// so far.
 #[derive(Default)]
 struct DecisionSeries {
+    time_s: Vec<f64>,
     tip_height_nm: Vec<f64>,
     bend_angle_deg: Vec<f64>,
     tip_distance_nm: Vec<f64>,
@@ -78,14 +79,16 @@ impl DecisionSeries {
     fn of(series: &TimeSeries) -> DecisionSeries {
         let col = |name| series.column(name).unwrap_or(&[]).to_vec();
         DecisionSeries {
+            time_s: series.times().to_vec(),
             tip_height_nm: col("tip_height_nm"),
             bend_angle_deg: col("bend_angle_deg"),
             tip_distance_nm: col("tip_distance_from_axis_nm"),
         }
     }
 
-    /// Appends a sample.
-    fn push(&mut self, sample: &Sample) {
+    /// Appends the sample taken at `time_s` (s).
+    fn push(&mut self, time_s: f64, sample: &Sample) {
+        self.time_s.push(time_s);
         self.tip_height_nm.push(sample.tip_height_nm);
         self.bend_angle_deg.push(sample.bend_angle_deg);
         self.tip_distance_nm.push(sample.tip_distance_from_axis_nm);
@@ -94,6 +97,7 @@ impl DecisionSeries {
     /// The columns as [`RunEnd::decide`] reads them.
     fn motion(&self) -> Motion<'_> {
         Motion {
+            time_s: &self.time_s,
             tip_height_nm: &self.tip_height_nm,
             bend_angle_deg: &self.bend_angle_deg,
             tip_distance_nm: &self.tip_distance_nm,
@@ -159,7 +163,7 @@ impl<A: Fn(&State) -> stages::StateAttrs> Callbacks for Saver<'_, '_, '_, A> {
             });
             let end = &self.end;
             if end.until_decided.is_some() {
-                self.decision_series.push(sample);
+                self.decision_series.push(state.time, sample);
             }
             if end.ends_at_overwhirling()
                 && crate::physics::analysis::overwhirled(sample.tip_height_nm)
@@ -172,14 +176,12 @@ impl<A: Fn(&State) -> stages::StateAttrs> Callbacks for Saver<'_, '_, '_, A> {
                     time: state.time,
                 });
                 self.target = state.step;
-            } else if let Some(Ending::Decided { outcome }) =
-                end.decide(state.step, &self.decision_series.motion())
-            {
+            } else if let Some(ending) = end.decide(state.step, &self.decision_series.motion()) {
                 // `until_decided`: end at this decision point, with a checkpoint here.
                 self.runner.emit(Event::Decided {
                     node: node.id.clone(),
                     step: state.step,
-                    outcome,
+                    ending,
                     time: state.time,
                 });
                 self.target = state.step;
@@ -427,7 +429,7 @@ impl Runner<'_> {
             // A fresh trajectory: step 0 is the initial state, sampled and saved.
             let sample = crate::physics::diagnostics::sample(&model, &mut state);
             rows.push(0, 0.0, &sample.values()[2..])?;
-            decision_series.push(&sample);
+            decision_series.push(state.time, &sample);
             if end.ends_at_overwhirling()
                 && crate::physics::analysis::overwhirled(sample.tip_height_nm)
             {

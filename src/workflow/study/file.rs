@@ -121,7 +121,8 @@ pub enum BisectDecide {
     /// halves of the window have sigma's sign (`physics::analysis::growth_sign`); a probe whose
     /// window does not fix the sign, or without a rate (its run overwhirled before the window),
     /// is placed by its outcome where that is decided (twirling below, overwhirling or a steady
-    /// whirl above) and else stops the bisection. This brackets the onset of the whirl from the
+    /// whirl above) and else stops the bisection, unless `until_decided` lets it run on until
+    /// its window, growing with the run, fixes the sign. This brackets the onset of the whirl from the
     /// probes' initial bend with runs of the window's length, where the outcome near onset can
     /// take longer than 15 s to tell; the bifurcation is subcritical, so that onset lies lower
     /// from a larger bend (docs/results/convergence.md), and the outcome's boundary from a given
@@ -246,11 +247,14 @@ pub struct StageSpec {
     /// of a run's key: the trajectory is shared with runs that go on. Default false.
     #[serde(default)]
     pub end_at_overwhirling: Option<bool>,
-    /// `run`, `bisect` (deciding by outcome): go on past `duration_s` until the outcome is
-    /// decided, by the criterion the analysis applies (overwhirling, twirling or a steady whirl),
-    /// looked at on each checkpoint from `duration_s` on, and at most to `longest_duration_s`.
-    /// Ends at an overwhirl. Not part of a run's key: a run that goes on continues the shorter
-    /// one. Default false.
+    /// `run`, `bisect`: go on past `duration_s` until decided, looked at on each checkpoint
+    /// from `duration_s` on, and at most to `longest_duration_s`; ends at an overwhirl. A run,
+    /// or a probe deciding by outcome, is decided by the criterion the analysis applies
+    /// (overwhirling, twirling or a steady whirl); a probe deciding by `growth_rate` once its
+    /// window, whose end then follows the run (`window_s`'s end must be `duration_s`), fixes
+    /// the sign of the growth rate (the rate over the window and over both its halves share
+    /// it). Not part of a run's key: a run that goes on continues the shorter one. Default
+    /// false.
     #[serde(default)]
     pub until_decided: Option<bool>,
     /// `run`, `bisect` with `until_decided = true`: the longest the run may go on (s).

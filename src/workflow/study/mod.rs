@@ -16,7 +16,7 @@ use crate::physics::elastic::moduli::ModuliParams;
 use crate::physics::scene::Scene;
 pub use file::{BisectDecide, BisectParameter, ReportKind, StageKind};
 use file::{FromSpec, StageSpec, StudyFile, FORMAT_VERSION};
-pub use run_end::{Ending, RunEnd, UntilDecided};
+pub use run_end::{Decides, Ending, RunEnd, UntilDecided};
 
 /// A study file that cannot be used, with where and why.
 #[derive(Debug, Clone, PartialEq, Error)]

@@ -1,6 +1,8 @@
 //! Where a run ends: at its duration, at its first overwhirled sample, or, for a run that lasts
 //! until it is decided, at the first decision point where its outcome is decided
-//! ([`crate::physics::analysis::classify`]) or at its longest duration. The end is a function of the
+//! ([`crate::physics::analysis::classify`]) or, for a growth-rate bisection's probe, where its
+//! window fixes the sign of the bend's growth rate ([`analysis::window_grows`]), or at its
+//! longest duration. The end is a function of the
 //! trajectory's stored series, never of how the run was interrupted or resumed, so a run that
 //! continues another (the same key, a longer duration) ends where a run made in one go would.
 
@@ -29,6 +31,31 @@ pub struct UntilDecided {
     /// Steps between decision points: the run's checkpoint cadence, so that the run can end at
     /// each of them with a checkpoint there.
     pub every: u64,
+    /// What decides it (absent from keys for [`Decides::Outcome`], so that those keep theirs).
+    #[serde(skip_serializing_if = "Decides::is_outcome")]
+    pub decides: Decides,
+}
+
+/// What decides a run that lasts until it is decided.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Decides {
+    /// Its outcome ([`analysis::classify`]).
+    Outcome,
+    /// A growth-rate bisection's probe: the sign of its bend's growth rate over the window from
+    /// `window_start_s` to the decision point, once the rate over the window and over both its
+    /// halves share it ([`analysis::window_grows`]). The window's end follows the run.
+    GrowthSign {
+        /// The window's start (s): `window_s`'s.
+        window_start_s: f64,
+    },
+}
+
+impl Decides {
+    /// Whether the outcome decides (the default).
+    pub fn is_outcome(&self) -> bool {
+        *self == Decides::Outcome
+    }
 }
 
 /// Why a run ended where it did.
@@ -44,6 +71,12 @@ pub enum Ending {
         /// The outcome: twirling or a steady whirl.
         outcome: Outcome,
     },
+    /// `until_decided` (a growth-rate probe): its window, ending at this decision point, fixed
+    /// the sign of the bend's growth rate.
+    SignFixed {
+        /// Growing (true) or relaxing.
+        grows: bool,
+    },
     /// `until_decided`: still undecided at its longest duration.
     Longest,
 }
@@ -56,6 +89,9 @@ impl Ending {
             Ending::Duration => "its duration".to_string(),
             Ending::Overwhirled => "overwhirled".to_string(),
             Ending::Decided { outcome } => format!("decided {}", outcome.name()),
+            Ending::SignFixed { grows } => {
+                format!("its window fixed the sign: {}", grows_name(*grows))
+            }
             Ending::Longest => "undecided at its longest duration".to_string(),
         }
     }
@@ -98,6 +134,7 @@ impl RunEnd {
         let height = series.column("tip_height_nm").unwrap_or(&[]);
         let bend = series.column("bend_angle_deg").unwrap_or(&[]);
         let distance = series.column("tip_distance_from_axis_nm").unwrap_or(&[]);
+        let time = series.times();
         for (n, (&step, &h)) in steps.iter().zip(height).enumerate() {
             if step > self.last_step() {
                 break;
@@ -106,6 +143,7 @@ impl RunEnd {
                 return (step, Ending::Overwhirled);
             }
             let motion = Motion {
+                time_s: &time[..=n],
                 tip_height_nm: &height[..=n],
                 bend_angle_deg: &bend[..=n],
                 tip_distance_nm: &distance[..=n],
@@ -122,14 +160,32 @@ impl RunEnd {
     }
 
     /// At decision point `step`, with the samples up to it (none overwhirled): the decided
-    /// outcome, if any ([`analysis::classify`], the criterion the analysis applies).
+    /// outcome, if any ([`analysis::classify`], the criterion the analysis applies), or for a
+    /// growth-rate probe the sign its window up to `step` fixes ([`analysis::window_grows`]).
     pub fn decide(&self, step: u64, motion: &Motion) -> Option<Ending> {
         if !self.is_decision_point(step) {
             return None;
         }
-        match analysis::classify(motion) {
-            Outcome::Undecided => None,
-            outcome => Some(Ending::Decided { outcome }),
+        match self.until_decided?.decides {
+            Decides::Outcome => match analysis::classify(motion) {
+                Outcome::Undecided => None,
+                outcome => Some(Ending::Decided { outcome }),
+            },
+            Decides::GrowthSign { window_start_s } => {
+                let end_s = *motion.time_s.last()?;
+                analysis::window_grows(motion, [window_start_s, end_s])
+                    .map(|grows| Ending::SignFixed { grows })
+            }
+        }
+    }
+
+    /// The analysis window of a run that ended at `end_s` (s), asked for as `window_s`: for a
+    /// growth-rate probe that runs until its window fixes the sign, `window_s` with its end moved
+    /// to the run's end once the run has passed it; else `window_s`.
+    pub fn window_at(&self, window_s: [f64; 2], end_s: f64) -> [f64; 2] {
+        match self.until_decided.map(|u| u.decides) {
+            Some(Decides::GrowthSign { .. }) => [window_s[0], window_s[1].max(end_s)],
+            _ => window_s,
         }
     }
 
@@ -149,11 +205,27 @@ impl RunEnd {
                 t(self.steps),
                 t(self.last_step())
             ),
+            Ending::SignFixed { grows } => format!(
+                "its window's growth rate and both halves {} at {} (step {end}; until_decided, from {} to at most {})",
+                grows_name(grows),
+                t(end),
+                t(self.steps),
+                t(self.last_step())
+            ),
             Ending::Longest => format!(
                 "undecided at its longest duration, {} (until_decided from {})",
                 t(end),
                 t(self.steps)
             ),
         }
+    }
+}
+
+/// "growing" or "relaxing".
+fn grows_name(grows: bool) -> &'static str {
+    if grows {
+        "growing"
+    } else {
+        "relaxing"
     }
 }

@@ -3,7 +3,9 @@
 //! Every error names the key's line and column and says what would be valid.
 
 use super::file::{BisectDecide, BisectParameter, StageKind, StageSpec};
-use super::{Bisection, Input, Node, RunEnd, RunTask, Source, StudyError, Task, UntilDecided};
+use super::{
+    Bisection, Decides, Input, Node, RunEnd, RunTask, Source, StudyError, Task, UntilDecided,
+};
 use crate::physics::scene::Scene;
 
 /// A run's (or a bisect probe's) end and checkpoint cadence from `duration_s`,
@@ -84,6 +86,7 @@ fn run_end(src: &Source, spec: &StageSpec, scene: &Scene) -> Result<(RunEnd, u64
             Some(UntilDecided {
                 longest_steps,
                 every,
+                decides: Decides::Outcome,
             })
         }
     };
@@ -182,7 +185,20 @@ pub(super) fn task(
             }
         }
         StageKind::Bisect => {
-            let (end, checkpoint_every) = run_end(src, spec, scene)?;
+            let (mut end, checkpoint_every) = run_end(src, spec, scene)?;
+            let window_s = window(src, spec)?;
+            let decide = spec.decide.unwrap_or_default();
+            if let (BisectDecide::GrowthRate, Some(until)) = (decide, &mut end.until_decided) {
+                // The probe runs on until its window fixes the sign, the window's end following
+                // it from `duration_s`, its first decision point.
+                let d = spec.duration_s.expect("checked");
+                if window_s[1] != d {
+                    return Err(src.error(at("window_s"), format!("stage `{id}`: with `until_decided = true` a growth-rate probe's window ends where the probe is decided, from `duration_s` = {d} s on; make `window_s`'s end {d} (it is {})", window_s[1])));
+                }
+                until.decides = Decides::GrowthSign {
+                    window_start_s: window_s[0],
+                };
+            }
             let parameter = spec.parameter.expect("checked");
             let [lo, hi] = spec.bracket.expect("checked");
             let name = parameter.name();
@@ -198,10 +214,6 @@ pub(super) fn task(
             if iterations > 30 {
                 return Err(src.error(at("iterations"), format!("stage `{id}`: `iterations` = {iterations}: at most 30 (each halves the bracket; 30 is a billionth of it)")));
             }
-            let decide = spec.decide.unwrap_or_default();
-            if decide == BisectDecide::GrowthRate && end.until_decided.is_some() {
-                return Err(src.error(at("until_decided"), format!("stage `{id}`: `until_decided` waits for an outcome, but a `decide = \"growth_rate\"` bisection is decided by the growth rate over `window_s`; remove `until_decided` and `longest_duration_s`")));
-            }
             Task::Bisect {
                 from,
                 bisection: Bisection {
@@ -211,7 +223,7 @@ pub(super) fn task(
                     decide,
                     end,
                     checkpoint_every,
-                    window_s: window(src, spec)?,
+                    window_s,
                 },
             }
         }
