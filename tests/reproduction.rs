@@ -629,11 +629,23 @@ fn convergence_quick_the_onset_follows_the_mesh_width_not_the_box() {
     let store = dir.store();
     let file = study("convergence-quick.toml");
     let f = file.to_str().unwrap();
-    // Three bisections: both ends and one or two midpoints each.
-    assert_eq!(run(&store, &[f]), 10 * 10_000);
+    // Three bisections: both ends and two midpoints each, 10000 steps a probe; on 32^3 in both
+    // boxes the first midpoint's window does not fix its sign at 0.25 s, and it runs on to
+    // 0.325 s, where it does (growing).
+    assert_eq!(run(&store, &[f]), 12 * 10_000 + 2 * 3_000);
     let grid = show(&store, &file, "onset_grid");
     let (coarse, fine) = (result(&grid, "grid=32"), result(&grid, "grid=48"));
     let wide = &show(&store, &file, "onset_box")[0]["result"];
+    for r in [coarse, wide] {
+        assert_eq!(r["status"], "bracketed", "{r}");
+        let p = &r["probes"][2];
+        assert_eq!(num(p, "value"), 5e-12, "{r}");
+        assert!(
+            (num(&p["analysis"], "run_end_s") - 0.325).abs() < 1e-9,
+            "{p}"
+        );
+        assert_eq!(p["analysis"]["ending"]["reason"], "sign_fixed", "{p}");
+    }
     let low_frequency = |r: &Value| {
         let p = &r["probes"][0];
         assert_eq!(num(p, "value"), 2.5e-12, "{r}");
