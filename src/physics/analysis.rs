@@ -206,8 +206,10 @@ pub fn window_grows(motion: &Motion, window_s: [f64; 2]) -> Option<bool> {
 /// The version of [`growth_sign`]'s rule, in the keys of bisections decided by the growth rate
 /// (so their results are recomputed, from the stored runs, when it changes): 1, the sign of
 /// sigma alone; 2, sigma and both halves of the window agreeing; 3, and where they do not, the
-/// probe's decided outcome (twirling below, overwhirling or a steady whirl above).
-pub const GROWTH_SIGN_VERSION: u32 = 3;
+/// probe's decided outcome (twirling below, overwhirling or a steady whirl above); 4, and for a
+/// probe undecided at its longest duration (`until_decided`), its growth over the run's last
+/// half ([`Analysis::grows_late`]).
+pub const GROWTH_SIGN_VERSION: u32 = 4;
 
 /// The analysis of a run's time series ([`Analysis::of`]), as an analyze stage and a bisection's
 /// probe store it. A number the series cannot give (a non-finite value, as in a run that blew

@@ -84,14 +84,10 @@ impl ProbeResult {
             },
             (BisectDecide::GrowthRate, false) => match self.analysis.analysis.grows() {
                 Some(grows) => Some(!grows),
-                // Where the window does not fix the sign, a decided outcome does (not, as for
-                // an outcome bisection, the growth over the last half of a probe undecided at
-                // its longest duration: its window never fixed the sign).
-                None => match self.analysis.analysis.outcome {
-                    Outcome::Twirling => Some(true),
-                    o if o.left_twirling() => Some(false),
-                    _ => None,
-                },
+                // Where the window does not fix the sign, a decided outcome does, or for a
+                // probe undecided at its longest duration (`until_decided`) its bend's growth
+                // over the run's last half, as for an outcome bisection.
+                None => self.below(BisectDecide::Outcome),
             },
         }
     }
@@ -124,6 +120,10 @@ impl ProbeResult {
                     Some(grows) => {
                         format!("{} ({rates})", if grows { "growing" } else { "relaxing" })
                     }
+                    None if self.analysis.ending == Ending::Longest => format!(
+                        "a growth rate of a sign the window does not fix ({rates}), {}",
+                        self.describe(BisectDecide::Outcome)
+                    ),
                     None => format!(
                         "{} with a growth rate of a sign the window does not fix ({rates})",
                         self.outcome.name()
@@ -705,6 +705,20 @@ mod tests {
         ran_its_duration.analysis.ending = Ending::Duration;
         assert_eq!(ran_its_duration.below(by_outcome), None);
         assert_eq!(ran_its_duration.describe(by_outcome), "undecided");
+        // A growth-rate probe whose window never fixed the sign (`until_decided`): the same.
+        let by_rate = BisectDecide::GrowthRate;
+        let mut growing = with_halves("undecided", Some(0.03), [Some(-0.01), Some(0.02)], None);
+        growing.analysis.ending = Ending::Longest;
+        growing.analysis.analysis.late_growth_rate_per_s = Some(0.031);
+        growing.analysis.analysis.late_growth_rate_halves_per_s = [Some(0.029), Some(0.035)];
+        assert_eq!(growing.analysis.analysis.grows(), None);
+        assert_eq!(growing.below(by_rate), Some(false));
+        assert_eq!(
+            growing.describe(by_rate),
+            "a growth rate of a sign the window does not fix (growth rate +0.030 /s, -0.010 and +0.020 over the window's halves), undecided at its longest duration, its bend growing over the run's last half (growth rate +0.031 /s, +0.029 and +0.035 over its halves)"
+        );
+        growing.analysis.ending = Ending::Duration;
+        assert_eq!(growing.below(by_rate), None);
     }
 
     /// A bisection of the motor force over [1, 2] with `iterations` midpoints decided by

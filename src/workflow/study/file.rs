@@ -122,7 +122,9 @@ pub enum BisectDecide {
     /// window does not fix the sign, or without a rate (its run overwhirled before the window),
     /// is placed by its outcome where that is decided (twirling below, overwhirling or a steady
     /// whirl above) and else stops the bisection, unless `until_decided` lets it run on until
-    /// its window, growing with the run, fixes the sign. This brackets the onset of the whirl from the
+    /// its window, growing with the run, fixes the sign; one still undecided at its longest
+    /// duration is placed by its bend's growth over the run's last half, as for `outcome`.
+    /// This brackets the onset of the whirl from the
     /// probes' initial bend with runs of the window's length, where the outcome near onset can
     /// take longer than 15 s to tell; the bifurcation is subcritical, so that onset lies lower
     /// from a larger bend (docs/results/convergence.md), and the outcome's boundary from a given
